@@ -1,0 +1,55 @@
+# mtrack: `make demo` sets everything up and runs the pipeline on the embedded (generated) world;
+# `make test` sets up and runs the test suite. Both are idempotent on a fresh Debian machine.
+
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+NLTK    := $(CURDIR)/.nltk_data
+STAMP   := $(VENV)/.mtrack-installed
+export NLTK_DATA := $(NLTK)
+export HF_HUB_OFFLINE := 1
+export TRANSFORMERS_OFFLINE := 1
+export PATH := $(CURDIR)/$(BIN):$(PATH)
+
+.PHONY: setup demo test bench lint clean-data wordnet
+
+setup: $(STAMP) $(NLTK)/corpora/wordnet/lexnames
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e '.[dev]'
+	touch $(STAMP)
+
+# WordNet 3.0 from Debian's packages, copied into the project's own nltk_data directory.
+$(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
+	@if [ ! -f /usr/share/wordnet/data.noun ] || [ ! -f /usr/share/wordnet/index.sense ]; then \
+	  if command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Debian's wordnet-base and wordnet-sense-index"; \
+	    (apt-get install -y -q wordnet-base wordnet-sense-index >/dev/null 2>&1 || \
+	     (apt-get update -q >/dev/null && apt-get install -y -q wordnet-base wordnet-sense-index >/dev/null)) || \
+	     { echo "error: could not install wordnet-base/wordnet-sense-index with apt-get (run as root?)"; exit 1; }; \
+	  else \
+	    echo "error: apt-get is not available: install WordNet 3.0 (Debian packages wordnet-base and wordnet-sense-index) by hand"; exit 1; \
+	  fi; \
+	fi
+	$(BIN)/python -m stages.track.wordnet_data $(NLTK)
+
+demo: setup
+	$(BIN)/dvc repro
+	$(BIN)/mtrack report results
+	$(BIN)/mtrack report errors
+
+test: setup
+	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --durations=15
+
+bench: setup
+	@for f in bench/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+
+lint: setup
+	$(BIN)/ruff check mtrack_cli stages tests bench
+
+clean-data:
+	rm -rf data/prepare data/generated data/world data/tag data/detect data/evaluate data/report

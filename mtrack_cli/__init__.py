@@ -1,0 +1,1 @@
+"""The ``mtrack`` command line: a thin typer layer over :mod:`stages`."""

@@ -1,0 +1,208 @@
+"""Versioned artifacts shared by every stage: Parquet tables and JSON metrics.
+
+Every file is written atomically (a temporary file in the same directory, then ``os.replace``),
+so an interrupted or failed stage never leaves a half-written artifact behind. Each Parquet
+file carries ``mtrack.schema`` (name and version), ``mtrack.params`` (the resolved parameters
+that produced it) and ``mtrack.inputs`` (the input paths) in its key-value metadata; readers
+check the schema and name the file, column and expected type on any mismatch.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from stages.errors import ArtifactError
+
+SCHEMA_KEY = b"mtrack.schema"
+PARAMS_KEY = b"mtrack.params"
+INPUTS_KEY = b"mtrack.inputs"
+
+
+@dataclass(frozen=True)
+class Schema:
+    """A named, versioned table layout: column name -> Arrow type, in order."""
+
+    name: str
+    version: int
+    columns: Mapping[str, pa.DataType]
+    # Columns that may be absent in files written by older minor revisions of this version.
+    optional: frozenset[str] = field(default_factory=frozenset)
+
+    @property
+    def arrow(self) -> pa.Schema:
+        return pa.schema([pa.field(k, t) for k, t in self.columns.items()])
+
+    @property
+    def tag(self) -> str:
+        return f"{self.name}/v{self.version}"
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; on success rename it over ``path``.
+
+    On any exception the temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp_path.unlink()
+        raise
+
+
+def _jsonable(obj: Any) -> Any:
+    """Turn dataclasses, paths and numpy scalars into plain JSON values."""
+    from dataclasses import asdict, is_dataclass
+
+    if is_dataclass(obj) and not isinstance(obj, type):
+        return _jsonable(asdict(obj))
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if hasattr(obj, "item") and callable(obj.item):  # numpy scalar
+        return obj.item()
+    return obj
+
+
+def write_table(
+    data: pd.DataFrame | pa.Table,
+    path: str | os.PathLike,
+    schema: Schema,
+    params: Any = None,
+    inputs: Sequence[str | os.PathLike] = (),
+) -> Path:
+    """Write ``data`` as Parquet at ``path`` under ``schema``, atomically, with provenance metadata."""
+    path = Path(path)
+    if isinstance(data, pd.DataFrame):
+        missing = [c for c in schema.columns if c not in data.columns and c not in schema.optional]
+        if missing:
+            raise ArtifactError(f"{path}: cannot write {schema.tag}: missing column(s) {', '.join(missing)}")
+        cols = [c for c in schema.columns if c in data.columns]
+        arrow_schema = pa.schema([pa.field(c, schema.columns[c]) for c in cols])
+        try:
+            table = pa.Table.from_pandas(data[cols], schema=arrow_schema, preserve_index=False)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, TypeError, ValueError) as exc:
+            raise ArtifactError(f"{path}: cannot write {schema.tag}: {exc}") from exc
+    else:
+        table = data
+        _check_arrow_schema(table.schema, schema, path)
+    meta = dict(table.schema.metadata or {})
+    meta.pop(b"pandas", None)
+    meta[SCHEMA_KEY] = json.dumps({"name": schema.name, "version": schema.version}).encode()
+    meta[PARAMS_KEY] = json.dumps(_jsonable(params) if params is not None else {}).encode()
+    meta[INPUTS_KEY] = json.dumps([os.fspath(p) for p in inputs]).encode()
+    table = table.replace_schema_metadata(meta)
+    with atomic_path(path, ".parquet") as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+    return path
+
+
+def _check_arrow_schema(actual: pa.Schema, schema: Schema, path: Path) -> None:
+    names = set(actual.names)
+    for col, typ in schema.columns.items():
+        if col not in names:
+            if col in schema.optional:
+                continue
+            raise ArtifactError(f"{path}: column '{col}' is missing (expected {typ} for {schema.tag})")
+        got = actual.field(col).type
+        if not _types_compatible(got, typ):
+            raise ArtifactError(f"{path}: column '{col}' has type {got}, expected {typ} for {schema.tag}")
+
+
+def _types_compatible(got: pa.DataType, want: pa.DataType) -> bool:
+    if got.equals(want):
+        return True
+    # Parquet round-trips large/small string and dictionary-encoded variants; accept those.
+    if pa.types.is_dictionary(got):
+        return _types_compatible(got.value_type, want)
+    if (pa.types.is_string(got) or pa.types.is_large_string(got)) and (
+        pa.types.is_string(want) or pa.types.is_large_string(want)
+    ):
+        return True
+    if pa.types.is_null(got):
+        return True
+    return False
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
+    """Return ``{'schema': {...}, 'params': {...}, 'inputs': [...]}`` from a Parquet artifact."""
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path}: no such artifact")
+    try:
+        meta = pq.read_schema(path).metadata or {}
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise ArtifactError(f"{path}: not a readable Parquet file ({exc})") from exc
+    out: dict[str, Any] = {}
+    for key, name in ((SCHEMA_KEY, "schema"), (PARAMS_KEY, "params"), (INPUTS_KEY, "inputs")):
+        if key in meta:
+            out[name] = json.loads(meta[key])
+    return out
+
+
+def read_table(path: str | os.PathLike, schema: Schema, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    """Read a Parquet artifact, checking that it was written under ``schema`` (same name and version)."""
+    arrow = read_arrow(path, schema, columns)
+    return arrow.to_pandas()
+
+
+def read_arrow(path: str | os.PathLike, schema: Schema, columns: Sequence[str] | None = None) -> pa.Table:
+    path = Path(path)
+    meta = read_metadata(path)
+    tag = meta.get("schema")
+    if tag is None:
+        raise ArtifactError(f"{path}: metadata field 'mtrack.schema' is missing (expected {schema.tag})")
+    if tag.get("name") != schema.name or tag.get("version") != schema.version:
+        raise ArtifactError(
+            f"{path}: metadata field 'mtrack.schema' is {tag.get('name')}/v{tag.get('version')}, expected {schema.tag}"
+        )
+    _check_arrow_schema(pq.read_schema(path), schema, path)
+    try:
+        return pq.read_table(path, columns=list(columns) if columns else None)
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise ArtifactError(f"{path}: cannot read ({exc})") from exc
+
+
+def write_json(obj: Any, path: str | os.PathLike, schema_name: str, version: int = 1) -> Path:
+    """Write a JSON document with an ``mtrack.schema`` header, atomically."""
+    path = Path(path)
+    doc = {"mtrack.schema": {"name": schema_name, "version": version}, **_jsonable(obj)}
+    with atomic_path(path, ".json") as tmp:
+        tmp.write_text(json.dumps(doc, indent=2, sort_keys=False) + "\n")
+    return path
+
+
+def read_json(path: str | os.PathLike, schema_name: str, version: int = 1) -> dict[str, Any]:
+    """Read a JSON artifact written by :func:`write_json`, checking its schema header."""
+    path = Path(path)
+    if not path.exists():
+        raise ArtifactError(f"{path}: no such artifact")
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    tag = doc.pop("mtrack.schema", None) if isinstance(doc, dict) else None
+    if tag != {"name": schema_name, "version": version}:
+        raise ArtifactError(f"{path}: field 'mtrack.schema' is {tag}, expected {schema_name}/v{version}")
+    return doc

@@ -1,0 +1,162 @@
+"""Typed hyperparameters from ``params.yaml``.
+
+``params.yaml`` holds one top-level section per stage (``prepare``, ``world``, ``tag``, ...). Each
+stage declares a ``@dataclass`` of its parameters with defaults; :func:`load_section` fills it.
+
+Precedence, lowest to highest:
+  1. the dataclass defaults (so a missing params.yaml still runs),
+  2. the stage's section in ``params.yaml``,
+  3. CLI flags (``overrides``), for ad-hoc runs.
+Unknown keys and values of the wrong type are errors that name the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from stages.errors import ParamsError
+
+T = TypeVar("T")
+
+DEFAULT_PARAMS = Path("params.yaml")
+
+
+def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS) -> dict[str, Any]:
+    """Read params.yaml as a mapping of sections; a missing file is an empty mapping."""
+    path = Path(path)
+    if not path.exists():
+        return {}
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"{path}: not valid YAML ({exc})") from exc
+    if not isinstance(doc, dict):
+        raise ParamsError(f"{path}: expected a mapping of sections at the top level")
+    return doc
+
+
+def _coerce(value: Any, typ: Any, where: str) -> Any:
+    origin = typing.get_origin(typ)
+    args = typing.get_args(typ)
+    if typ is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, where)
+            except ParamsError as exc:
+                errors.append(str(exc))
+        raise ParamsError(errors[0] if errors else f"{where}: cannot be {value!r}")
+    if dataclasses.is_dataclass(typ):
+        if not isinstance(value, Mapping):
+            raise ParamsError(f"{where}: expected a mapping, got {value!r}")
+        return build(typ, value, where)
+    if origin in (list, tuple):
+        if not isinstance(value, list | tuple):
+            raise ParamsError(f"{where}: expected a list, got {value!r}")
+        inner = args[0] if args else Any
+        items = [_coerce(v, inner, f"{where}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ParamsError(f"{where}: expected a mapping, got {value!r}")
+        return dict(value)
+    if typ is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
+            return value.lower() in ("true", "1", "yes")
+        raise ParamsError(f"{where}: expected true/false, got {value!r}")
+    if typ is int:
+        if isinstance(value, bool):
+            raise ParamsError(f"{where}: expected an integer, got {value!r}")
+        if isinstance(value, int):
+            return value
+        if isinstance(value, str):
+            try:
+                return int(value)
+            except ValueError:
+                pass
+        raise ParamsError(f"{where}: expected an integer, got {value!r}")
+    if typ is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        raise ParamsError(f"{where}: expected a number, got {value!r}")
+    if typ is str:
+        if isinstance(value, str):
+            return value
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return str(value)
+        raise ParamsError(f"{where}: expected a string, got {value!r}")
+    if typ is Path:
+        return Path(value)
+    return value
+
+
+def build(cls: type[T], values: Mapping[str, Any], where: str) -> T:
+    """Build dataclass ``cls`` from ``values``, rejecting unknown keys and wrong types."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ParamsError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(fields)})")
+    kwargs = {k: _coerce(v, hints[k], f"{where}.{k}") for k, v in values.items()}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ParamsError(f"{where}: {exc}") from exc
+
+
+def load_section(
+    cls: type[T],
+    section: str,
+    path: str | os.PathLike | None = DEFAULT_PARAMS,
+    overrides: Mapping[str, Any] | None = None,
+) -> T:
+    """Load section ``section`` of params.yaml into ``cls``, then apply non-None ``overrides``.
+
+    Override keys may be dotted (``"train.lr"``) to reach nested dataclasses.
+    """
+    doc = read_params_file(path) if path is not None else {}
+    raw = doc.get(section, {}) or {}
+    if not isinstance(raw, Mapping):
+        raise ParamsError(f"{path}: section '{section}' must be a mapping")
+    merged: dict[str, Any] = _deep_copy(raw)
+    for key, value in (overrides or {}).items():
+        if value is None:
+            continue
+        node = merged
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return build(cls, merged, f"{path}:{section}" if path is not None else section)
+
+
+def _deep_copy(m: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: _deep_copy(v) if isinstance(v, Mapping) else v for k, v in m.items()}
+
+
+def as_dict(params: Any) -> dict[str, Any]:
+    """The resolved parameters as a plain dict, for artifact metadata and checkpoints."""
+    from stages.artifacts import _jsonable
+
+    return _jsonable(params)
