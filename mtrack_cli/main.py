@@ -6,7 +6,7 @@ import typer
 
 from stages import __version__
 
-
+from . import prepare
 
 app = typer.Typer(
     name="mtrack",
@@ -34,6 +34,7 @@ def _root(
     """M-Track toolkit."""
 
 
+prepare.register(app)
 
 
 

@@ -137,6 +137,21 @@ def _get(d: Any, key: str, typ: type | tuple[type, ...], path: str, where: str) 
     return v
 
 
+def _opt_str(d: dict[str, Any], key: str, path: str, where: str) -> str | None:
+    v = d.get(key)
+    if v is not None and not isinstance(v, str):
+        raise TrajectoryError(path, where, f"expected str, got {type(v).__name__}")
+    return v
+
+
+def _ints(v: Any, n: int, path: str, where: str) -> tuple[int, ...] | None:
+    if v is None:
+        return None
+    if not isinstance(v, list) or len(v) != n or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+        raise TrajectoryError(path, where, f"expected a list of {n} numbers")
+    return tuple(int(x) for x in v)
+
+
 def _xyz(d: Any, path: str, where: str) -> tuple[float, float, float]:
     return tuple(float(_get(d, k, (int, float), path, f"{where}.{k}")) for k in ("x", "y", "z"))  # type: ignore[return-value]
 
@@ -213,16 +228,16 @@ def parse_trajectory(doc: Any, path: str | os.PathLike, split: str, task: str) -
         hi = _get(a, "high_idx", int, p, f"{w}.high_idx")
         if not 0 <= hi < n_high:
             raise TrajectoryError(p, f"{w}.high_idx", f"{hi} is outside high_pddl (0..{n_high - 1})")
-        bbox = dargs.get("bbox") if isinstance(dargs, dict) else None
-        point = dargs.get("point") if isinstance(dargs, dict) else None
+        bbox = _ints(dargs.get("bbox") if isinstance(dargs, dict) else None, 4, p, f"{w}.discrete_action.args.bbox")
+        point = _ints(dargs.get("point") if isinstance(dargs, dict) else None, 2, p, f"{w}.discrete_action.args.point")
         lows.append(LowAction(
             high_idx=hi,
             action=_get(api, "action", str, p, f"{w}.api_action.action"),
             discrete=_get(da, "action", str, p, f"{w}.discrete_action.action"),
-            object_id=api.get("objectId"),
-            receptacle_object_id=api.get("receptacleObjectId"),
-            bbox=tuple(int(v) for v in bbox) if isinstance(bbox, list) and len(bbox) == 4 else None,
-            point=tuple(int(v) for v in point) if isinstance(point, list) and len(point) == 2 else None,
+            object_id=_opt_str(api, "objectId", p, f"{w}.api_action.objectId"),
+            receptacle_object_id=_opt_str(api, "receptacleObjectId", p, f"{w}.api_action.receptacleObjectId"),
+            bbox=bbox,  # type: ignore[arg-type]
+            point=point,  # type: ignore[arg-type]
             mask=dargs.get("mask") if isinstance(dargs, dict) else None,
             api=dict(api),
         ))
@@ -281,7 +296,12 @@ def load_trajectory(path: str | os.PathLike, split: str = "", task: str | None =
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         where = f"line {exc.lineno}: {exc.msg}" if isinstance(exc, json.JSONDecodeError) else str(exc)
         raise TrajectoryError(path, "<file>", f"malformed JSON ({where})") from exc
-    return parse_trajectory(doc, path, split, task)
+    try:
+        return parse_trajectory(doc, path, split, task)
+    except TrajectoryError:
+        raise
+    except (TypeError, ValueError, AttributeError, KeyError) as exc:  # a shape no check above foresaw
+        raise TrajectoryError(path, "<structure>", f"malformed ({type(exc).__name__}: {exc})") from exc
 
 
 def split_tasks(root: AlfredRoot, split: str) -> list[str]:
