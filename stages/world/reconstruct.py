@@ -1,0 +1,373 @@
+"""Rebuild an ALFRED floor plan as a :class:`~stages.world.scene.Scene` for one trajectory.
+
+Sources, in the order they are used:
+  1. ``layouts/FloorPlanN-layout.npy``: the navigable 0.25 m grid (no layout: an error naming it);
+  2. the floor plan's static objects: every objectId of a non-pickupable type in
+     ``FloorPlanN-openable.json`` and in any trajectory of that floor plan (objectIds encode
+     positions), each with the agent poses from which it was interacted with (used to orient it);
+  3. the trajectory's own ``object_poses`` (the movable objects, ids rebuilt the way AI2-THOR
+     forms them), ``object_toggles``, ``dirty_and_empty`` and ``init_action``.
+Parts 1-2 are built once per floor plan and cached in memory; containment (what is in or on
+what) is inferred from the boxes. Problems go to ``Scene.warnings`` or raise
+:class:`~stages.errors.MtrackError`, never a silent wrong scene.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stages.alfred.reader import locate
+from stages.alfred.records import Trajectory
+from stages.errors import MtrackError
+from stages.world.objects import BOTTOM, CENTER, TOP, TYPES, UnknownTypeWarning, id_position, object_id, type_info, type_of_id
+from stages.world.scene import GRID, AgentPose, Scene, WorldObject
+
+NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}
+LOOKS = {"LookUp": -15, "LookDown": 15}
+# How far (metres) a pose-derived id may be from a trajectory's id of the same type and still match.
+ID_MATCH_TOL = 0.021
+
+
+@dataclass
+class FloorPlanIndex:
+    """The part of a floor plan shared by all its trajectories (built once, then cached)."""
+
+    floor_plan: str
+    reachable: frozenset[tuple[int, int]]  # layout cells plus cells expert paths stood on
+    bounds: tuple[float, float, float, float]
+    static_ids: dict[str, list[tuple[float, float, int, int]]]  # id -> agent poses (x, z, rot, hor)
+    pose_points: np.ndarray  # (N, 3) positions of movable objects over all its trajectories
+    sources: list[str] = field(default_factory=list)
+
+
+def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
+    return layouts / f"{floor_plan}-{kind}"
+
+
+def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Iterable[tuple[str, tuple[float, float, int, int]]]:
+    """(objectId, agent pose) for each interaction of one expert trajectory, poses dead-reckoned
+    from init_action (expert navigation always succeeds); the cells it stands on go to ``cells``."""
+    init = doc["scene"]["init_action"]
+    x, z = float(init["x"]), float(init["z"])
+    rot, hor = int(round(init["rotation"])) % 360, int(round(init["horizon"]))
+    if cells is not None:
+        cells.add((round(x / GRID), round(z / GRID)))
+    for a in doc["plan"]["low_actions"]:
+        api = a["api_action"]
+        act = api["action"]
+        if act == "MoveAhead":
+            x += GRID * round(math.sin(math.radians(rot)))
+            z += GRID * round(math.cos(math.radians(rot)))
+            if cells is not None:
+                cells.add((round(x / GRID), round(z / GRID)))
+        elif act in NAV_TURNS:
+            rot = (rot + NAV_TURNS[act]) % 360
+        elif act in LOOKS:
+            hor += LOOKS[act]
+        else:
+            for key in ("objectId", "receptacleObjectId"):
+                oid = api.get(key)
+                if oid:
+                    yield oid, (x, z, rot, hor)
+
+
+@functools.lru_cache(maxsize=64)
+def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> FloorPlanIndex:
+    """Build (once) the shared part of ``floor_plan`` from its layout files and all its trajectories."""
+    layouts = Path(layouts_dir)
+    lay = _layout_path(layouts, floor_plan, "layout.npy")
+    if not lay.is_file():
+        raise MtrackError(f"{lay}: no layout for floor plan '{floor_plan}' (field 'scene.floor_plan')")
+    try:
+        cells = np.load(lay)
+    except (OSError, ValueError) as exc:
+        raise MtrackError(f"{lay}: not a readable layout array ({exc})") from exc
+    if cells.ndim != 2 or cells.shape[1] != 2 or len(cells) == 0:
+        raise MtrackError(f"{lay}: expected an (N, 2) array of x, z grid positions, got shape {cells.shape}")
+    layout_cells = {(round(float(x) / GRID), round(float(z) / GRID)) for x, z in cells}
+    # ALFRED's layouts are conservative: about half of the expert paths step one cell beyond them
+    # (AI2-THOR's own reachability is finer). Cells an expert of this floor plan stood on are
+    # navigable by demonstration, so the grid is the layout plus those cells.
+    expert_cells: set[tuple[int, int]] = set()
+
+    static: dict[str, list[tuple[float, float, int, int]]] = {}
+    opn = _layout_path(layouts, floor_plan, "openable.json")
+    sources = [str(lay)]
+    if opn.is_file():
+        sources.append(str(opn))
+        try:
+            doc = json.loads(opn.read_text())
+        except json.JSONDecodeError as exc:
+            raise MtrackError(f"{opn}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+        for oid, pose in doc.items():
+            if isinstance(pose, list) and len(pose) == 4:
+                static.setdefault(oid, []).append((float(pose[0]), float(pose[1]), int(pose[2]) % 360, int(pose[3])))
+            else:
+                static.setdefault(oid, [])
+    points: list[tuple[float, float, float]] = []
+    for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
+        try:
+            doc = json.loads(tp.read_bytes())
+        except (OSError, json.JSONDecodeError):
+            continue  # a broken trajectory is reported when it is itself loaded
+        if doc.get("scene", {}).get("floor_plan") != floor_plan:
+            continue
+        for op in doc["scene"].get("object_poses", []):
+            p = op["position"]
+            points.append((p["x"], p["y"], p["z"]))
+        for oid, pose in _expert_poses(doc, expert_cells):
+            t = type_of_id(oid)
+            info = TYPES.get(t)
+            if info is not None and info.pickupable:
+                continue
+            static.setdefault(oid, []).append(pose)
+    reachable = frozenset(layout_cells | expert_cells)
+    allc = np.array(sorted(reachable), dtype=np.float64) * GRID
+    xs, zs = allc[:, 0], allc[:, 1]
+    margin = GRID * 1.5
+    bounds = (float(xs.min()) - margin, float(xs.max()) + margin, float(zs.min()) - margin, float(zs.max()) + margin)
+    # Static objects just outside the navigable area (counters along walls) widen the room.
+    for oid in static:
+        try:
+            x, _, z = id_position(oid)
+        except ValueError:
+            continue
+        bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources)
+
+
+def _oriented_extent(info_extent: tuple[float, float, float], yaw: float) -> np.ndarray:
+    """The axis-aligned extent of a box turned by ``yaw`` degrees about y (90-degree steps swap x/z)."""
+    sx, sy, sz = info_extent
+    r = math.radians(yaw)
+    c, s = abs(math.cos(r)), abs(math.sin(r))
+    return np.array([sx * c + sz * s, sy, sx * s + sz * c])
+
+
+def _center_from_anchor(pos: tuple[float, float, float], size: np.ndarray, anchor: str) -> np.ndarray:
+    x, y, z = pos
+    if anchor == BOTTOM:
+        y = y + size[1] / 2
+    elif anchor == TOP:
+        y = y - size[1] / 2
+    return np.array([x, y, z], dtype=np.float64)
+
+
+def _static_yaw(poses: list[tuple[float, float, int, int]]) -> float:
+    """Orientation of a static object: its long side faces the agent that interacted with it."""
+    if not poses:
+        return 0.0
+    rot = poses[0][2] % 180
+    return 90.0 if rot == 90 else 0.0
+
+
+def _surface_top(obj: WorldObject, pts: np.ndarray) -> float | None:
+    """Height of a floor-standing surface from the movable objects seen resting on it."""
+    if len(pts) == 0:
+        return None
+    lo, hi = obj.lo, obj.hi
+    inside = (pts[:, 0] >= lo[0] - 0.05) & (pts[:, 0] <= hi[0] + 0.05) & (pts[:, 2] >= lo[2] - 0.05) & (pts[:, 2] <= hi[2] + 0.05)
+    ys = pts[inside, 1]
+    ys = ys[(ys > 0.2) & (ys < 2.2)]
+    if len(ys) == 0:
+        return None
+    return float(np.median(ys[ys <= np.percentile(ys, 30) + 0.05]))
+
+
+SURFACE_TYPES = frozenset({"ArmChair", "Bed", "Cart", "CoffeeTable", "Desk", "DiningTable", "Dresser", "Ottoman",
+                           "SideTable", "Sofa", "TVStand", "Toilet"})
+
+
+def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.ndarray) -> WorldObject:
+    t = type_of_id(oid)
+    info = type_info(t)
+    pos = id_position(oid)
+    if t in ("SinkBasin", "BathtubBasin"):
+        # The basin's id carries its parent's position (the rim); the basin sits just below it.
+        pos = (pos[0], pos[1] - 0.12, pos[2])
+    size = _oriented_extent(info.extent, _static_yaw(poses))
+    center = _center_from_anchor(pos, size, info.anchor)
+    obj = WorldObject(object_id=oid, object_type=t, center=center, size=size, pickupable=info.pickupable,
+                      receptacle=info.receptacle, openable=info.openable, toggleable=info.toggleable,
+                      sliceable=info.sliceable, static=True)
+    if t in SURFACE_TYPES:
+        top = _surface_top(obj, pts)
+        if top is not None and top > 0.15:
+            obj.size = np.array([size[0], top - pos[1], size[2]])
+            obj.center = np.array([pos[0], pos[1] + obj.size[1] / 2, pos[2]])
+    return obj
+
+
+@functools.lru_cache(maxsize=64)
+def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> tuple[dict[str, WorldObject], tuple[str, ...]]:
+    idx = floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num)
+    objs: dict[str, WorldObject] = {}
+    problems: list[str] = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnknownTypeWarning)
+        for oid, poses in sorted(idx.static_ids.items()):
+            try:
+                objs[oid] = _make_static(oid, poses, idx.pose_points)
+            except ValueError as exc:
+                problems.append(f"{floor_plan}: objectId '{oid}' cannot be placed ({exc})")
+        # A basin implies its sink / bathtub (the parent part carries the faucet-side geometry).
+        for oid in list(objs):
+            parts = oid.split("|")
+            if len(parts) == 5 and parts[4] in ("SinkBasin", "BathtubBasin"):
+                root = "|".join(parts[:4])
+                if root not in objs:
+                    objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
+    problems += [str(w.message) for w in caught if issubclass(w.category, UnknownTypeWarning)]
+    for i, oid in enumerate(sorted(objs)):
+        objs[oid].appearance = i
+    return objs, tuple(problems)
+
+
+def _resolve_root(alfred_root: str | os.PathLike | None, traj: Trajectory) -> tuple[Path, Path]:
+    if alfred_root is None:
+        # traj_data.json lives at <root>/json_2.1.0/<split>/<task>/<trial>/traj_data.json
+        alfred_root = Path(traj.path).parents[4]
+    root = locate(alfred_root)
+    if root.layouts_dir is None:
+        raise MtrackError(f"{root.root}: no layouts/ directory (needed for floor plan '{traj.scene.floor_plan}')")
+    return root.json_dir, root.layouts_dir
+
+
+def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = None) -> Scene:
+    """The scene of ``traj``: its floor plan (cached) with its own objects, toggles and start pose."""
+    json_dir, layouts_dir = _resolve_root(alfred_root, traj)
+    fp = traj.scene.floor_plan
+    idx = floor_plan_index(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
+    statics, problems = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
+    objects = {k: _copy_obj(v) for k, v in statics.items()}
+    scene_warnings = list(problems)
+
+    # Movable objects from the trajectory's own poses (duplicates of one name are separate copies).
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnknownTypeWarning)
+        for op in traj.scene.object_poses:
+            t = op.object_type
+            info = type_info(t)
+            oid = object_id(t, *op.position)
+            if oid in objects:
+                scene_warnings.append(f"{traj.path}: two objects share objectId '{oid}' (field 'scene.object_poses'); kept the first")
+                continue
+            size = _oriented_extent(info.extent, op.rotation[1])
+            objects[oid] = WorldObject(
+                object_id=oid, object_type=t, center=_center_from_anchor(op.position, size, info.anchor), size=size,
+                pickupable=info.pickupable or not info.static, receptacle=info.receptacle, openable=info.openable,
+                toggleable=info.toggleable, sliceable=info.sliceable, static=False,
+                appearance=len(objects),
+            )
+    scene_warnings += [f"{traj.path}: {w.message}" for w in caught if issubclass(w.category, UnknownTypeWarning)]
+
+    # Every objectId the trajectory uses must be in the scene: match small rounding differences
+    # by type and position; anything else is placed at its id position with a warning.
+    for oid in _trajectory_ids(traj):
+        if oid in objects:
+            continue
+        t = type_of_id(oid)
+        if "Sliced_" in oid:
+            continue  # pieces appear when their parent is sliced
+        try:
+            pos = np.array(id_position(oid))
+        except ValueError:
+            raise MtrackError(f"{traj.path}: objectId '{oid}' cannot be placed (field 'plan.low_actions')") from None
+        best = None
+        for k, o in objects.items():
+            if o.object_type == t and not o.static:
+                ip = np.array(id_position(k))
+                d = float(np.abs(ip - pos).max())
+                if d <= ID_MATCH_TOL and (best is None or d < best[0]):
+                    best = (d, k)
+        if best is not None:
+            o = objects.pop(best[1])
+            o.object_id = oid
+            objects[oid] = o
+            continue
+        info = type_info(t, warn=False)
+        size = np.array(info.extent, dtype=np.float64)
+        objects[oid] = WorldObject(object_id=oid, object_type=t, center=_center_from_anchor(tuple(pos), size, info.anchor),
+                                   size=size, pickupable=info.pickupable, receptacle=info.receptacle,
+                                   openable=info.openable, toggleable=info.toggleable, sliceable=info.sliceable,
+                                   static=info.static, appearance=len(objects))
+        scene_warnings.append(f"{traj.path}: objectId '{oid}' is in no object pose or layout; placed at its id position")
+
+    # States: toggles by type, dirty_and_empty, then containment.
+    for tog in traj.scene.object_toggles:
+        t = tog.get("objectType")
+        for o in objects.values():
+            if o.object_type == t and o.toggleable:
+                o.is_on = bool(tog.get("isOn", False))
+    if traj.scene.dirty_and_empty:
+        for o in objects.values():
+            if type_info(o.object_type, warn=False).dirtyable:
+                o.is_dirty = True
+    infer_containment(objects)
+
+    init = traj.scene.init_action
+    start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
+                      horizon=int(round(float(init["horizon"]))), y=float(init.get("y", 0.9)))
+    if (round(start.x / GRID), round(start.z / GRID)) not in idx.reachable:
+        scene_warnings.append(f"{traj.path}: init_action ({start.x}, {start.z}) is not a reachable grid cell")
+    return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=idx.bounds, start=start,
+                 warnings=scene_warnings)
+
+
+def _copy_obj(o: WorldObject) -> WorldObject:
+    import copy
+
+    c = copy.copy(o)
+    c.center = o.center.copy()
+    c.size = o.size.copy()
+    return c
+
+
+def _trajectory_ids(traj: Trajectory) -> list[str]:
+    out: dict[str, None] = {}
+    for a in traj.low_actions:
+        for oid in (a.object_id, a.receptacle_object_id):
+            if oid:
+                out.setdefault(oid, None)
+    return list(out)
+
+
+def infer_containment(objects: dict[str, WorldObject]) -> None:
+    """Set each movable object's ``parent``: the container whose box holds its centre, else the
+    highest receptacle whose footprint is under it and whose top is just below its bottom."""
+    recs = [o for o in objects.values() if o.receptacle]
+    for o in objects.values():
+        if o.static or o.parent is not None:
+            continue
+        c = o.center
+        bottom = o.lo[1]
+        best: tuple[float, WorldObject] | None = None
+        for r in recs:
+            if r is o or r.object_id == o.object_id:
+                continue
+            lo, hi = r.lo, r.hi
+            info = TYPES.get(r.object_type)
+            pad = 0.06
+            if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
+                continue
+            if info is not None and info.contained and lo[1] - 0.05 <= c[1] <= hi[1] + 0.02:
+                score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins
+            else:
+                gap = bottom - hi[1]
+                if not -0.12 <= gap <= 0.12:
+                    continue
+                score = abs(gap) + (0.0 if not r.static else 0.01)  # a plate on a counter beats the counter
+            if best is None or score < best[0]:
+                best = (score, r)
+        if best is not None:
+            o.parent = best[1].object_id
