@@ -1,0 +1,106 @@
+"""The training and evaluation loops, split as in torchvision's detection references."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from stages.detect.data import DetectionDataset, instances
+from stages.detect.detection import Detection, Predictor
+from stages.detect.metrics import score_detections
+from stages.detect.transforms import Target
+from stages.errors import MtrackError
+from stages.progress import track
+
+
+def warmup_cosine(optimizer: torch.optim.Optimizer, warmup: int, total: int, floor: float = 0.02):
+    """Linear warm-up for ``warmup`` steps, then cosine decay to ``floor`` x the base rate at ``total``."""
+
+    def factor(step: int) -> float:
+        if step < warmup:
+            return (step + 1) / warmup
+        frac = min(1.0, (step - warmup) / max(1, total - warmup))
+        return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * frac))
+
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+
+
+def train_one_epoch(
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    batches: Iterable[tuple[list[Tensor], list[Target]]],
+    device: torch.device,
+    scheduler: torch.optim.lr_scheduler.LRScheduler | None = None,
+    grad_clip: float = 10.0,
+    on_step: Callable[[dict[str, float]], bool] | None = None,
+) -> dict[str, float]:
+    """One pass over ``batches``; returns the mean of each loss term.
+
+    ``on_step(losses)`` runs after every optimizer step; returning True stops the epoch early
+    (the caller uses it for checkpoints, step budgets and time limits).
+    """
+    model.train()
+    sums: dict[str, float] = {}
+    n = 0
+    for images, targets in batches:
+        images = [im.to(device) for im in images]
+        targets = [{k: v.to(device) for k, v in t.items()} for t in targets]
+        loss_dict = model(images, targets)
+        loss = sum(loss_dict.values())
+        if not torch.isfinite(loss):
+            raise MtrackError(f"training diverged: loss is {loss.item()} ({ {k: v.item() for k, v in loss_dict.items()} })")
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+        optimizer.step()
+        if scheduler is not None:
+            scheduler.step()
+        values = {k: float(v.detach()) for k, v in loss_dict.items()}
+        values["loss"] = float(loss.detach())
+        for k, v in values.items():
+            sums[k] = sums.get(k, 0.0) + v
+        n += 1
+        if on_step is not None and on_step(values):
+            break
+    return {k: v / max(n, 1) for k, v in sums.items()}
+
+
+def predict_source(
+    predictor: Predictor, dataset: DetectionDataset, batch_size: int = 4, description: str = "detecting"
+) -> tuple[list[list[Detection]], float]:
+    """Detections for every frame of ``dataset.source`` and the frames per second it took."""
+    source = dataset.source
+    out: list[list[Detection]] = []
+    t0 = time.perf_counter()
+    starts = range(0, len(source), batch_size)
+    for s in track(starts, description, total=len(starts)):
+        frames = [source[i].rgb for i in range(s, min(s + batch_size, len(source)))]
+        out += predictor.predict(frames)
+    dt = time.perf_counter() - t0
+    return out, (len(source) / dt if dt > 0 else float("inf"))
+
+
+def evaluate(
+    predictor: Predictor,
+    dataset: DetectionDataset,
+    batch_size: int = 4,
+    predictions: Sequence[Sequence[Detection]] | None = None,
+) -> dict[str, Any]:
+    """COCO box/mask AP and reachability scores of ``predictor`` on ``dataset`` (or of given ``predictions``)."""
+    fps = None
+    if predictions is None:
+        predictions, fps = predict_source(predictor, dataset, batch_size, "evaluating")
+    truths = [
+        [i for i in instances(dataset.source[k], dataset.min_pixels) if i.label in dataset.class_index]
+        for k in range(len(dataset.source))
+    ]
+    scores = score_detections(truths, predictions, dataset.classes)
+    if fps is not None:
+        scores["frames_per_s"] = fps
+    return scores

@@ -1,0 +1,173 @@
+"""Detection scores: COCO box and mask AP (pycocotools) and reachability accuracy / F1 per class.
+
+Reachability is scored on the detections that found an object: each ground-truth object is
+matched greedily (highest score first, same class, mask IoU >= 0.5) to at most one detection,
+and the detection's reachable probability (>= 0.5 means reachable) is compared with the truth.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from pycocotools import mask as mask_utils
+from pycocotools.coco import COCO
+from pycocotools.cocoeval import COCOeval
+
+from stages.detect.data import Instance
+from stages.detect.detection import Detection
+
+MATCH_IOU = 0.5
+
+
+def encode_mask(mask: np.ndarray) -> dict[str, Any]:
+    """(H,W) bool -> COCO compressed RLE {"size": [H, W], "counts": str}."""
+    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
+    return {"size": [int(rle["size"][0]), int(rle["size"][1])], "counts": rle["counts"].decode("ascii")}
+
+
+def decode_mask(rle: dict[str, Any]) -> np.ndarray:
+    """COCO compressed RLE (counts as str or bytes) -> (H,W) bool."""
+    counts = rle["counts"]
+    r = {"size": list(rle["size"]), "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
+    return mask_utils.decode(r).astype(bool)
+
+
+def _coco_eval(gt: dict, dets: list[dict], iou_type: str, n_classes: int) -> tuple[float, float, dict[int, tuple]]:
+    """(AP@0.5, mAP@0.5:0.95, {class id: (AP50, mAP)}) for one IoU type; classes without truth omitted."""
+    if not dets or not gt["annotations"]:
+        return 0.0, 0.0, {c: (0.0, 0.0) for c in {a["category_id"] for a in gt["annotations"]}}
+    with contextlib.redirect_stdout(io.StringIO()):  # pycocotools prints its progress
+        coco_gt = COCO()
+        coco_gt.dataset = gt
+        coco_gt.createIndex()
+        coco_dt = coco_gt.loadRes(dets)
+        ev = COCOeval(coco_gt, coco_dt, iou_type)
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    precision = ev.eval["precision"]  # (T iou thresholds, R recalls, K classes, A areas, M maxDets)
+    per_class = {}
+    for k, cat in enumerate(ev.params.catIds):
+        p = precision[:, :, k, 0, -1]
+        if (p[0] > -1).any():
+            per_t = [float(row[row > -1].mean()) if (row > -1).any() else 0.0 for row in p]
+            per_class[cat] = (per_t[0], float(np.mean(per_t)))
+    return float(ev.stats[1]), float(ev.stats[0]), per_class
+
+
+def _mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    inter = np.logical_and(a, b).sum()
+    union = np.logical_or(a, b).sum()
+    return float(inter / union) if union else 0.0
+
+
+def match_reachability(truth: Sequence[Instance], dets: Sequence[Detection]) -> list[tuple[str, bool, float]]:
+    """(class, true reachable, predicted probability) for each matched truth/detection pair."""
+    used: set[int] = set()
+    pairs = []
+    for d in sorted(dets, key=lambda d: -d.score):
+        best, best_iou = -1, MATCH_IOU
+        for j, t in enumerate(truth):
+            if j in used or t.label != d.label:
+                continue
+            iou = _mask_iou(t.mask, d.mask)
+            if iou >= best_iou:
+                best, best_iou = j, iou
+        if best >= 0:
+            used.add(best)
+            pairs.append((d.label, truth[best].reachable, float(d.reachable)))
+    return pairs
+
+
+def _binary_scores(truth: list[bool], pred: list[bool]) -> dict[str, float]:
+    t = np.asarray(truth, dtype=bool)
+    p = np.asarray(pred, dtype=bool)
+    if len(t) == 0:
+        return {"n": 0, "accuracy": float("nan"), "f1": float("nan"), "precision": float("nan"), "recall": float("nan")}
+    tp = int((t & p).sum())
+    fp = int((~t & p).sum())
+    fn = int((t & ~p).sum())
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return {"n": len(t), "accuracy": float((t == p).mean()), "f1": f1, "precision": prec, "recall": rec}
+
+
+def score_detections(
+    truths: Sequence[Sequence[Instance]], predictions: Sequence[Sequence[Detection]], classes: Sequence[str]
+) -> dict[str, Any]:
+    """Box/mask AP@0.5 and mAP@0.5:0.95, reachability accuracy/F1, overall and per class.
+
+    ``truths[i]`` and ``predictions[i]`` belong to the same frame; ``classes[0]`` is background.
+    """
+    if len(truths) != len(predictions):
+        raise ValueError(f"{len(truths)} frames of truth but {len(predictions)} of predictions")
+    cat = {c: i for i, c in enumerate(classes) if i > 0}
+    gt: dict[str, Any] = {
+        "images": [],
+        "annotations": [],
+        "categories": [{"id": i, "name": c} for c, i in cat.items()],
+    }
+    box_dets: list[dict] = []
+    mask_dets: list[dict] = []
+    pairs: list[tuple[str, bool, float]] = []
+    for img_id, (truth, preds) in enumerate(zip(truths, predictions, strict=True)):
+        h, w = truth[0].mask.shape if truth else (preds[0].mask.shape if preds else (1, 1))
+        gt["images"].append({"id": img_id, "height": int(h), "width": int(w)})
+        for t in truth:
+            if t.label not in cat:
+                continue
+            x0, y0, x1, y1 = t.box
+            gt["annotations"].append(
+                {
+                    "id": len(gt["annotations"]) + 1,
+                    "image_id": img_id,
+                    "category_id": cat[t.label],
+                    "bbox": [x0, y0, x1 - x0, y1 - y0],
+                    "area": float(t.mask.sum()),
+                    "segmentation": encode_mask(t.mask),
+                    "iscrowd": 0,
+                }
+            )
+        for d in preds:
+            if d.label not in cat:
+                continue
+            x0, y0, x1, y1 = d.box
+            common = {"image_id": img_id, "category_id": cat[d.label], "score": float(d.score)}
+            box_dets.append({**common, "bbox": [x0, y0, x1 - x0, y1 - y0]})
+            mask_dets.append({**common, "segmentation": encode_mask(d.mask)})
+        pairs += match_reachability(truth, preds)
+    box50, box_map, box_pc = _coco_eval(gt, box_dets, "bbox", len(classes))
+    mask50, mask_map, mask_pc = _coco_eval(gt, mask_dets, "segm", len(classes))
+    reach = _binary_scores([p[1] for p in pairs], [p[2] >= 0.5 for p in pairs])
+    n_truth = {c: 0 for c in cat}
+    for a in gt["annotations"]:
+        n_truth[classes[a["category_id"]]] += 1
+    per_class = {}
+    for c, i in cat.items():
+        if n_truth[c] == 0:
+            continue
+        sel = [p for p in pairs if p[0] == c]
+        per_class[c] = {
+            "n_truth": n_truth[c],
+            "box_ap50": box_pc.get(i, (0.0, 0.0))[0],
+            "box_map": box_pc.get(i, (0.0, 0.0))[1],
+            "mask_ap50": mask_pc.get(i, (0.0, 0.0))[0],
+            "mask_map": mask_pc.get(i, (0.0, 0.0))[1],
+            "reachable": _binary_scores([p[1] for p in sel], [p[2] >= 0.5 for p in sel]),
+        }
+    return {
+        "frames": len(truths),
+        "objects": len(gt["annotations"]),
+        "detections": len(box_dets),
+        "box_ap50": box50,
+        "box_map": box_map,
+        "mask_ap50": mask50,
+        "mask_map": mask_map,
+        "reachable": reach,
+        "per_class": per_class,
+    }

@@ -1,0 +1,332 @@
+"""Mask R-CNN with a fourth RoI head that predicts whether each detected object is within reach.
+
+torchvision's MaskRCNN supplies the RPN and the box and mask heads; :class:`ReachRoIHeads` extends
+its RoIHeads with a reachability branch (paper supplementary S.4): a small MLP on the box head's
+RoI feature plus the box's place and size in the frame (RoIAlign normalises scale away, and
+apparent size is most of what tells near from far), with one logit per class as the mask head
+has one mask per class. Training adds ``loss_reachable`` (binary cross-entropy on positive
+proposals, targets from the matched ground truth), so the total loss is
+classification + box regression + mask + reachability (+ the RPN's two terms).
+
+Backbones are built with weights=None (trained from scratch, no downloads) and trainable
+BatchNorm, since frozen BatchNorm with untrained statistics would be the identity.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torchvision.models import mobilenet_v3_large, resnet18, resnet50
+from torchvision.models.detection import MaskRCNN
+from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.backbone_utils import BackboneWithFPN
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
+from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
+from torchvision.models.detection.roi_heads import RoIHeads
+from torchvision.models.resnet import BasicBlock
+from torchvision.ops import MultiScaleRoIAlign
+from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
+
+BACKBONES = ("small_resnet", "resnet18", "resnet50", "mobilenet_v3")
+
+
+@dataclass
+class MaskRCNNConfig:
+    """Architecture and RoI sampling of the detector; the defaults are the fast CPU model."""
+
+    # "resnet50" is the paper's ResNet-50-FPN; "small_resnet" is a reduced-width ResNet for CPUs.
+    backbone: str = "small_resnet"
+    small_widths: list[int] = field(default_factory=lambda: [24, 48, 96, 160])  # small_resnet stages
+    small_blocks: list[int] = field(default_factory=lambda: [1, 1, 2, 1])  # BasicBlocks per stage
+    fpn_channels: int = 64
+    # Input size: min_size = max_size = the frame size means torchvision never rescales a frame.
+    min_size: int = 300
+    max_size: int = 300
+    anchor_sizes: list[int] = field(default_factory=lambda: [16, 32, 64, 128, 256])  # one per FPN level
+    aspect_ratios: list[float] = field(default_factory=lambda: [0.5, 1.0, 2.0])
+    rpn_pre_nms_top_n_train: int = 600
+    rpn_post_nms_top_n_train: int = 300
+    rpn_pre_nms_top_n_test: int = 300
+    rpn_post_nms_top_n_test: int = 100
+    rpn_batch_size_per_image: int = 128
+    box_batch_size_per_image: int = 128
+    box_detections_per_img: int = 50
+    box_score_thresh: float = 0.05
+    box_nms_thresh: float = 0.5
+    representation_size: int = 256  # box head MLP width (torchvision: 1024)
+    mask_layers: list[int] = field(default_factory=lambda: [64, 64])  # torchvision: 4 x 256
+    mask_dim_reduced: int = 64
+    reach_hidden: int = 128
+    reach_samples_per_image: int = 64  # positive proposals per image for the reachability loss
+    reach_loss_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"backbone is {self.backbone!r}, expected one of {', '.join(BACKBONES)}")
+        if len(self.small_widths) != 4 or len(self.small_blocks) != 4:
+            raise ValueError("small_widths and small_blocks need 4 entries (one per ResNet stage)")
+        if len(self.anchor_sizes) != 5:
+            raise ValueError("anchor_sizes needs 5 entries (4 FPN levels + the max-pool level)")
+
+
+# ---------------------------------------------------------------------------------------------
+# Backbones (small to large)
+
+
+class SmallResNet(nn.Module):
+    """A ResNet-18-style body with configurable widths: stem /4, then four stages at /4 /8 /16 /32."""
+
+    def __init__(self, widths: list[int], blocks: list[int]) -> None:
+        super().__init__()
+        w0 = widths[0]
+        self.stem = nn.Sequential(  # (B,3,H,W) -> (B,w0,H/4,W/4)
+            nn.Conv2d(3, w0, 3, stride=2, padding=1, bias=False),
+            nn.BatchNorm2d(w0),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(w0, w0, 3, stride=2, padding=1, bias=False),
+            nn.BatchNorm2d(w0),
+            nn.ReLU(inplace=True),
+        )
+        in_ch = w0
+        for i, (width, n) in enumerate(zip(widths, blocks, strict=True)):
+            stride = 1 if i == 0 else 2
+            self.add_module(f"layer{i + 1}", self._stage(in_ch, width, n, stride))
+            in_ch = width
+
+    @staticmethod
+    def _stage(in_ch: int, out_ch: int, n: int, stride: int) -> nn.Sequential:
+        down = None
+        if stride != 1 or in_ch != out_ch:
+            down = nn.Sequential(nn.Conv2d(in_ch, out_ch, 1, stride=stride, bias=False), nn.BatchNorm2d(out_ch))
+        layers = [BasicBlock(in_ch, out_ch, stride=stride, downsample=down)]
+        layers += [BasicBlock(out_ch, out_ch) for _ in range(n - 1)]
+        return nn.Sequential(*layers)
+
+    def forward(self, x: Tensor) -> Tensor:  # only used through IntermediateLayerGetter
+        x = self.stem(x)
+        for i in range(1, 5):
+            x = getattr(self, f"layer{i}")(x)
+        return x
+
+
+def _resnet_body(name: str) -> nn.Module:
+    net = {"resnet18": resnet18, "resnet50": resnet50}[name](weights=None, norm_layer=nn.BatchNorm2d)
+    # IntermediateLayerGetter keeps children up to the last returned layer; drop the classifier.
+    return nn.Sequential(
+        OrderedDict(
+            (k, getattr(net, k)) for k in ("conv1", "bn1", "relu", "maxpool", "layer1", "layer2", "layer3", "layer4")
+        )
+    )
+
+
+def _mobilenet_body() -> tuple[nn.Module, dict[str, str]]:
+    feats = mobilenet_v3_large(weights=None).features
+    # Stages ending at strides 4, 8, 16, 32 (the last conv before each downsampling).
+    picks = [i for i, m in enumerate(feats) if getattr(m, "_is_cn", False)]  # blocks that stride
+    ends = [i - 1 for i in picks[1:]] + [len(feats) - 1]
+    return feats, {str(i): str(k) for k, i in enumerate(ends[-4:])}
+
+
+def build_backbone(cfg: MaskRCNNConfig) -> BackboneWithFPN:
+    """The configured body with a 4-level FPN (+ max-pool level): feature maps "0".."3", "pool"."""
+    if cfg.backbone == "small_resnet":
+        body: nn.Module = SmallResNet(cfg.small_widths, cfg.small_blocks)
+        return_layers = {f"layer{i}": str(i - 1) for i in range(1, 5)}
+    elif cfg.backbone in ("resnet18", "resnet50"):
+        body = _resnet_body(cfg.backbone)
+        return_layers = {f"layer{i}": str(i - 1) for i in range(1, 5)}
+    else:
+        body, return_layers = _mobilenet_body()
+    in_channels = _probe_channels(body, return_layers)
+    return BackboneWithFPN(body, return_layers, in_channels, cfg.fpn_channels, extra_blocks=LastLevelMaxPool())
+
+
+def _probe_channels(body: nn.Module, return_layers: dict[str, str]) -> list[int]:
+    """Channel count of each returned layer, found by one tiny forward pass (no table to drift)."""
+    from torchvision.models._utils import IntermediateLayerGetter
+
+    getter = IntermediateLayerGetter(body, return_layers=dict(return_layers))
+    was_training = body.training
+    body.eval()
+    with torch.no_grad():
+        out = getter(torch.zeros(1, 3, 64, 64))
+    body.train(was_training)
+    return [t.shape[1] for t in out.values()]
+
+
+# ---------------------------------------------------------------------------------------------
+# The reachability head
+
+
+def box_geometry(boxes: Tensor, image_size: tuple[int, int]) -> Tensor:
+    """(N,4) xyxy boxes -> (N,6) [x0, y0, x1, y1 (fractions of the frame), log w, log h (fractions)]."""
+    h, w = image_size
+    scale = boxes.new_tensor([w, h, w, h])
+    rel = boxes / scale
+    wh = (rel[:, 2:] - rel[:, :2]).clamp(min=1e-3)
+    return torch.cat([rel, wh.log()], dim=1)
+
+
+class ReachabilityHead(nn.Module):
+    """MLP on [RoI feature, box geometry] -> one reachability logit per class."""
+
+    def __init__(self, in_features: int, hidden: int, num_classes: int) -> None:
+        super().__init__()
+        self.fc1 = nn.Linear(in_features + 6, hidden)
+        self.fc2 = nn.Linear(hidden, num_classes)
+
+    def forward(self, roi_features: Tensor, geometry: Tensor, labels: Tensor) -> Tensor:
+        # roi_features (N,R), geometry (N,6), labels (N,) -> logits (N,)
+        x = F.relu(self.fc1(torch.cat([roi_features, geometry], dim=1)))
+        logits = self.fc2(x)  # (N, num_classes)
+        return logits.gather(1, labels.view(-1, 1)).squeeze(1)
+
+
+class ReachRoIHeads(RoIHeads):
+    """torchvision's box and mask RoI heads plus the reachability head.
+
+    Inference adds ``reachable`` (probability, (N,)) and ``features`` (the box head's RoI
+    feature of each final box, (N, representation_size)) to every result dict. Training adds
+    ``loss_reachable``: positive proposals (IoU >= fg threshold, ground-truth boxes included)
+    are sampled on their own, so the box and mask losses run exactly as in torchvision.
+    """
+
+    def __init__(self, reach_head: ReachabilityHead, reach_samples: int, reach_weight: float, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.reach_head = reach_head
+        self.reach_samples = reach_samples
+        self.reach_weight = reach_weight
+
+    def roi_features(self, features: dict[str, Tensor], boxes: list[Tensor], image_shapes) -> Tensor:
+        """Box head features of given boxes: (sum N_i, representation_size)."""
+        return self.box_head(self.box_roi_pool(features, boxes, image_shapes))
+
+    def _geometry(self, boxes: list[Tensor], image_shapes) -> Tensor:
+        return torch.cat([box_geometry(b, s) for b, s in zip(boxes, image_shapes, strict=True)])
+
+    def forward(self, features, proposals, image_shapes, targets=None):
+        if self.training and targets is not None:
+            for t in targets:
+                if "reachable" not in t:
+                    raise ValueError("every training target needs a 'reachable' tensor (one 0/1 per box)")
+        # Sample the reachability proposals before the parent mutates nothing of ours.
+        reach_batch = self._reach_samples(proposals, targets) if self.training else None
+        result, losses = super().forward(features, proposals, image_shapes, targets)
+        if self.training:
+            boxes, labels, target = reach_batch
+            n = sum(len(b) for b in boxes)
+            if n == 0:
+                losses["loss_reachable"] = sum(p.sum() for p in self.reach_head.parameters()) * 0.0
+                return result, losses
+            feats = self.roi_features(features, boxes, image_shapes)
+            logits = self.reach_head(feats, self._geometry(boxes, image_shapes), torch.cat(labels))
+            loss = F.binary_cross_entropy_with_logits(logits, torch.cat(target))
+            losses["loss_reachable"] = loss * self.reach_weight
+            return result, losses
+        boxes = [r["boxes"] for r in result]
+        if sum(len(b) for b in boxes) == 0:
+            for r in result:
+                r["reachable"] = r["boxes"].new_zeros((0,))
+                r["features"] = r["boxes"].new_zeros((0, self.reach_head.fc1.in_features - 6))
+            return result, losses
+        feats = self.roi_features(features, boxes, image_shapes)
+        probs = torch.sigmoid(
+            self.reach_head(feats, self._geometry(boxes, image_shapes), torch.cat([r["labels"] for r in result]))
+        )
+        counts = [len(b) for b in boxes]
+        for r, p, f in zip(result, probs.split(counts), feats.split(counts), strict=True):
+            r["reachable"] = p
+            r["features"] = f
+        return result, losses
+
+    def _reach_samples(self, proposals: list[Tensor], targets) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
+        """Positive proposals per image with their matched labels and reachability targets."""
+        gt_boxes = [t["boxes"].to(proposals[0].dtype) for t in targets]
+        props = self.add_gt_proposals([p.detach() for p in proposals], gt_boxes)
+        matched, labels = self.assign_targets_to_proposals(props, gt_boxes, [t["labels"] for t in targets])
+        out_boxes, out_labels, out_target = [], [], []
+        for p, m, lab, t in zip(props, matched, labels, targets, strict=True):
+            pos = torch.where(lab > 0)[0]
+            if len(pos) > self.reach_samples:
+                pos = pos[torch.randperm(len(pos), device=pos.device)[: self.reach_samples]]
+            out_boxes.append(p[pos])
+            out_labels.append(lab[pos])
+            out_target.append(t["reachable"][m[pos]].to(p.dtype))
+        return out_boxes, out_labels, out_target
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole detector
+
+
+class ReachMaskRCNN(MaskRCNN):
+    """MaskRCNN whose RoI heads are :class:`ReachRoIHeads`; built from a :class:`MaskRCNNConfig`."""
+
+    def __init__(self, cfg: MaskRCNNConfig, num_classes: int) -> None:
+        backbone = build_backbone(cfg)
+        ch = backbone.out_channels
+        anchors = AnchorGenerator(
+            sizes=tuple((s,) for s in cfg.anchor_sizes),
+            aspect_ratios=(tuple(cfg.aspect_ratios),) * len(cfg.anchor_sizes),
+        )
+        box_pool = MultiScaleRoIAlign(featmap_names=["0", "1", "2", "3"], output_size=7, sampling_ratio=2)
+        mask_pool = MultiScaleRoIAlign(featmap_names=["0", "1", "2", "3"], output_size=14, sampling_ratio=2)
+        box_head = TwoMLPHead(ch * 7 * 7, cfg.representation_size)  # (N,ch,7,7) -> (N,R)
+        box_predictor = FastRCNNPredictor(cfg.representation_size, num_classes)
+        mask_head = MaskRCNNHeads(ch, list(cfg.mask_layers), 1)  # (N,ch,14,14) -> (N,L,14,14)
+        mask_predictor = MaskRCNNPredictor(cfg.mask_layers[-1], cfg.mask_dim_reduced, num_classes)  # -> (N,C,28,28)
+        super().__init__(
+            backbone,
+            num_classes=None,
+            min_size=cfg.min_size,
+            max_size=cfg.max_size,
+            rpn_anchor_generator=anchors,
+            rpn_pre_nms_top_n_train=cfg.rpn_pre_nms_top_n_train,
+            rpn_pre_nms_top_n_test=cfg.rpn_pre_nms_top_n_test,
+            rpn_post_nms_top_n_train=cfg.rpn_post_nms_top_n_train,
+            rpn_post_nms_top_n_test=cfg.rpn_post_nms_top_n_test,
+            rpn_batch_size_per_image=cfg.rpn_batch_size_per_image,
+            box_roi_pool=box_pool,
+            box_head=box_head,
+            box_predictor=box_predictor,
+            box_score_thresh=cfg.box_score_thresh,
+            box_nms_thresh=cfg.box_nms_thresh,
+            box_detections_per_img=cfg.box_detections_per_img,
+            box_batch_size_per_image=cfg.box_batch_size_per_image,
+            mask_roi_pool=mask_pool,
+            mask_head=mask_head,
+            mask_predictor=mask_predictor,
+        )
+        base = self.roi_heads
+        self.roi_heads = ReachRoIHeads(
+            ReachabilityHead(cfg.representation_size, cfg.reach_hidden, num_classes),
+            cfg.reach_samples_per_image,
+            cfg.reach_loss_weight,
+            box_roi_pool=base.box_roi_pool,
+            box_head=base.box_head,
+            box_predictor=base.box_predictor,
+            fg_iou_thresh=base.proposal_matcher.high_threshold,
+            bg_iou_thresh=base.proposal_matcher.low_threshold,
+            batch_size_per_image=base.fg_bg_sampler.batch_size_per_image,
+            positive_fraction=base.fg_bg_sampler.positive_fraction,
+            bbox_reg_weights=base.box_coder.weights,
+            score_thresh=base.score_thresh,
+            nms_thresh=base.nms_thresh,
+            detections_per_img=base.detections_per_img,
+            mask_roi_pool=base.mask_roi_pool,
+            mask_head=base.mask_head,
+            mask_predictor=base.mask_predictor,
+        )
+        self.config = cfg
+        self.num_classes = num_classes
+
+
+def build_model(cfg: MaskRCNNConfig, num_classes: int) -> ReachMaskRCNN:
+    """The detector for ``num_classes`` classes (background included, index 0)."""
+    if num_classes < 2:
+        raise ValueError(f"num_classes is {num_classes}: need background plus at least one object type")
+    return ReachMaskRCNN(cfg, num_classes)
