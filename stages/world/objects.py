@@ -37,6 +37,7 @@ class TypeInfo:
     anchor: str = BOTTOM  # where the id's / pose's y sits on the box
     contained: bool = False  # receptacle that holds things inside (a container), not on top
     slices: int = 0  # pieces a SliceObject makes (TypeSliced_0 .. TypeSliced_{n-1})
+    starts_open: bool = False  # AI2-THOR's default state (laptops and boxes start open)
 
     @property
     def sliced_type(self) -> str:
@@ -45,12 +46,13 @@ class TypeInfo:
 
 def _t(name: str, ext: tuple[float, float, float], flags: str = "", anchor: str = BOTTOM, slices: int = 0) -> TypeInfo:
     """Build a row from a flag string: P pickupable, R receptacle, O openable, T toggleable,
-    S sliceable, H heat, C cool, W clean (water basin), X static, D dirtyable, I contains inside."""
+    S sliceable, H heat, C cool, W clean (water basin), X static, D dirtyable, I contains inside,
+    B begins open."""
     return TypeInfo(
         name=name, extent=ext, pickupable="P" in flags, receptacle="R" in flags, openable="O" in flags,
         toggleable="T" in flags, sliceable="S" in flags, heat_source="H" in flags, cool_source="C" in flags,
         clean_source="W" in flags, static="X" in flags, dirtyable="D" in flags, anchor=anchor,
-        contained="I" in flags, slices=slices,
+        contained="I" in flags, slices=slices, starts_open="B" in flags,
     )
 
 
@@ -64,7 +66,7 @@ _ROWS = [
     _t("Book", (0.20, 0.04, 0.26), "PO"),
     _t("Boots", (0.20, 0.30, 0.30), "P"),
     _t("Bowl", (0.17, 0.07, 0.17), "PRD"),
-    _t("Box", (0.40, 0.30, 0.40), "PRO"),
+    _t("Box", (0.40, 0.30, 0.40), "PROB"),
     _t("Bread", (0.14, 0.14, 0.30), "PS", CENTER, slices=10),
     _t("BreadSliced", (0.12, 0.12, 0.03), "P", CENTER),
     _t("ButterKnife", (0.20, 0.02, 0.03), "P"),
@@ -84,7 +86,7 @@ _ROWS = [
     _t("KeyChain", (0.07, 0.02, 0.07), "P"),
     _t("Knife", (0.30, 0.02, 0.04), "P"),
     _t("Ladle", (0.30, 0.06, 0.08), "P"),
-    _t("Laptop", (0.35, 0.25, 0.25), "POT"),
+    _t("Laptop", (0.35, 0.25, 0.25), "POTB"),
     _t("Lettuce", (0.17, 0.16, 0.17), "PS", CENTER, slices=7),
     _t("LettuceSliced", (0.15, 0.14, 0.03), "P", CENTER),
     _t("Mug", (0.10, 0.11, 0.10), "PRD"),
@@ -138,7 +140,7 @@ _ROWS = [
     _t("GarbageCan", (0.35, 0.40, 0.35), "RXI"),
     _t("HandTowelHolder", (0.30, 0.15, 0.10), "RX", CENTER),
     _t("LaundryHamper", (0.50, 0.60, 0.50), "RXI"),
-    _t("Microwave", (0.55, 0.32, 0.42), "ROTXHI", CENTER),
+    _t("Microwave", (0.55, 0.32, 0.42), "ROTXHI"),
     _t("Ottoman", (0.70, 0.45, 0.70), "RX"),
     _t("Safe", (0.45, 0.45, 0.45), "ROXI"),
     _t("Shelf", (0.80, 0.04, 0.35), "RX", CENTER),
@@ -149,7 +151,7 @@ _ROWS = [
     _t("StoveBurner", (0.25, 0.03, 0.25), "RX", TOP),
     _t("TVStand", (1.50, 0.55, 0.50), "RX"),
     _t("Toaster", (0.25, 0.22, 0.18), "RTX"),
-    _t("Toilet", (0.45, 0.75, 0.70), "ROX"),
+    _t("Toilet", (0.45, 0.75, 0.70), "RX"),  # its lid never blocks a PutObject in ALFRED
     _t("ToiletPaperHanger", (0.15, 0.12, 0.12), "RX", CENTER),
     _t("TowelHolder", (0.50, 0.10, 0.10), "RX", CENTER),
     # --- furniture and fixtures: not receptacles ---------------------------------------------

@@ -228,9 +228,32 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
                 if root not in objs:
                     objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
     problems += [str(w.message) for w in caught if issubclass(w.category, UnknownTypeWarning)]
+    _cut_sinks_out_of_counters(objs)
     for i, oid in enumerate(sorted(objs)):
         objs[oid].appearance = i
     return objs, tuple(problems)
+
+
+def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:
+    """A counter is one box, but AI2-THOR's counters have a hole for the sink; keep the largest
+    part of the counter that does not cover a sink, so the sink and its contents can be seen."""
+    sinks = [o for o in objs.values() if o.object_type in ("Sink", "SinkBasin")]
+    for c in objs.values():
+        if c.object_type != "CounterTop":
+            continue
+        for s in sinks:
+            lo, hi = c.lo.copy(), c.hi.copy()
+            slo, shi = s.lo, s.hi
+            if slo[0] >= hi[0] or shi[0] <= lo[0] or slo[2] >= hi[2] or shi[2] <= lo[2]:
+                continue
+            # Candidate boxes: the counter left / right of the sink along x, or before / behind along z.
+            cands = [(lo[0], slo[0], lo[2], hi[2]), (shi[0], hi[0], lo[2], hi[2]),
+                     (lo[0], hi[0], lo[2], slo[2]), (lo[0], hi[0], shi[2], hi[2])]
+            best = max(cands, key=lambda b: max(b[1] - b[0], 0) * max(b[3] - b[2], 0))
+            if (best[1] - best[0]) < 0.1 or (best[3] - best[2]) < 0.1:
+                continue
+            c.center = np.array([(best[0] + best[1]) / 2, c.center[1], (best[2] + best[3]) / 2])
+            c.size = np.array([best[1] - best[0], c.size[1], best[3] - best[2]])
 
 
 def _resolve_root(alfred_root: str | os.PathLike | None, traj: Trajectory) -> tuple[Path, Path]:
@@ -303,7 +326,9 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                                    static=info.static, appearance=len(objects))
         scene_warnings.append(f"{traj.path}: objectId '{oid}' is in no object pose or layout; placed at its id position")
 
-    # States: toggles by type, dirty_and_empty, then containment.
+    # States: AI2-THOR's defaults, toggles by type, dirty_and_empty, then containment.
+    for o in objects.values():
+        o.is_open = type_info(o.object_type, warn=False).starts_open
     for tog in traj.scene.object_toggles:
         t = tog.get("objectType")
         for o in objects.values():
@@ -360,7 +385,9 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
             pad = 0.06
             if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
                 continue
-            if info is not None and info.contained and lo[1] - 0.05 <= c[1] <= hi[1] + 0.02:
+            if info is not None and info.contained:
+                if not lo[1] - 0.05 <= c[1] <= hi[1] + 0.02:
+                    continue
                 score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins
             else:
                 gap = bottom - hi[1]
@@ -371,3 +398,9 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
                 best = (score, r)
         if best is not None:
             o.parent = best[1].object_id
+            r = best[1]
+            info = TYPES.get(r.object_type)
+            if not (info is not None and info.contained) and o.lo[1] < r.hi[1]:
+                # Rest it on the surface: pose heights are a few cm off our box tops, and an object
+                # sunk into its support would be hidden by it.
+                o.center = o.center + np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])

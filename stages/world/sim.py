@@ -27,6 +27,10 @@ INTERACT_ACTIONS = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "T
 ACTIONS = NAV_ACTIONS + INTERACT_ACTIONS + ("Stop",)
 
 VISIBILITY_DISTANCE = 1.5
+# AI2-THOR measures the 1.5 m from the agent's capsule (its vertical axis from 0.2 m above its
+# feet to 1.5 m above its head: Physics.OverlapCapsule in the visibility check), not from the
+# camera, so the reach of an object is essentially its horizontal distance from the agent.
+CAPSULE_BELOW, CAPSULE_ABOVE = 0.7, 0.7 + VISIBILITY_DISTANCE
 HORIZON_MIN, HORIZON_MAX = -30, 60
 MAX_STEPS = 1000
 MAX_FAILS = 10
@@ -89,6 +93,7 @@ class Simulator:
         self.held: str | None = None
         self.state = EpisodeState()
         self._frame: Frame | None = None
+        self._reach: np.ndarray | None = None
 
     @property
     def width(self) -> int:
@@ -119,16 +124,28 @@ class Simulator:
         """The current view (cached until the next action changes something)."""
         if self._frame is None:
             self._frame = self.renderer.render(self.scene, self.pose)
+            self._reach = None
         return self._frame
+
+    def reach_distances(self) -> np.ndarray:
+        """(n,) AI2-THOR's visibility distance of each object in the current frame (see CAPSULE_*)."""
+        f = self.render()
+        if self._reach is None:
+            objs = [self.scene.objects[oid] for oid in f.object_ids]
+            lo = np.array([o.lo for o in objs], dtype=np.float64).reshape(-1, 3)
+            hi = np.array([o.hi for o in objs], dtype=np.float64).reshape(-1, 3)
+            self._reach = capsule_distance(self.pose, lo, hi)
+        return self._reach
 
     def camera(self) -> np.ndarray:
         return self.renderer.camera(self.pose)
 
     def visible_objects(self) -> list[VisibleObject]:
         f = self.render()
+        d = self.reach_distances()
         return [
-            VisibleObject(oid, self.scene.objects[oid].object_type, int(f.pixels[i]), float(f.distances[i]),
-                          bool(f.distances[i] <= self.visibility_distance), tuple(int(v) for v in f.boxes[i]))
+            VisibleObject(oid, self.scene.objects[oid].object_type, int(f.pixels[i]), float(d[i]),
+                          bool(d[i] <= self.visibility_distance), tuple(int(v) for v in f.boxes[i]))
             for i, oid in enumerate(f.object_ids)
         ]
 
@@ -137,10 +154,9 @@ class Simulator:
         return self.render().mask(object_id)
 
     def distance(self, object_id: str) -> float:
+        """AI2-THOR's visibility distance of any object, visible or not."""
         o = self.scene.objects[object_id]
-        p = self.camera()
-        gap = np.maximum(np.maximum(o.lo - p, p - o.hi), 0.0)
-        return float(np.sqrt((gap * gap).sum()))
+        return float(capsule_distance(self.pose, o.lo[None], o.hi[None])[0])
 
     def resolve_mask(self, mask: np.ndarray) -> str | None:
         """The instance with the highest IoU with ``mask`` (ALFRED's va_interact; no threshold)."""
@@ -201,6 +217,7 @@ class Simulator:
                 return f"horizon {h} is outside [{HORIZON_MIN}, {HORIZON_MAX}]"
             p.horizon = h
         self._frame = None
+        self._reach = None
         return ""
 
     def _target(self, action: str, mask: np.ndarray | None, object_id: str | None,
@@ -224,8 +241,9 @@ class Simulator:
         i = f.index(oid)
         if i is None:
             return oid, f"'{oid}' is not visible"
-        if float(f.distances[i]) > self.visibility_distance:
-            return oid, f"'{oid}' is {float(f.distances[i]):.2f} m away (more than {self.visibility_distance} m)"
+        d = float(self.reach_distances()[i])
+        if d > self.visibility_distance:
+            return oid, f"'{oid}' is {d:.2f} m away (more than {self.visibility_distance} m)"
         return oid, ""
 
     def _interact(self, action: str, oid: str) -> str:
@@ -234,6 +252,7 @@ class Simulator:
         err = handler(o)
         if not err:
             self._frame = None
+            self._reach = None
         return err
 
     def _PickupObject(self, o: WorldObject) -> str:
@@ -379,6 +398,14 @@ class Simulator:
     # --- for goals -----------------------------------------------------------------------
     def is_visible(self, object_id: str) -> bool:
         """AI2-THOR's ``visible``: has pixels in the current frame and is within 1.5 m."""
-        f = self.render()
-        i = f.index(object_id)
-        return i is not None and float(f.distances[i]) <= self.visibility_distance
+        i = self.render().index(object_id)
+        return i is not None and float(self.reach_distances()[i]) <= self.visibility_distance
+
+
+def capsule_distance(pose: AgentPose, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(B,) distance from the agent's visibility capsule axis to each box (0 when they touch)."""
+    p = np.array([pose.x, 0.0, pose.z])
+    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+    y0, y1 = pose.y - CAPSULE_BELOW, pose.y + CAPSULE_ABOVE
+    gap[:, 1] = np.maximum(np.maximum(lo[:, 1] - y1, y0 - hi[:, 1]), 0.0)
+    return np.sqrt((gap * gap).sum(axis=1))
