@@ -1,0 +1,246 @@
+"""The generator's entry point: floor plans, tasks, language, ALFRED files, and replay checks.
+
+``generate(params, out_dir)`` writes an ALFRED root (json_2.1.0/<split>/<task>/<trial>/
+traj_data.json, layouts/FloorPlanN-{layout.npy,objects.json,openable.json}, splits/oct21.json).
+Every random choice comes from a generator seeded by (seed, split, task index, attempt), so the
+same seed gives the same bytes. With ``validate="world"`` each task is replayed in the world's
+Simulator and a failing task is replaced by a fresh draw.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import random
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stages.artifacts import atomic_path
+from stages.errors import MtrackError
+from stages.progress import track
+from stages.world.procgen import vocab as V
+from stages.world.procgen.geometry import AGENT_Y
+from stages.world.procgen.language import annotate
+from stages.world.procgen.params import GenerateParams
+from stages.world.procgen.rooms import FloorPlan, generate_floor_plan
+from stages.world.procgen.tasks import PlanError, PlannedTask, TaskSpec, plan_task, sample_spec
+
+SPLITS = ("train", "valid_seen", "valid_unseen")
+# ALFRED's train mix of task types (share of trajectories), used as sampling weights.
+TYPE_WEIGHTS = {
+    "pick_and_place_simple": 0.16, "pick_two_obj_and_place": 0.13, "look_at_obj_in_light": 0.10,
+    "pick_clean_then_place_in_recep": 0.15, "pick_heat_then_place_in_recep": 0.15,
+    "pick_cool_then_place_in_recep": 0.16, "pick_and_place_with_movable_recep": 0.15,
+}
+ROOMS_FOR = {
+    "pick_heat_then_place_in_recep": (V.KITCHEN,), "pick_cool_then_place_in_recep": (V.KITCHEN,),
+    "pick_clean_then_place_in_recep": (V.KITCHEN, V.BATHROOM),
+    "look_at_obj_in_light": (V.LIVING, V.BEDROOM),
+    "pick_and_place_with_movable_recep": (V.KITCHEN, V.LIVING, V.BEDROOM),
+}
+SLICE_TYPES = {"pick_and_place_simple", "pick_two_obj_and_place", "pick_clean_then_place_in_recep",
+               "pick_heat_then_place_in_recep", "pick_cool_then_place_in_recep", "pick_and_place_with_movable_recep"}
+
+
+@dataclass
+class GeneratedInfo:
+    """What was written: counts per split, floor plans per split, and replay figures."""
+
+    out_dir: Path
+    counts: dict[str, int]
+    floor_plans: dict[str, list[str]]
+    replayed: dict[str, int] = field(default_factory=dict)
+    replay_success: dict[str, int] = field(default_factory=dict)
+    replaced: int = 0
+    validate: str = "world"
+
+
+def _dumps(doc: object) -> bytes:
+    return json.dumps(doc, sort_keys=True, separators=(",", ":")).encode()
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def floor_plans(params: GenerateParams) -> dict[str, list[FloorPlan]]:
+    """Train (also valid_seen) and unseen floor plans of every room kind."""
+    seen, unseen = [], []
+    for kind in V.ROOM_KINDS:
+        for i in range(1, params.train_floor_plans + 1):
+            seen.append(generate_floor_plan(kind, i, params.seed))
+        for i in range(params.train_floor_plans + 1, params.train_floor_plans + params.unseen_floor_plans + 1):
+            unseen.append(generate_floor_plan(kind, i, params.seed))
+    return {"train": seen, "valid_seen": seen, "valid_unseen": unseen}
+
+
+def _trial_name(rng: random.Random) -> str:
+    day = rng.randint(1, 28)
+    return (f"trial_T201909{day:02d}_{rng.randint(0, 23):02d}{rng.randint(0, 59):02d}{rng.randint(0, 59):02d}"
+            f"_{rng.randint(0, 999999):06d}")
+
+
+def draw_task(params: GenerateParams, split: str, index: int, attempt: int, fps: list[FloorPlan],
+              taken: set[str]) -> tuple[PlannedTask, FloorPlan, str, dict] | None:
+    """One task of ``split`` (None when this attempt's draw cannot be planned)."""
+    rng = random.Random(f"task:{params.seed}:{split}:{index}:{attempt}")
+    types = list(TYPE_WEIGHTS)
+    task_type = rng.choices(types, weights=[TYPE_WEIGHTS[t] for t in types])[0]
+    kinds = ROOMS_FOR.get(task_type, V.ROOM_KINDS)
+    cands = [fp for fp in fps if fp.kind in kinds]
+    fp = rng.choice(cands)
+    sliced = task_type in SLICE_TYPES and fp.kind == V.KITCHEN and rng.random() < params.sliced_fraction * 2
+    try:
+        spec = sample_spec(fp, task_type, rng, sliced)
+        task = plan_task(fp, spec, rng, params.objects_per_task)
+    except PlanError:
+        return None
+    task_dir = spec.dir_name(fp.scene_num)
+    trial = _trial_name(rng)
+    key = f"{task_dir}/{trial}"
+    if key in taken:
+        return None
+    doc = trajectory_doc(task, fp, trial, rng, params.annotations)
+    return task, fp, key, doc
+
+
+def trajectory_doc(task: PlannedTask, fp: FloorPlan, trial: str, rng: random.Random, n_ann: int) -> dict:
+    """The traj_data.json document of a planned task, field by field as ALFRED's."""
+    s: TaskSpec = task.spec
+    poses = [{"objectName": m.name, "position": {"x": m.pos[0], "y": m.pos[1], "z": m.pos[2]},
+              "rotation": {"x": 0.0, "y": m.rot_y, "z": 0.0}} for m in task.objects]
+    return {
+        "pddl_params": {"mrecep_target": s.mrecep_target, "object_sliced": s.object_sliced,
+                        "object_target": s.object_target, "parent_target": s.parent_target,
+                        "toggle_target": s.toggle_target},
+        "plan": {"high_pddl": task.plan.high, "low_actions": task.plan.low},
+        "scene": {"dirty_and_empty": False, "floor_plan": fp.name,
+                  "init_action": {"action": "TeleportFull", "horizon": task.start.horizon, "rotateOnTeleport": True,
+                                  "rotation": task.start.rotation, "x": task.start.x, "y": AGENT_Y,
+                                  "z": task.start.z},
+                  "object_poses": poses, "object_toggles": task.toggles,
+                  "random_seed": rng.getrandbits(31), "scene_num": fp.scene_num},
+        "task_id": trial,
+        "task_type": s.task_type,
+        "turk_annotations": {"anns": annotate(task, rng, n_ann)},
+    }
+
+
+def write_layouts(out_dir: Path, fps: list[FloorPlan], movable_types: dict[str, set[str]]) -> None:
+    lay = out_dir / "layouts"
+    for fp in fps:
+        buf = io.BytesIO()
+        np.save(buf, fp.layout_array())
+        _write_bytes(lay / f"{fp.name}-layout.npy", buf.getvalue())
+        _write_bytes(lay / f"{fp.name}-objects.json", _dumps(fp.objects_json(movable_types.get(fp.name, set()))))
+        _write_bytes(lay / f"{fp.name}-openable.json", _dumps(fp.openable_json()))
+
+
+def _replay(out_dir: Path, split: str, key: str) -> tuple[bool, str]:
+    from stages.alfred.reader import load_trajectory
+    from stages.world import replay_trajectory
+
+    traj = load_trajectory(out_dir / "json_2.1.0" / split / key / "traj_data.json", split, key)
+    r = replay_trajectory(traj, out_dir)
+    return r.success, r.reason
+
+
+def _clear_world_caches() -> None:
+    from stages.world import reconstruct
+
+    reconstruct.floor_plan_index.cache_clear()
+    reconstruct._static_objects.cache_clear()
+
+
+def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
+    """Write a generated ALFRED root into ``out_dir`` (replacing a previous one there)."""
+    out_dir = Path(out_dir)
+    if params.validate not in ("world", "geometry"):
+        raise MtrackError(f"params.yaml: field 'generate.validate' must be 'world' or 'geometry', got '{params.validate}'")
+    for d in ("json_2.1.0", "layouts", "splits"):
+        if (out_dir / d).exists():
+            shutil.rmtree(out_dir / d)
+    fps_by_split = floor_plans(params)
+    counts = {"train": params.n_train, "valid_seen": params.n_valid, "valid_unseen": params.n_valid}
+    # per split: index -> (key, doc, fp)
+    chosen: dict[str, dict[int, tuple[str, dict, FloorPlan]]] = {s: {} for s in SPLITS}
+    attempts: dict[tuple[str, int], int] = {}
+    taken: set[str] = set()
+    seen_dirs: set[str] = set()
+
+    def fill(split: str, index: int) -> None:
+        while True:
+            a = attempts.get((split, index), 0)
+            attempts[(split, index)] = a + 1
+            if a > 200:
+                raise MtrackError(f"could not generate task {index} of {split} (seed {params.seed})")
+            got = draw_task(params, split, index, a, fps_by_split[split], taken)
+            if got is None:
+                continue
+            task, fp, key, doc = got
+            task_dir = key.split("/")[0]
+            if split == "valid_seen" and task_dir in seen_dirs:
+                continue  # valid_seen: train floor plans, new tasks
+            taken.add(key)
+            if split == "train":
+                seen_dirs.add(task_dir)
+            chosen[split][index] = (key, doc, fp)
+            return
+
+    for split in SPLITS:
+        for i in track(range(counts[split]), f"generate {split}"):
+            fill(split, i)
+
+    def write_all() -> None:
+        movable: dict[str, set[str]] = {}
+        for split in SPLITS:
+            for key, doc, fp in chosen[split].values():
+                movable.setdefault(fp.name, set()).update(p["objectName"].split("_")[0] for p in doc["scene"]["object_poses"])
+        all_fps = {fp.name: fp for fps in fps_by_split.values() for fp in fps}
+        write_layouts(out_dir, list(all_fps.values()), movable)
+        splits_doc = {}
+        for split in SPLITS:
+            entries = []
+            for i in sorted(chosen[split]):
+                key, doc, fp = chosen[split][i]
+                _write_bytes(out_dir / "json_2.1.0" / split / key / "traj_data.json", _dumps(doc))
+                entries += [{"repeat_idx": r, "task": key} for r in range(len(doc["turk_annotations"]["anns"]))]
+            splits_doc[split] = entries
+        _write_bytes(out_dir / "splits" / "oct21.json", json.dumps(splits_doc, indent=1, sort_keys=True).encode())
+
+    write_all()
+    info = GeneratedInfo(out_dir, counts, {s: sorted({fp.name for fp in fps_by_split[s]}) for s in SPLITS},
+                         validate=params.validate)
+    if params.validate == "world":
+        for _round in range(params.max_attempts):
+            _clear_world_caches()
+            failed = []
+            ok = dict.fromkeys(SPLITS, 0)
+            for split in SPLITS:
+                for i in track(sorted(chosen[split]), f"replay {split}"):
+                    key = chosen[split][i][0]
+                    success, _ = _replay(out_dir, split, key)
+                    if success:
+                        ok[split] += 1
+                    else:
+                        failed.append((split, i))
+            info.replayed = {s: len(chosen[s]) for s in SPLITS}
+            info.replay_success = ok
+            if not failed:
+                break
+            for split, i in failed:
+                key = chosen[split].pop(i)[0]
+                taken.discard(key)
+                shutil.rmtree(out_dir / "json_2.1.0" / split / key.split("/")[0], ignore_errors=True)
+                info.replaced += 1
+                fill(split, i)
+            shutil.rmtree(out_dir / "json_2.1.0")
+            write_all()
+        else:
+            raise MtrackError(f"{out_dir}: {len(failed)} generated tasks still fail replay after "
+                              f"{params.max_attempts} rounds (field 'generate.max_attempts')")
+    return info

@@ -1,0 +1,29 @@
+"""Typed parameters of the procedural generator (params.yaml section ``generate``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class GenerateParams:
+    """How many tasks to generate, from how many floor plans, and how to check them.
+
+    ``n_valid`` is per validation split (valid_seen and valid_unseen each get that many).
+    Floor plans are split by room kind: ``train_floor_plans`` per kind serve train and
+    valid_seen, ``unseen_floor_plans`` per kind only valid_unseen.
+    """
+
+    n_train: int = 200
+    n_valid: int = 40
+    seed: int = 0
+    train_floor_plans: int = 6  # per room kind (kitchen, living room, bedroom, bathroom)
+    unseen_floor_plans: int = 2  # per room kind, never used by train / valid_seen
+    annotations: int = 3  # annotations per task (ALFRED: 3)
+    sliced_fraction: float = 0.15  # of the tasks whose type and room allow a sliced object
+    objects_per_task: int = 22  # movable objects placed per task (besides the task's own)
+    # "world": replay every task in stages.world's Simulator and keep only those that succeed;
+    # "geometry": only the generator's own visibility / distance rules (faster, no renderer).
+    validate: str = "world"
+    max_attempts: int = 6  # tries per task before another task is drawn instead
+    workers: int = 1  # processes (1 = in-process, deterministic either way)
