@@ -1,0 +1,220 @@
+"""The Renderer: a Scene and an AgentPose in, a Frame (RGB, instances, depth, per-object stats) out.
+
+Objects are axis-aligned boxes; the renderer ray-casts them with the kernels in kernels.py,
+using a ray table per (rotation, horizon) and each box's projected screen rectangle. Depth is
+z-depth (metres along the optical axis, AI2-THOR's convention), not the distance along the ray.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from stages.world.render import kernels
+from stages.world.render.appearance import TextureStore
+from stages.world.render.camera import Intrinsics, ViewRays, view_rays
+from stages.world.scene import AgentPose, Scene, WorldObject
+
+# Receptacles whose contents sit inside their box: drawn by their far faces so the contents are
+# in front of them (an open openable is drawn the same way; a closed one hides its contents).
+BASINS = frozenset(
+    {
+        "SinkBasin", "BathtubBasin", "Sink", "Bathtub", "Bowl", "Pot", "Pan", "Plate", "Cup",
+        "Mug", "GarbageCan", "Box", "LaundryHamper", "Toilet", "Cart", "Tray",
+    }
+)  # fmt: skip
+
+# The direction towards the light (normalised below): from above, to the right, from behind, so
+# each of a box's six faces gets its own brightness.
+LIGHT = (0.36, 0.8, -0.48)
+
+
+@dataclass
+class Frame:
+    """One rendered view.
+
+    instance holds an index into object_ids (the objects with at least one pixel, in the
+    scene's order) or -1 for floor, walls, ceiling and nothing. pixels, boxes and distances
+    are aligned with object_ids: pixel count, screen box (x0, y0, x1, y1 in pixels, x1 and y1
+    exclusive) and the distance from the camera to the nearest point of the object's box.
+    """
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    instance: np.ndarray  # (H, W) int32
+    depth: np.ndarray  # (H, W) float32, z-depth in metres; Renderer.far where nothing was hit
+    object_ids: list[str]
+    pixels: np.ndarray  # (n,) int32
+    boxes: np.ndarray  # (n, 4) int32
+    distances: np.ndarray  # (n,) float32, metres
+
+    def index(self, object_id: str) -> int | None:
+        """The instance index of an object, or None if it has no pixel in this frame."""
+        try:
+            return self.object_ids.index(object_id)
+        except ValueError:
+            return None
+
+    def mask(self, object_id: str) -> np.ndarray:
+        """(H, W) bool: the object's pixels (all False if it is not visible)."""
+        i = self.index(object_id)
+        if i is None:
+            return np.zeros(self.instance.shape, dtype=bool)
+        return self.instance == i
+
+
+@dataclass(frozen=True)
+class VisibleObject:
+    """An object that has pixels in a frame, with the figures the world's info needs."""
+
+    object_id: str
+    object_type: str
+    pixels: int
+    bbox: tuple[int, int, int, int]  # x0, y0, x1, y1 (x1, y1 exclusive)
+    distance: float  # camera to the nearest point of its box, metres
+
+
+class Renderer:
+    """Ray-casts a Scene's boxes and room from an agent's camera; deterministic, single-threaded."""
+
+    def __init__(
+        self,
+        width: int = 300,
+        height: int = 300,
+        fov: float = 60.0,
+        camera_height: float = 0.75,
+        far: float = 10.0,
+        basins: frozenset[str] | set[str] = BASINS,
+    ) -> None:
+        if width <= 0 or height <= 0:
+            raise ValueError(f"Renderer: width and height must be positive, got {width}x{height}")
+        if not 0.0 < fov < 180.0:
+            raise ValueError(f"Renderer: fov must be in (0, 180) degrees, got {fov}")
+        self.intrinsics = Intrinsics(width, height, fov)
+        self.camera_height = camera_height
+        self.far = far
+        self.basins = frozenset(basins)
+        self.near = 1e-3  # a box whose entry is nearer than this contains the camera: skipped
+        self._views: dict[tuple[float, float], ViewRays] = {}
+        light = np.asarray(LIGHT, dtype=np.float64) / np.linalg.norm(LIGHT)
+        # Brightness of a face seen along a ray with d[axis] < 0 (index 2*axis) or > 0 (2*axis+1):
+        # its normal is -sign(d) along the axis; a two-sided Lambert term keeps all six distinct.
+        face_light = np.array([0.55 + 0.4 * s * light[a] for a in range(3) for s in (1.0, -1.0)])
+        self._textures = TextureStore(face_light)
+
+    @property
+    def width(self) -> int:
+        return self.intrinsics.width
+
+    @property
+    def height(self) -> int:
+        return self.intrinsics.height
+
+    def camera(self, pose: AgentPose) -> np.ndarray:
+        """The camera position (3,): above the agent by camera_height (ALFRED's cameraY)."""
+        return np.array([pose.x, pose.y + self.camera_height, pose.z], dtype=np.float64)
+
+    def view(self, rotation: float, horizon: float) -> ViewRays:
+        """The ray table of a view, built on first use and kept."""
+        key = (float(rotation) % 360.0, float(horizon))
+        rays = self._views.get(key)
+        if rays is None:
+            rays = self._views[key] = view_rays(self.intrinsics, key[0], key[1])
+        return rays
+
+    def drawn(self, scene: Scene) -> list[WorldObject]:
+        """The objects a frame shows: every one not held and not removed, in scene order."""
+        return [o for o in scene.objects.values() if not (o.held or o.removed)]
+
+    def render(self, scene: Scene, pose: AgentPose) -> Frame:
+        """Render the scene from the pose: RGB, instance ids, z-depth and per-object stats."""
+        w, h = self.width, self.height
+        rays = self.view(pose.rotation, pose.horizon)
+        origin = self.camera(pose)
+        objs = self.drawn(scene)
+        n = len(objs)
+        if n:
+            centers = np.array([o.center for o in objs], dtype=np.float64).reshape(n, 3)
+            half = np.array([o.size for o in objs], dtype=np.float64).reshape(n, 3) * 0.5
+        else:
+            centers = half = np.zeros((0, 3))
+        lo = centers - half
+        hi = centers + half
+        back = np.array([self._by_exit(o) for o in objs], dtype=np.uint8)
+        store = self._textures
+        slots = np.array([store.object_slot(o) for o in objs], dtype=np.int64)
+        room = np.array(store.room_slots(scene.floor_plan), dtype=np.int64)
+
+        npx = w * h
+        zbuf = np.full(npx, np.inf, dtype=np.float64)
+        idbuf = np.full(npx, kernels.NONE, dtype=np.int64)
+        face = np.zeros(npx, dtype=np.int8)
+        rects = np.zeros((n, 4), dtype=np.int64)
+        kernels.project_rects(
+            lo, hi, origin, rays.right, rays.up, rays.forward, self.intrinsics.focal, w, h,
+            self.near, rects,
+        )  # fmt: skip
+        kernels.cast_boxes(rays.inv, w, origin, lo, hi, back, rects, self.near, zbuf, idbuf, face)
+
+        xmin, xmax, zmin, zmax = scene.bounds
+        rgb = np.empty((npx, 3), dtype=np.uint8)
+        depth = np.empty(npx, dtype=np.float32)
+        inst = np.empty(npx, dtype=np.int32)
+        counts = np.zeros(n, dtype=np.int64)
+        bbox = np.empty((n, 4), dtype=np.int64)
+        bbox[:, :2] = np.iinfo(np.int64).max
+        bbox[:, 2:] = -1
+        kernels.shade(
+            rays.dirs, rays.inv, w, origin, np.array([xmin, 0.0, zmin]),
+            np.array([xmax, scene.ceiling, zmax]), zbuf, idbuf, face, lo, slots, room,
+            store.textures, store.params, self.far, rgb, depth, inst, counts, bbox,
+        )  # fmt: skip
+        seen = np.flatnonzero(counts)
+        lut = np.full(n, -1, dtype=np.int32)
+        lut[seen] = np.arange(len(seen), dtype=np.int32)
+        kernels.remap(inst, lut)
+
+        return Frame(
+            rgb=rgb.reshape(h, w, 3),
+            instance=inst.reshape(h, w),
+            depth=depth.reshape(h, w),
+            object_ids=[objs[i].object_id for i in seen],
+            pixels=counts[seen].astype(np.int32),
+            boxes=bbox[seen].astype(np.int32).reshape(-1, 4),
+            distances=box_distance(origin, lo[seen], hi[seen]).astype(np.float32),
+        )
+
+    def visible_objects(self, frame: Frame, scene: Scene, pose: AgentPose | None = None) -> list[VisibleObject]:
+        """The frame's visible objects with type, pixel count, screen box and distance.
+
+        pose is accepted for symmetry with render(); the distances were computed at render time.
+        """
+        return [
+            VisibleObject(
+                object_id=oid,
+                object_type=scene.objects[oid].object_type,
+                pixels=int(frame.pixels[i]),
+                bbox=tuple(int(v) for v in frame.boxes[i]),
+                distance=float(frame.distances[i]),
+            )
+            for i, oid in enumerate(frame.object_ids)
+        ]
+
+    def distances(self, scene: Scene, pose: AgentPose) -> dict[str, float]:
+        """Camera-to-box distance of every drawn object, visible or not (for the world's info)."""
+        objs = self.drawn(scene)
+        if not objs:
+            return {}
+        lo = np.array([o.lo for o in objs], dtype=np.float64)
+        hi = np.array([o.hi for o in objs], dtype=np.float64)
+        d = box_distance(self.camera(pose), lo, hi)
+        return {o.object_id: float(v) for o, v in zip(objs, d, strict=True)}
+
+    def _by_exit(self, obj: WorldObject) -> bool:
+        return obj.object_type in self.basins or (obj.openable and obj.is_open)
+
+
+def box_distance(point: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(B,) distance from a point to the nearest point of each box (0 inside the box)."""
+    gap = np.maximum(np.maximum(lo - point, point - hi), 0.0)
+    return np.sqrt((gap * gap).sum(axis=1))
