@@ -198,7 +198,7 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
     def write_all() -> None:
         movable: dict[str, set[str]] = {}
         for split in SPLITS:
-            for key, doc, fp in chosen[split].values():
+            for _key, doc, fp in chosen[split].values():
                 movable.setdefault(fp.name, set()).update(p["objectName"].split("_")[0] for p in doc["scene"]["object_poses"])
         all_fps = {fp.name: fp for fps in fps_by_split.values() for fp in fps}
         write_layouts(out_dir, list(all_fps.values()), movable)

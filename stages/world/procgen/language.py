@@ -286,7 +286,7 @@ def annotate(task: Any, rng: random.Random, n: int) -> list[dict]:
     anns = []
     subgoals = task.roles["subgoals"]
     segs = {s["high_idx"]: s for s in task.plan.segments}
-    for k in range(n):
+    for _ in range(n):
         an = Annotator(random.Random(rng.random()))
         descs = []
         carrying = None

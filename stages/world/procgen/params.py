@@ -26,4 +26,3 @@ class GenerateParams:
     # "geometry": only the generator's own visibility / distance rules (faster, no renderer).
     validate: str = "world"
     max_attempts: int = 6  # tries per task before another task is drawn instead
-    workers: int = 1  # processes (1 = in-process, deterministic either way)
