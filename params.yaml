@@ -39,3 +39,16 @@ tag:
   lr: 0.002
   max_train_sentences: 0       # 0 = all
   seed: 13
+
+report:
+  # First-fatal-error classifier; the definitions are in stages/report/fatal.py.
+  errors:
+    reach_distance: 1.5   # m, ALFRED's interaction distance: closer = "got within reach"
+    collision_run: 3      # this many failed MoveAhead in a row = stuck against an obstacle
+    wander_max_period: 8  # longest action block searched for repetition
+    wander_repeats: 3     # repetitions (returning to the same poses) that make a loop
+    approach_m: 1.0       # heading for the next subtask: its target's distance falls this much (m)
+    approach_margin: 0.5  # ... and this much more than the current target's distance
+    approach_window: 40   # ... within this many steps
+  decimals: 2             # percentages in the tables
+  dpi: 110                # PNG resolution

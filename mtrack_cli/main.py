@@ -7,6 +7,8 @@ import typer
 from stages import __version__
 
 from . import prepare
+from . import tag
+from . import report
 
 app = typer.Typer(
     name="mtrack",
@@ -35,6 +37,8 @@ def _root(
 
 
 prepare.register(app)
+tag.register(app)
+report.register(app)
 
 
 

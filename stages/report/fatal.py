@@ -1,0 +1,295 @@
+"""First fatal error of each failed episode, as in the paper's supplementary error table.
+
+The definitions, over one episode's rows of steps.parquet ordered by ``t``:
+
+Fatal subtask k
+    The ``subtask`` of the last step, i.e. the subtask still current when the episode ended. Its
+    segment is the longest run of final steps whose ``subtask`` is k.
+
+Failure type
+    - *interaction failure*: somewhere in the segment the agent got within reach of k's target
+      (``target_reachable``, or ``target_distance`` <= ``reach_distance``, ALFRED's 1.5 m) but the
+      subtask never completed; the failure point is the first such step.
+    - *navigation failure*: it never got within reach in the segment; the failure point is the
+      segment's first step.
+
+What it did next
+    Four patterns are searched from the failure point to the end of the episode; the one that
+    starts first wins (ties go collision, other object, next subtask, wander):
+
+    - *collision* (stuck against obstacles): ``collision_run`` consecutive failed MoveAhead, or a
+      loop (below) that contains a failed MoveAhead and no successful one. Onset: its first step.
+    - *interaction with another object*: an interaction action that touched an object
+      (``object_id`` set) that is not a target of subtask k. With the expert plan (prepare's
+      actions table) "not a target" means its type is not among the types the plan interacts with
+      in subtask k (a navigation subtask has none, so any interaction there is unneeded) nor in a
+      later subtask (that is moving on, below); without the plan it means k's target was not
+      reachable at that step, so it cannot have been touched.
+    - *next subtask* (navigate to the next subtask's location): within ``approach_window`` steps
+      ``next_target_distance`` falls by at least ``approach_m`` and by at least ``approach_margin``
+      more than ``target_distance`` falls, ending outside any loop (onset: the approach's start);
+      or, with the plan, an interaction with an object of a later subtask's type only (onset:
+      that step).
+    - *wander endlessly*: a block of p <= ``wander_max_period`` actions repeated
+      ``wander_repeats`` times in a row, each action with the same outcome and the same resulting
+      pose (x, z, rotation, horizon) as the one p steps later (a loop; a run of successful
+      MoveAhead never is one). Onset: the loop's start.
+    - *other*: none of these (e.g. it stopped early, or ran out of steps without a pattern).
+
+Successful episodes are "no error"; crashed episodes are counted apart and not classified.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from stages.report.inputs import Plan
+from stages.report.params import ErrorParams
+
+NAV_ACTIONS = frozenset({"MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"})
+# Everything else but Stop is an interaction (ALFRED's seven interaction actions).
+STOP = "Stop"
+
+NO_ERROR, CRASHED = "none", "crashed"
+FAILURES = ("interaction", "navigation")
+NEXT = ("collision", "other_object", "wander", "next_subtask", "other")
+# Tie-break order when two patterns start on the same step.
+_PRIORITY = {"collision": 0, "other_object": 1, "next_subtask": 2, "wander": 3}
+_POSE_TOL = 1e-3
+
+
+@dataclass(frozen=True)
+class FatalError:
+    """One episode's first fatal error; ``next`` is '' for successful or crashed episodes."""
+
+    failure: str  # "interaction" | "navigation" | "none" | "crashed"
+    next: str  # one of NEXT, or ""
+    subtask: int = -1
+    t_fail: int = -1  # t of the failure point
+    t_next: int = -1  # t where the next-action pattern starts (-1: other)
+
+
+@dataclass
+class EpisodeSteps:
+    """One episode's steps as arrays, ordered by t."""
+
+    t: np.ndarray  # (n,) int
+    subtask: np.ndarray  # (n,) int
+    action: np.ndarray  # (n,) object (str)
+    action_code: np.ndarray  # (n,) int, equal codes = equal actions
+    object_id: np.ndarray  # (n,) object (str or None)
+    success: np.ndarray  # (n,) bool
+    x: np.ndarray  # (n,) float
+    z: np.ndarray  # (n,) float
+    rotation: np.ndarray  # (n,) int
+    horizon: np.ndarray  # (n,) int
+    target_distance: np.ndarray  # (n,) float, NaN = no target
+    target_reachable: np.ndarray  # (n,) bool
+    next_distance: np.ndarray  # (n,) float, NaN = no next subtask
+
+    @classmethod
+    def from_frame(cls, df: pd.DataFrame) -> EpisodeSteps:
+        df = df.sort_values("t", kind="stable")
+        codes = df["action_code"].to_numpy() if "action_code" in df else pd.factorize(df["action"])[0]
+        return cls(
+            t=df["t"].to_numpy(),
+            subtask=df["subtask"].to_numpy(),
+            action=df["action"].to_numpy(dtype=object),
+            action_code=np.asarray(codes),
+            object_id=df["object_id"].to_numpy(dtype=object),
+            success=df["success"].to_numpy(dtype=bool),
+            x=df["agent_x"].to_numpy(dtype=float),
+            z=df["agent_z"].to_numpy(dtype=float),
+            rotation=df["rotation"].to_numpy(),
+            horizon=df["horizon"].to_numpy(),
+            target_distance=df["target_distance"].to_numpy(dtype=float),
+            target_reachable=df["target_reachable"].fillna(False).to_numpy(dtype=bool),
+            next_distance=df["next_target_distance"].to_numpy(dtype=float),
+        )
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def _run_starts(ok: np.ndarray, length: int) -> np.ndarray:
+    """Indices i where ok[i : i + length] is all True."""
+    if length <= 0:
+        return np.arange(len(ok) + 1)
+    if len(ok) < length:
+        return np.empty(0, dtype=int)
+    c = np.concatenate([[0], np.cumsum(ok, dtype=np.int64)])
+    return np.flatnonzero(c[length:] - c[:-length] == length)
+
+
+def _run_end(ok: np.ndarray, start: int) -> int:
+    """First index >= start where ok is False (len(ok) if none)."""
+    rest = np.flatnonzero(~ok[start:])
+    return start + int(rest[0]) if len(rest) else len(ok)
+
+
+def find_loop(ep: EpisodeSteps, w0: int, p: ErrorParams) -> tuple[int, int, bool] | None:
+    """The earliest loop starting at or after index w0: (start, end, stuck) or None."""
+    n = len(ep)
+    pose = (ep.x, ep.z, ep.rotation, ep.horizon)  # after each action
+    best: tuple[int, int, bool] | None = None
+    for period in range(1, p.wander_max_period + 1):
+        need = p.wander_repeats * period  # steps the repeated block spans
+        if n - w0 < need:
+            break
+        sl, sr = slice(w0, n - period), slice(w0 + period, n)
+        same = (
+            (ep.action_code[sl] == ep.action_code[sr]) & (ep.success[sl] == ep.success[sr]) & (ep.action[sl] != STOP)
+        )
+        for a in pose:
+            same &= np.abs(a[sl] - a[sr]) < _POSE_TOL
+        # step m and step m + period: same action, same outcome, same resulting pose, for every m
+        # of all but the last repetition
+        starts = _run_starts(same, need - period)
+        if not len(starts):
+            continue
+        s = int(starts[0])
+        start = w0 + s
+        if best is not None and start >= best[0]:
+            continue
+        end = w0 + _run_end(same, s) + period
+        block = slice(start, start + period)
+        moves = ep.action[block] == "MoveAhead"
+        stuck = bool(np.any(moves & ~ep.success[block]) and not np.any(moves & ep.success[block]))
+        best = (start, end, stuck)
+    return best
+
+
+def find_collision_run(ep: EpisodeSteps, w0: int, p: ErrorParams) -> int | None:
+    """Index of the first of collision_run consecutive failed MoveAhead at or after w0."""
+    bumps = (ep.action[w0:] == "MoveAhead") & ~ep.success[w0:]
+    starts = _run_starts(bumps, p.collision_run)
+    return w0 + int(starts[0]) if len(starts) else None
+
+
+def find_interactions(
+    ep: EpisodeSteps, w0: int, targets: frozenset[str] | None, later: frozenset[str]
+) -> tuple[int | None, int | None]:
+    """First interactions at or after w0 (other object, later subtask's object).
+
+    An interaction with an object of k's target types is not an error; one with an object only a
+    later subtask needs is moving on; any other one (or, without the plan, one while k's target
+    was out of reach) is an interaction with another object.
+    """
+    other = ahead = None
+    for i in range(w0, len(ep)):
+        act, oid = ep.action[i], ep.object_id[i]
+        if act in NAV_ACTIONS or act == STOP or not isinstance(oid, str) or not oid:
+            continue
+        if targets is None:
+            if not ep.target_reachable[i]:
+                return i, ahead
+            continue
+        typ = oid.split("|", 1)[0]
+        if typ in targets:
+            continue
+        if typ in later:
+            ahead = i if ahead is None else ahead
+            continue
+        return i, ahead
+    return other, ahead
+
+
+def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, int, bool] | None) -> int | None:
+    """Index where the agent starts heading for the next subtask's target (see the module doc)."""
+    nd = ep.next_distance[w0:]
+    cd = np.nan_to_num(ep.target_distance[w0:], nan=0.0)
+    m = len(nd)
+    if m < 2 or np.all(np.isnan(nd)):
+        return None
+    in_loop = np.zeros(m, dtype=bool)
+    if loop is not None:
+        in_loop[max(loop[0] - w0, 0) : max(loop[1] - w0, 0)] = True
+    first = m
+    with np.errstate(invalid="ignore"):
+        for lag in range(1, min(p.approach_window, m - 1) + 1):
+            dn = nd[:-lag] - nd[lag:]
+            dc = cd[:-lag] - cd[lag:]
+            ok = (dn >= p.approach_m) & (dn - dc >= p.approach_margin) & ~in_loop[lag:]
+            hits = np.flatnonzero(ok[:first])
+            if len(hits):
+                first = int(hits[0])
+    return w0 + first if first < m else None
+
+
+def classify(
+    ep: EpisodeSteps,
+    success: bool,
+    crashed: bool,
+    params: ErrorParams,
+    plan: Plan | None = None,
+    task: str = "",
+) -> FatalError:
+    """The first fatal error of one episode (see the module docstring for the definitions)."""
+    if crashed:
+        return FatalError(CRASHED, "")
+    if success:
+        return FatalError(NO_ERROR, "")
+    n = len(ep)
+    if n == 0:
+        return FatalError("navigation", "other")
+    k = int(ep.subtask[-1])
+    changes = np.flatnonzero(ep.subtask != k)
+    s0 = int(changes[-1]) + 1 if len(changes) else 0
+    with np.errstate(invalid="ignore"):
+        close = ep.target_reachable[s0:] | (ep.target_distance[s0:] <= params.reach_distance)
+    if close.any():
+        failure, w0 = "interaction", s0 + int(np.argmax(close))
+    else:
+        failure, w0 = "navigation", s0
+
+    subs = plan.get(task) if plan is not None else None
+    targets = subs.get(k, frozenset()) if subs is not None else None
+    later = frozenset().union(*(v for j, v in subs.items() if j > k)) - targets if subs else frozenset()
+    loop = find_loop(ep, w0, params)
+    onsets: dict[str, int] = {}
+    bump = find_collision_run(ep, w0, params)
+    if loop is not None and loop[2]:
+        bump = loop[0] if bump is None else min(bump, loop[0])
+    if bump is not None:
+        onsets["collision"] = bump
+    other, ahead = find_interactions(ep, w0, targets, later)
+    if other is not None:
+        onsets["other_object"] = other
+    approach = find_approach(ep, w0, params, loop)
+    if ahead is not None:
+        approach = ahead if approach is None else min(approach, ahead)
+    if approach is not None:
+        onsets["next_subtask"] = approach
+    if loop is not None and not loop[2]:
+        onsets["wander"] = loop[0]
+    if not onsets:
+        return FatalError(failure, "other", k, int(ep.t[w0]))
+    nxt = min(onsets, key=lambda c: (onsets[c], _PRIORITY[c]))
+    return FatalError(failure, nxt, k, int(ep.t[w0]), int(ep.t[onsets[nxt]]))
+
+
+def classify_run(
+    episodes: pd.DataFrame,
+    steps: pd.DataFrame,
+    params: ErrorParams,
+    plan: Plan | None = None,
+) -> pd.DataFrame:
+    """Per episode of a run: task, repeat_idx, failure, next, subtask, t_fail, t_next."""
+    steps = steps.assign(action_code=pd.factorize(steps["action"])[0])
+    groups = {key: idx for key, idx in steps.groupby(["task", "repeat_idx"], sort=False).indices.items()}
+    rows = []
+    empty = steps.iloc[:0]
+    for task, rep, success, crashed in episodes[["task", "repeat_idx", "success", "crashed"]].itertuples(
+        index=False
+    ):
+        if success or crashed:
+            fe = classify(EpisodeSteps.from_frame(empty), bool(success), bool(crashed), params)
+        else:
+            idx = groups.get((task, rep))
+            frame = steps.iloc[idx] if idx is not None else empty
+            fe = classify(EpisodeSteps.from_frame(frame), False, False, params, plan, str(task))
+        rows.append((task, int(rep), fe.failure, fe.next, fe.subtask, fe.t_fail, fe.t_next))
+    return pd.DataFrame(rows, columns=["task", "repeat_idx", "failure", "next", "subtask", "t_fail", "t_next"])

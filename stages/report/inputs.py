@@ -1,0 +1,237 @@
+"""Reading what the report tables are made of: evaluation runs, plan targets, the tagger's scores.
+
+The evaluation Schemas follow docs/architecture.md "Evaluation artifacts" column for column; a run
+directory holds episodes.parquet, steps.parquet and metrics.json. Readers name the file and the
+field on any mismatch.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pyarrow as pa
+
+from stages.alfred.prepare import ACTIONS
+from stages.artifacts import Schema, read_json, read_table
+from stages.errors import ArtifactError, MtrackError
+
+_STR = pa.string()
+_I32 = pa.int32()
+_F64 = pa.float64()
+_BOOL = pa.bool_()
+
+EPISODES = Schema(
+    "evaluate.episodes",
+    1,
+    {
+        "run": _STR, "split": _STR, "task": _STR, "repeat_idx": _I32, "task_type": _STR,
+        "agent": _STR, "tracker": _STR, "perception": _STR, "success": _BOOL,
+        "gc_met": _I32, "gc_total": _I32, "expert_length": _I32, "steps": _I32,
+        "failed_actions": _I32, "plw_sr": _F64, "plw_gc": _F64, "subtasks_total": _I32,
+        "subtasks_completed": _I32, "crashed": _BOOL, "error": _STR, "injected": pa.list_(_STR),
+    },
+)
+
+STEPS = Schema(
+    "evaluate.steps",
+    1,
+    {
+        "run": _STR, "task": _STR, "repeat_idx": _I32, "t": _I32, "subtask": _I32, "action": _STR,
+        "object_id": _STR, "success": _BOOL, "error": _STR, "rank": _I32, "rejected": pa.list_(_STR),
+        "milestone": _STR, "verdict": _STR, "agent_x": _F64, "agent_z": _F64, "rotation": _I32,
+        "horizon": _I32, "target_distance": _F64, "target_reachable": _BOOL,
+        "next_target_distance": _F64,
+    },
+)
+
+METRICS_SCHEMA = "evaluate.metrics"
+METRIC_NAMES = ("SR", "GC", "PLWSR", "PLWGC")
+
+# The step columns the error classifier reads (the rest stay on disk).
+STEP_COLUMNS = (
+    "task", "repeat_idx", "t", "subtask", "action", "object_id", "success", "agent_x", "agent_z",
+    "rotation", "horizon", "target_distance", "target_reachable", "next_target_distance",
+)
+
+@dataclass
+class Run:
+    """One evaluation run as read from data/evaluate/<run>/."""
+
+    name: str
+    path: Path
+    episodes: pd.DataFrame
+    metrics: dict[str, Any] | None
+
+    @property
+    def split(self) -> str:
+        splits = sorted(set(self.episodes["split"]))
+        return splits[0] if len(splits) == 1 else "+".join(splits)
+
+    def field(self, column: str) -> str:
+        """The single value of a per-run column (agent, tracker, perception), or 'mixed'."""
+        values = sorted(set(self.episodes[column].astype(str)))
+        return values[0] if len(values) == 1 else "mixed"
+
+
+def discover_runs(root: str | Path) -> list[Path]:
+    """Every run directory under ``root`` (one holding episodes.parquet), sorted by name."""
+    root = Path(root)
+    if not root.is_dir():
+        raise MtrackError(f"{root}: no evaluation runs directory (run `mtrack evaluate` first)")
+    runs = sorted(p.parent for p in root.glob("*/episodes.parquet"))
+    if not runs:
+        raise MtrackError(f"{root}: no run holds episodes.parquet (run `mtrack evaluate` first)")
+    return runs
+
+
+def resolve_runs(names: list[str] | None, root: str | Path) -> list[Path]:
+    """Run names or paths -> run directories; all runs under ``root`` when ``names`` is empty."""
+    if not names:
+        return discover_runs(root)
+    out = []
+    for name in names:
+        p = Path(name)
+        if not (p / "episodes.parquet").exists():
+            p = Path(root) / name
+        if not (p / "episodes.parquet").exists():
+            raise MtrackError(f"{p / 'episodes.parquet'}: no such run (looked for '{name}' under {root})")
+        out.append(p)
+    return out
+
+
+def load_run(path: str | Path) -> Run:
+    """Read a run's episodes (checked against the contract) and, when present, its metrics.json."""
+    path = Path(path)
+    episodes = read_table(path / "episodes.parquet", EPISODES)
+    metrics = None
+    if (path / "metrics.json").exists():
+        metrics = read_json(path / "metrics.json", METRICS_SCHEMA)
+        for key in METRIC_NAMES:
+            entry = metrics.get(key)
+            if not isinstance(entry, dict) or not isinstance(entry.get("value"), int | float):
+                raise ArtifactError(f"{path / 'metrics.json'}: field '{key}.value' is missing or not a number")
+    names = sorted(set(episodes["run"].astype(str)))
+    name = names[0] if len(names) == 1 else path.name
+    return Run(name=name, path=path, episodes=episodes, metrics=metrics)
+
+
+def load_steps(path: str | Path) -> pd.DataFrame:
+    """The classifier's columns of a run's steps.parquet, checked against the contract."""
+    return read_table(Path(path) / "steps.parquet", STEPS, columns=STEP_COLUMNS)
+
+
+def object_type(object_id: str | None) -> str | None:
+    """ALFRED object ids are ``Type|x|y|z`` (slices append ``|TypeSliced_N``); the type is the head."""
+    if not object_id:
+        return None
+    return object_id.split("|", 1)[0]
+
+
+Plan = dict[str, dict[int, frozenset[str]]]
+
+
+def load_plan_targets(path: str | Path, tasks: Iterable[str] | None = None) -> Plan:
+    """task -> subtask (high_idx) -> the object types the expert plan interacts with in it.
+
+    ``path`` is prepare's actions.parquet (or a directory holding it). Navigation-only subtasks map
+    to an empty set: any interaction there is one the subtask does not need. ``tasks`` keeps
+    only those tasks (the runs' own), which keeps the full ALFRED table quick to read.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "actions.parquet"
+    df = read_table(path, ACTIONS, columns=["task", "high_idx", "object_id", "receptacle_object_id"])
+    if tasks is not None:
+        df = df[df["task"].isin(set(tasks))]
+    out: dict[str, dict[int, set[str]]] = {}
+    for task, high, obj, recep in df.itertuples(index=False):
+        types = out.setdefault(str(task), {}).setdefault(int(high), set())
+        for oid in (obj, recep):
+            if isinstance(oid, str) and oid:
+                types.add(object_type(oid))
+    return {task: {k: frozenset(v) for k, v in subs.items()} for task, subs in out.items()}
+
+
+# --- the tagger's score JSON -------------------------------------------------------------------
+
+ENTITY_KEYS = {
+    "navigation": ("navigation", "nav"),
+    "interaction": ("interaction", "inter", "int"),
+}
+_F1_KEYS = ("f1", "f1_score", "f", "f-score", "fscore")
+
+
+def _norm(key: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", str(key).lower())
+
+
+def _find_f1(node: Any) -> float | None:
+    if isinstance(node, int | float) and not isinstance(node, bool):
+        return float(node)
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if _norm(k) in {_norm(x) for x in _F1_KEYS} and isinstance(v, int | float):
+                return float(v)
+    return None
+
+
+def _search_entities(node: Any, where: str) -> dict[str, tuple[float, str]]:
+    """Depth-first: the first mapping whose keys name entity types, with an F1 under each."""
+    found: dict[str, tuple[float, str]] = {}
+    if not isinstance(node, dict):
+        return found
+    for kind, aliases in ENTITY_KEYS.items():
+        for k, v in node.items():
+            if _norm(k) in aliases:
+                f1 = _find_f1(v)
+                if f1 is not None:
+                    found[kind] = (f1, f"{where}.{k}" if where else str(k))
+                    break
+    if len(found) == len(ENTITY_KEYS):
+        return found
+    # Prefer per-type blocks of the step-level (not goal-level) score when both are present.
+    keys = sorted(node, key=lambda k: (_norm(k).startswith("goal"), str(k)))
+    for k in keys:
+        sub = _search_entities(node[k], f"{where}.{k}" if where else str(k))
+        if len(sub) == len(ENTITY_KEYS):
+            return sub
+    return found
+
+
+def read_builder_scores(path: str | Path) -> dict[str, float]:
+    """Entity F1 per type (navigation, interaction) in percent from data/tag/score_<split>.json.
+
+    The tagger's layout is read defensively: any nesting that has per-type entries (``nav``/
+    ``navigation``, ``inter``/``interaction``) each holding an ``f1`` number (or being one).
+    Fractions (every F1 <= 1) are turned into percentages.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MtrackError(f"{path}: no such file (run `mtrack tag score` first)")
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    if not isinstance(doc, dict):
+        raise ArtifactError(f"{path}: expected a JSON object at the top level")
+    doc.pop("mtrack.schema", None)
+    found = _search_entities(doc, "")
+    missing = [k for k in ENTITY_KEYS if k not in found]
+    if missing:
+        raise ArtifactError(
+            f"{path}: no F1 for entity type(s) {', '.join(missing)} "
+            f"(expected a field like 'nav.f1' / 'inter.f1' or 'navigation.f1' / 'interaction.f1')"
+        )
+    for value, where in found.values():
+        if not math.isfinite(value) or value < 0 or value > 100:
+            raise ArtifactError(f"{path}: field '{where}' is {value}, expected an F1 in [0, 1] or [0, 100]")
+    # One scale for the file: fractions when every F1 is at most 1.
+    scale = 100.0 if all(v <= 1.0 for v, _ in found.values()) else 1.0
+    return {kind: value * scale for kind, (value, _) in found.items()}

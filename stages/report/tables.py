@@ -1,0 +1,362 @@
+"""The report tables as data: one builder per table, each returning a :class:`Table`.
+
+Builders are pure (DataFrames in, a Table out) so they are unit-tested without files; the
+rendering to Markdown, CSV, PNG and the terminal lives in stages/report/render.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from stages.report import paper
+from stages.report.fatal import FAILURES, NEXT
+from stages.report.inputs import METRIC_NAMES, Run
+
+NEXT_LABELS = {
+    "collision": "Collision",
+    "other_object": "Interact with other object",
+    "wander": "Wander endlessly",
+    "next_subtask": "Navigate to next subtask location",
+    "other": "Other (stopped, no pattern)",
+}
+FAILURE_LABELS = {"interaction": "Interaction failure", "navigation": "Navigation failure"}
+TRACKER_ORDER = ("none", "passive", "proactive", "gt")
+
+
+@dataclass
+class Panel:
+    """One subplot: grouped bars, one group per category, one bar per series."""
+
+    title: str
+    categories: list[str]
+    series: dict[str, list[float]]
+    # Optional 95% intervals per series, as (lo, hi) lists aligned with ``categories``.
+    intervals: dict[str, tuple[list[float], list[float]]] = field(default_factory=dict)
+
+
+@dataclass
+class PlotSpec:
+    title: str
+    value_label: str
+    panels: list[Panel]
+    horizontal: bool = False
+    # Stack the series within each category (one bar per category) instead of grouping them.
+    stacked: bool = False
+    # Optional colour per series name (matplotlib colour strings).
+    colors: dict[str, str] = field(default_factory=dict)
+    # Draw a single panel as a categories x series grid of coloured, annotated cells.
+    heatmap: bool = False
+    decimals: int = 1
+
+
+@dataclass
+class Table:
+    """A rendered-to-be table: ``data`` is numeric (the CSV); ``labels`` are its row-label columns."""
+
+    name: str
+    title: str
+    data: pd.DataFrame
+    labels: list[str]
+    plot: PlotSpec
+    notes: list[str] = field(default_factory=list)
+    # Columns shown as percentages / integers in Markdown and the terminal.
+    percent: list[str] = field(default_factory=list)
+    # Columns kept in the CSV only (counts, secondary scores), to keep the printed table narrow.
+    hidden: list[str] = field(default_factory=list)
+    # Display names of columns (e.g. run names without the parts all runs share).
+    headers: dict[str, str] = field(default_factory=dict)
+
+
+def short_names(names: list[str]) -> dict[str, str]:
+    """Run names without the '-'-separated parts every run shares: the parts that tell them apart."""
+    parts = [n.split("-") for n in names]
+    if len(names) < 2 or len({len(p) for p in parts}) != 1:
+        return {n: n for n in names}
+    keep = [i for i in range(len(parts[0])) if len({p[i] for p in parts}) > 1]
+    out = {n: "-".join(p[i] for i in keep) or n for n, p in zip(names, parts, strict=True)}
+    return out if len(set(out.values())) == len(names) else {n: n for n in names}
+
+
+def shared_note(names: list[str]) -> list[str]:
+    """A note naming what the shortened run names leave out."""
+    short = short_names(names)
+    if all(short[n] == n for n in names):
+        return []
+    common = [p for i, p in enumerate(names[0].split("-")) if len({n.split("-")[i] for n in names}) == 1]
+    return [f"Run columns leave out the name parts every run shares ({', '.join(common)}); runs are named "
+            "<split>-<agent>-<tracker>-<perception>."]
+
+
+def run_order(run: Run) -> tuple:
+    """Unseen before seen, then agent, perception, and tracker mode in the paper's order."""
+    group = split_group(run.split)
+    tracker = run.field("tracker")
+    return (
+        {"unseen": 0, "seen": 1}.get(group, 2), group, run.field("agent"), run.field("perception"),
+        TRACKER_ORDER.index(tracker) if tracker in TRACKER_ORDER else len(TRACKER_ORDER), run.name,
+    )
+
+
+def split_group(split: str) -> str:
+    """'valid_unseen' -> 'unseen', 'valid_seen' -> 'seen'; other splits are their own group."""
+    s = split.lower()
+    if "unseen" in s:
+        return "unseen"
+    if "seen" in s:
+        return "seen"
+    return s
+
+
+def _group_order(groups: set[str]) -> list[str]:
+    return [g for g in ("unseen", "seen") if g in groups] + sorted(groups - {"unseen", "seen"})
+
+
+def episode_metrics(ep: pd.DataFrame) -> dict[str, float]:
+    """SR, GC, PLWSR, PLWGC as fractions, with ALFRED's formulas (ratios of sums, L*-weighted)."""
+    if len(ep) == 0:
+        return {k: float("nan") for k in METRIC_NAMES}
+    weight = ep["expert_length"].astype(float).to_numpy()
+    wsum = weight.sum()
+    gc_total = ep["gc_total"].astype(float).sum()
+    return {
+        "SR": float(ep["success"].astype(float).mean()),
+        "GC": float(ep["gc_met"].astype(float).sum() / gc_total) if gc_total > 0 else float("nan"),
+        "PLWSR": float((ep["plw_sr"].to_numpy() * weight).sum() / wsum) if wsum > 0 else float("nan"),
+        "PLWGC": float((ep["plw_gc"].to_numpy() * weight).sum() / wsum) if wsum > 0 else float("nan"),
+    }
+
+
+def run_label(run: Run) -> str:
+    """A model's name without its split: 'perturbed + proactive (oracle)'."""
+    return f"{run.field('agent')} + {run.field('tracker')} ({run.field('perception')})"
+
+
+def _metric_rows(runs: list[Run]) -> tuple[list[dict], list[str]]:
+    """Per run: label, group, fractions of each metric and metrics.json intervals; plus notes."""
+    rows, notes = [], []
+    for run in runs:
+        ours = episode_metrics(run.episodes)
+        row = {
+            "model": run_label(run), "run": run.name, "agent": run.field("agent"),
+            "tracker": run.field("tracker"), "perception": run.field("perception"),
+            "group": split_group(run.split), "n": len(run.episodes),
+        }
+        for key in METRIC_NAMES:
+            row[key] = ours[key]
+            lo = hi = float("nan")
+            if run.metrics is not None:
+                entry = run.metrics[key]
+                lo, hi = float(entry.get("lo", np.nan)), float(entry.get("hi", np.nan))
+                value = float(entry["value"])
+                if np.isfinite(ours[key]) and abs(value - ours[key]) > 1e-6:
+                    notes.append(
+                        f"{run.path / 'metrics.json'}: field '{key}.value' is {value:.6g} but episodes.parquet "
+                        f"gives {ours[key]:.6g}; the table shows the episodes' figure"
+                    )
+            row[f"{key}_lo"], row[f"{key}_hi"] = lo, hi
+        rows.append(row)
+    # Two runs of one model on one split group would collide in a row: name them by run instead.
+    seen: dict[tuple[str, str], int] = {}
+    for row in rows:
+        seen[(row["model"], row["group"])] = seen.get((row["model"], row["group"]), 0) + 1
+    for row in rows:
+        if seen[(row["model"], row["group"])] > 1:
+            row["model"] = row["run"]
+    return rows, notes
+
+
+def results_table(runs: list[Run]) -> Table:
+    """The paper's Table 1: SR / PLWSR / GC on unseen and seen splits, one row per model."""
+    rows, notes = _metric_rows(runs)
+    groups = _group_order({r["group"] for r in rows})
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    metrics = ("SR", "PLWSR", "GC")
+    data = pd.DataFrame({"model": models})
+    percent = []
+    for g in groups:
+        for m in metrics:
+            col = f"{g}_{m}"
+            percent.append(col)
+            vals = {r["model"]: r for r in rows if r["group"] == g}
+            data[col] = [100 * vals[x][m] if x in vals else np.nan for x in models]
+            data[f"{col}_lo"] = [100 * vals[x][f"{m}_lo"] if x in vals else np.nan for x in models]
+            data[f"{col}_hi"] = [100 * vals[x][f"{m}_hi"] if x in vals else np.nan for x in models]
+        data[f"{g}_n"] = [next((r["n"] for r in rows if r["group"] == g and r["model"] == x), 0) for x in models]
+    hidden = [f"{g}_n" for g in groups]
+    for g in groups:
+        counts = sorted({int(v) for v in data[f"{g}_n"] if v})
+        notes.append(f"{g}: {', '.join(map(str, counts))} episodes per run")
+    panels = []
+    for g in groups:
+        series, intervals = {}, {}
+        for _, r in data.iterrows():
+            series[r["model"]] = [r[f"{g}_{m}"] for m in metrics]
+            intervals[r["model"]] = ([r[f"{g}_{m}_lo"] for m in metrics], [r[f"{g}_{m}_hi"] for m in metrics])
+        panels.append(Panel(f"{g} (n = {int(data[f'{g}_n'].max())})", list(metrics), series, intervals))
+    notes.append("Scores in %; PLWSR is SR weighted by expert/agent path length (ALFRED's definition).")
+    return Table(
+        "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
+        PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels),
+        notes, percent, hidden,
+    )
+
+
+def ablation_table(runs: list[Run]) -> Table:
+    """The paper's Table 4: one row per agent x perception x tracker mode, SR and GC per split group."""
+    rows, notes = _metric_rows(runs)
+    groups = _group_order({r["group"] for r in rows})
+    keys = sorted(
+        {(r["agent"], r["perception"], r["tracker"], r["model"]) for r in rows},
+        key=lambda k: (k[0], k[1] != "detector", TRACKER_ORDER.index(k[2]) if k[2] in TRACKER_ORDER else 99, k[3]),
+    )
+    records = []
+    for agent, perception, tracker, model in keys:
+        rec = {
+            "agent": agent, "perception": perception, "tracker": tracker,
+            "detector": perception == "detector", "passive": tracker == "passive",
+            "proactive": tracker == "proactive", "gt": tracker == "gt",
+        }
+        for g in groups:
+            match = [r for r in rows if r["model"] == model and r["group"] == g]
+            for m in ("SR", "GC"):
+                rec[f"{g}_{m}"] = 100 * match[0][m] if match else np.nan
+        records.append(rec)
+    data = pd.DataFrame.from_records(records)
+    percent = [f"{g}_{m}" for g in groups for m in ("SR", "GC")]
+    # The gain over the same agent and perception without the tracker, on the headline metric.
+    head = f"{groups[0]}_SR" if groups else None
+    if head is not None:
+        base = {(r["agent"], r["perception"]): r[head] for r in records if r["tracker"] == "none"}
+        data[f"{head}_gain"] = [
+            r[head] - base[(r["agent"], r["perception"])] if (r["agent"], r["perception"]) in base else np.nan
+            for r in records
+        ]
+        percent.append(f"{head}_gain")
+    labels = [f"{a} / {p} / {t}" for a, p, t in zip(data["agent"], data["perception"], data["tracker"], strict=True)]
+    panels = []
+    for g in groups:
+        panels.append(Panel(g, labels, {"SR": list(data[f"{g}_SR"]), "GC": list(data[f"{g}_GC"])}))
+    notes.append(
+        "Components: detector = our Mask R-CNN + reachability head (else oracle perception); passive = milestones "
+        "checked after each action; proactive = checked before interactions; gt = milestones from the plan (upper bound)."
+    )
+    return Table(
+        "ablation", "Ablation: tracker mode and perception (like the paper's Table 4)", data,
+        ["agent", "perception", "tracker", "detector", "passive", "proactive", "gt"],
+        PlotSpec("Ablation: SR and GC by agent / perception / tracker", "score (%)", panels, horizontal=True),
+        notes, percent,
+    )
+
+
+def tasks_table(runs: list[Run]) -> Table:
+    """Completion by task type: subtasks completed / total (the paper's 'completion rate') and SR, per run."""
+    types = [t for t in paper.TASK_TYPE_NAMES]
+    extra = sorted({t for r in runs for t in r.episodes["task_type"].astype(str)} - set(types))
+    types += extra
+    data = pd.DataFrame({"task_type": types, "name": [paper.TASK_TYPE_NAMES.get(t, t) for t in types]})
+    percent, series = [], {}
+    for run in runs:
+        ep = run.episodes
+        by = ep.groupby(ep["task_type"].astype(str))
+        done = by["subtasks_completed"].sum().astype(float)
+        total = by["subtasks_total"].sum().astype(float)
+        sr = by["success"].mean().astype(float)
+        n = by.size()
+        data[f"{run.name}_completion"] = [100 * done[t] / total[t] if t in total and total[t] > 0 else np.nan for t in types]
+        data[f"{run.name}_SR"] = [100 * sr[t] if t in sr else np.nan for t in types]
+        data[f"{run.name}_n"] = [int(n[t]) if t in n else 0 for t in types]
+        percent += [f"{run.name}_completion", f"{run.name}_SR"]
+        series[run.name] = list(data[f"{run.name}_completion"])
+    keep = data[[c for c in data.columns if c.endswith("_n")]].sum(axis=1) > 0
+    data = data[keep].reset_index(drop=True)
+    series = {k: [v for v, m in zip(vals, keep, strict=True) if m] for k, vals in series.items()}
+    notes = ["completion = subtasks completed / subtasks in the plan, summed over the type's episodes (%); "
+             "tasks.csv also has each run's SR (<run>_SR) and episode count (<run>_n) per type."]
+    short = short_names([r.name for r in runs])
+    notes += shared_note([r.name for r in runs])
+    hidden = ["task_type"] + [c for r in runs for c in (f"{r.name}_SR", f"{r.name}_n")]
+    headers = {f"{r.name}_completion": short[r.name] for r in runs}
+    return Table(
+        "tasks", "Completion by task type, % of subtasks (like the paper's supplementary table)", data,
+        ["task_type", "name"],
+        PlotSpec("Subtask completion by task type (% of the plan's subtasks)", "subtasks completed (%)",
+                 [Panel("", list(data["name"]), {short[k]: v for k, v in series.items()})], heatmap=True),
+        notes, percent, hidden, headers,
+    )
+
+
+def builder_table(scores: dict[str, dict[str, float]]) -> Table:
+    """Milestone builder entity F1 per target type, ours beside the paper's (Table 2)."""
+    splits = sorted(scores, key=lambda s: (s not in paper.BUILDER_F1, s))
+    kinds = ["navigation", "interaction"]
+    data = pd.DataFrame({"target_type": [k.capitalize() for k in kinds]})
+    percent, panels = [], []
+    for split in splits:
+        data[f"{split}_ours"] = [scores[split].get(k, np.nan) for k in kinds]
+        data[f"{split}_paper"] = [paper.BUILDER_F1.get(split, {}).get(k, np.nan) for k in kinds]
+        percent += [f"{split}_ours", f"{split}_paper"]
+        series = {"ours": list(data[f"{split}_ours"])}
+        if split in paper.BUILDER_F1:
+            series["paper"] = list(data[f"{split}_paper"])
+        panels.append(Panel(split, list(data["target_type"]), series))
+    notes = ["Entity-level F1 (%); the paper's figures exist for valid_seen and valid_unseen only."]
+    return Table(
+        "builder", "Milestone builder F1 (like the paper's Table 2)", data, ["target_type"],
+        PlotSpec("Milestone builder entity F1: ours vs the paper", "F1 (%)", panels), notes, percent,
+    )
+
+
+def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
+    """First fatal error counts, one column per run (the paper's supplementary error table)."""
+    names = list(classified)
+    rows: list[tuple[str, str, list[int]]] = []
+    rows.append(("No error", "", [int((classified[r]["failure"] == "none").sum()) for r in names]))
+    for f in FAILURES:
+        rows.append((FAILURE_LABELS[f], "", [int((classified[r]["failure"] == f).sum()) for r in names]))
+        for nx in NEXT:
+            counts = [int(((classified[r]["failure"] == f) & (classified[r]["next"] == nx)).sum()) for r in names]
+            rows.append(("", NEXT_LABELS[nx], counts))
+    crashed = [int((classified[r]["failure"] == "crashed").sum()) for r in names]
+    if any(crashed):
+        rows.append(("Crashed (not classified)", "", crashed))
+    data = pd.DataFrame(
+        {"error_type": [r[0] for r in rows], "next_action": [r[1] for r in rows],
+         **{name: [r[2][i] for r in rows] for i, name in enumerate(names)}}
+    )
+    # One stacked bar per run: no error, then interaction and navigation failures by what came next.
+    short = short_names(names)
+    segments: dict[str, list[float]] = {"No error": [float((classified[r]["failure"] == "none").sum()) for r in names]}
+    colors = {"No error": "#bbbbbb"}
+    blues = ("#08306b", "#2171b5", "#6baed6", "#9ecae1", "#deebf7")
+    oranges = ("#7f2704", "#d94801", "#fd8d3c", "#fdae6b", "#fee6ce")
+    for f, palette in zip(FAILURES, (blues, oranges), strict=True):
+        for nx, colour in zip(NEXT, palette, strict=True):
+            label = f"{FAILURE_LABELS[f].split()[0]}: {NEXT_LABELS[nx]}"
+            segments[label] = [
+                float(((classified[r]["failure"] == f) & (classified[r]["next"] == nx)).sum()) for r in names
+            ]
+            colors[label] = colour
+    panels = [Panel("", [short[r] for r in names], segments)]
+    notes = [
+        "First fatal error per failed episode: interaction failure = got within reach of the current subtask's "
+        "target but never completed it; navigation failure = never got within reach. The indented rows say what "
+        "the agent did next (definitions: stages/report/fatal.py).",
+        *shared_note(names),
+    ]
+    return Table(
+        "errors", "First fatal error per episode (like the paper's supplementary error table)", data,
+        ["error_type", "next_action"],
+        PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
+                 "episodes", panels, horizontal=True, stacked=True, colors=colors),
+        notes, headers=short_names(names),
+    )
+
+
+def score_split(path: Path) -> str:
+    """data/tag/score_valid_seen.json -> 'valid_seen'."""
+    stem = path.stem
+    return stem[len("score_"):] if stem.startswith("score_") else stem
