@@ -1,0 +1,395 @@
+"""Tracked evaluation: drive an agent through a split's episodes under a tracker mode.
+
+Per episode: rebuild the scene, reset the agent and tracker, then loop: perceive, let the
+agent rank candidates for the instruction the tracker feeds, let the tracker pick one, step
+the world, check the milestone. Results go to ``out_dir/parts/`` one unit of work at a time
+(atomic files), so an interrupted run resumes where it stopped; an episode that raises is
+recorded as crashed and the run goes on. The parts are merged into episodes.parquet,
+steps.parquet and metrics.json at the end.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import multiprocessing as mp
+import os
+import traceback
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from stages.agents import AGENTS, AgentParams, make_agent
+from stages.agents.protocol import Observation, Task, is_interaction
+from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
+from stages.artifacts import read_table, write_json, write_table
+from stages.errors import MtrackError
+from stages.evaluate.metrics import summarise
+from stages.evaluate.monitor import PlanMonitor
+from stages.evaluate.params import EvaluateParams
+from stages.evaluate.schemas import EPISODES, METRICS, STEPS
+from stages.progress import track
+from stages.track.checker import MilestoneChecker
+from stages.track.milestones import BuilderMilestones, plan_targets, segments
+from stages.track.params import TrackParams
+from stages.track.tracker import MODES, Tracker
+
+PERCEPTIONS = ("oracle", "detector")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that defines a run (its fingerprint decides whether parts can be resumed)."""
+
+    run: str
+    split: str
+    agent: str
+    tracker: str
+    perception: str
+    alfred: str
+    milestones: str | None
+    evaluate: EvaluateParams
+    track: TrackParams
+    agents: AgentParams
+
+    def fingerprint(self) -> str:
+        d = asdict(self)
+        d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in ("workers", "chunk")}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def run_name(split: str, agent: str, tracker: str, perception: str) -> str:
+    return f"{split}-{agent}-{tracker}-{perception}"
+
+
+def validate(agent: str, tracker: str, perception: str) -> None:
+    """Unknown names are user errors naming the flag and the known values."""
+    if agent not in AGENTS:
+        raise MtrackError(f"--agent: unknown agent '{agent}' (known: {', '.join(AGENTS)})")
+    if tracker not in MODES:
+        raise MtrackError(f"--tracker: unknown tracker '{tracker}' (known: {', '.join(MODES)})")
+    if perception not in PERCEPTIONS:
+        raise MtrackError(f"--perception: unknown perception '{perception}' (known: {', '.join(PERCEPTIONS)})")
+
+
+def episode_list(root: AlfredRoot, split: str) -> list[tuple[str, int]]:
+    """The split's (task, repeat_idx) pairs: the splits file's order, or every annotation."""
+    if root.splits_file is not None:
+        return read_splits(root.splits_file, [split])[split]
+    from stages.alfred.reader import load_trajectory
+
+    out = []
+    for task in split_tasks(root, split):
+        traj = load_trajectory(root.traj_path(split, task), split, task)
+        out += [(task, a.repeat_idx) for a in traj.annotations]
+    return out
+
+
+# --- one worker's state ---------------------------------------------------------------------
+
+class Worker:
+    """What one process builds once: grounder, milestones, perception, agent."""
+
+    def __init__(self, spec: RunSpec):
+        self.spec = spec
+        self.root = locate(spec.alfred)
+        needs_grounder = spec.tracker in ("passive", "proactive") or spec.agent == "perturbed"
+        self.grounder = None
+        if needs_grounder:
+            from stages.track.grounding import Grounder, split_label
+
+            self.grounder = Grounder(spec.track.wup_threshold)
+            g = self.grounder
+            self._similarity = lambda a, b: g.similarity(" ".join(split_label(a)), b)
+        else:
+            self._similarity = None
+        self.milestones = None
+        if spec.tracker in ("passive", "proactive"):
+            if spec.milestones is None:
+                raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
+            self.milestones = BuilderMilestones(spec.milestones, spec.split)
+        self.detector = make_perception(spec)
+        self.agent = make_agent(spec.agent, spec.agents, self._similarity)
+
+    def perceive(self, sim) -> list:
+        frame = sim.render()
+        return self.detector.predict([frame.rgb], [sim])[0]
+
+    def episode(self, task: str, repeat_idx: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+        """Run one episode; exceptions become a crashed row (with the steps taken so far)."""
+        spec = self.spec
+        rows: list[dict[str, Any]] = []
+        ep: dict[str, Any] = {
+            "run": spec.run, "split": spec.split, "task": task, "repeat_idx": repeat_idx, "task_type": "",
+            "agent": spec.agent, "tracker": spec.tracker, "perception": spec.perception, "success": False,
+            "gc_met": 0, "gc_total": 0, "expert_length": 0, "steps": 0, "failed_actions": 0, "plw_sr": 0.0,
+            "plw_gc": 0.0, "subtasks_total": 0, "subtasks_completed": 0, "crashed": False, "error": "",
+            "injected": [],
+        }
+        try:
+            self._run(task, repeat_idx, ep, rows)
+        except Exception as exc:  # a crash is a result: record it and go on
+            ep["crashed"] = True
+            ep["success"] = False
+            ep["error"] = f"{type(exc).__name__}: {exc} | " + traceback.format_exc(limit=3).replace("\n", " ")[-400:]
+        return ep, rows
+
+    def _run(self, task: str, repeat_idx: int, ep: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+        from stages.alfred.reader import load_trajectory
+        from stages.world import Simulator, load_alfred_scene
+        from stages.world.goals import EpisodeScore, goal_conditions
+
+        spec, p = self.spec, self.spec.evaluate
+        traj = load_trajectory(self.root.traj_path(spec.split, task), spec.split, task)
+        ann = traj.annotation(repeat_idx)
+        ep.update(task_type=traj.task_type, expert_length=traj.expert_length,
+                  subtasks_total=len(traj.real_subgoals))
+        sim = Simulator(load_alfred_scene(traj, self.root.root), width=p.width, height=p.height, fov=p.fov,
+                        max_steps=p.max_steps, max_fails=p.max_fails)
+        n_steps = len(ann.high_descs)
+        if spec.tracker == "gt":
+            types = sorted({o.object_type for o in sim.scene.objects.values()})
+            per_step = plan_targets(traj, types)
+        elif spec.tracker in ("passive", "proactive"):
+            per_step = self.milestones.get(task, repeat_idx, n_steps)
+        else:
+            per_step = [[] for _ in range(n_steps)]
+        per_step = (list(per_step) + [[] for _ in range(n_steps)])[:n_steps]
+        checker = MilestoneChecker(spec.track, self.grounder) if spec.tracker != "none" else None
+        tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
+                          top_n=spec.track.top_n)
+        monitor = PlanMonitor(traj)
+        agent = self.agent
+        agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))
+        dets = self.perceive(sim) if tracker.tracking else []
+        obs = Observation(rgb=None, t=0)
+        t = 0
+        agent_steps = 0
+        while not sim.done:
+            cands = agent.act(obs, tracker.instruction())
+            choice = tracker.choose(cands, dets)
+            c = choice.candidate
+            milestone = tracker.milestone()
+            res = sim.step(c.action, mask=c.mask if is_interaction(c.action) else None)
+            if c.action != "Stop":
+                agent_steps += 1
+            after = self.perceive(sim) if tracker.tracking and not sim.done else []
+            verdict = tracker.after(c, res.success, dets, after) if c.action != "Stop" else "stop"
+            monitor.update(sim, c.action, res.success, res.object_id)
+            target, nxt = monitor.target(), monitor.next_target()
+            pose = sim.pose
+            rows.append({
+                "run": spec.run, "task": task, "repeat_idx": repeat_idx, "t": t,
+                "subtask": min(monitor.k, monitor.n - 1), "action": c.action, "object_id": res.object_id,
+                "success": bool(res.success), "error": res.error, "rank": choice.rank if choice.rank is not None else -1,
+                "rejected": choice.rejected, "milestone": milestone, "verdict": verdict,
+                "agent_x": float(pose.x), "agent_z": float(pose.z), "rotation": int(pose.rotation),
+                "horizon": int(pose.horizon), "target_distance": monitor.distance(sim, target),
+                "target_reachable": monitor.reachable(sim, target),
+                "next_target_distance": monitor.distance(sim, nxt),
+            })
+            t += 1
+            dets = after
+            obs = Observation(rgb=None, t=t, last_action=c.action, last_success=bool(res.success),
+                              last_error=res.error, last_rank=choice.rank, detections=dets or None)
+        met, total = goal_conditions(sim, traj.task_type, traj.pddl)
+        score = EpisodeScore(met == total, met, total, traj.expert_length, agent_steps)
+        ep.update(success=bool(score.success), gc_met=met, gc_total=total, steps=agent_steps,
+                  failed_actions=int(sim.state.failures), plw_sr=float(score.plw_sr), plw_gc=float(score.plw_gc),
+                  subtasks_completed=int(monitor.completed if not score.success else monitor.n),
+                  injected=list(getattr(agent, "injected", [])))
+
+
+def make_perception(spec: RunSpec):
+    """The oracle (ground truth from the renderer) or the trained detector, checked against the data."""
+    if spec.tracker == "none":
+        return None  # the baseline checks nothing, so it perceives nothing on the tracker's behalf
+    if spec.perception == "oracle":
+        from stages.detect import OracleDetector
+
+        return OracleDetector()
+    from stages.detect import MaskRCNNPredictor
+
+    path = spec.evaluate.detector_checkpoint
+    try:
+        pred = MaskRCNNPredictor.from_checkpoint(path, device=spec.evaluate.device,
+                                                 score_thresh=spec.evaluate.detector_score)
+    except ValueError as exc:
+        raise MtrackError(f"{path}: checkpoint does not match the detector ({exc})") from exc
+    _check_detector_classes(path, pred.classes, spec)
+    return pred
+
+
+def _check_detector_classes(path: str, classes: Sequence[str], spec: RunSpec) -> None:
+    """The detector must know the object classes of the split's floor plans."""
+    root = locate(spec.alfred)
+    if root.layouts_dir is None:
+        return
+    from stages.alfred.reader import load_trajectory
+
+    plans = set()
+    for task in split_tasks(root, spec.split)[:400]:
+        plans.add(load_trajectory(root.traj_path(spec.split, task), spec.split, task).scene.floor_plan)
+    types: set[str] = set()
+    for fp in plans:
+        f = root.layouts_dir / f"{fp}-objects.json"
+        if f.is_file():
+            types |= set(json.loads(f.read_text()))
+    unknown = sorted(types - set(classes[1:]))
+    if unknown:
+        raise MtrackError(
+            f"{path}: field 'classes' does not match split '{spec.split}': the checkpoint lacks "
+            f"{len(unknown)} of its object classes ({', '.join(unknown[:8])}{', ...' if len(unknown) > 8 else ''})"
+        )
+
+
+# --- parallel units of work -------------------------------------------------------------------
+
+_WORKER: Worker | None = None
+
+
+def _init_worker(spec: RunSpec) -> None:
+    global _WORKER  # one Worker per process: built once, reused for every unit it is handed
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+    _WORKER = Worker(spec)
+
+
+def _do_unit(unit: list[tuple[int, str, int]]) -> tuple[list[dict], list[dict]]:
+    assert _WORKER is not None
+    eps, steps = [], []
+    for _, task, r in unit:
+        ep, rows = _WORKER.episode(task, r)
+        eps.append(ep)
+        steps.extend(rows)
+    return eps, steps
+
+
+def _write_part(parts: Path, unit: list[tuple[int, str, int]], eps: list[dict], steps: list[dict],
+                spec: RunSpec) -> None:
+    stem = f"part_{unit[0][0]:05d}_{len(unit):03d}"
+    # Steps first: a part counts as done only once its episodes file exists.
+    write_table(_steps_frame(steps), parts / f"{stem}.steps.parquet", STEPS, params=spec)
+    write_table(pd.DataFrame(eps, columns=list(EPISODES.columns)), parts / f"{stem}.episodes.parquet", EPISODES,
+                params=spec)
+
+
+def _steps_frame(rows: list[dict]) -> pd.DataFrame:
+    df = pd.DataFrame(rows, columns=list(STEPS.columns))
+    return df
+
+
+def _done_parts(parts: Path) -> Iterator[tuple[Path, Path]]:
+    for f in sorted(parts.glob("part_*.episodes.parquet")):
+        s = f.with_name(f.name.replace(".episodes.", ".steps."))
+        if s.exists():
+            yield f, s
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    episodes: pd.DataFrame
+    metrics: dict[str, Any]
+    resumed: int
+
+
+def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None) -> RunResult:
+    """Evaluate ``spec`` into ``out_dir`` (resuming finished parts), then merge and score."""
+    validate(spec.agent, spec.tracker, spec.perception)
+    out = Path(out_dir)
+    parts = out / "parts"
+    root = locate(spec.alfred)
+    episodes = episode_list(root, spec.split)
+    if limit is not None:
+        episodes = episodes[:limit]
+    if not episodes:
+        raise MtrackError(f"{root.root}: split '{spec.split}' has no episodes")
+    # Fail on bad inputs here, in the parent, before any worker starts.
+    if spec.tracker in ("passive", "proactive"):
+        if spec.milestones is None:
+            raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
+        BuilderMilestones(spec.milestones, spec.split)
+    if spec.tracker != "none" and spec.perception == "detector":
+        make_perception(spec)
+
+    fp = spec.fingerprint()
+    info = out / "run.json"
+    if info.exists():
+        old = json.loads(info.read_text()).get("fingerprint")
+        if old != fp:
+            raise MtrackError(
+                f"{info}: field 'fingerprint' is {old}, this run's settings give {fp}: the folder holds another "
+                f"run's results (pass --fresh to discard them, or --run NAME for a new folder)"
+            )
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        from stages.artifacts import atomic_path
+
+        with atomic_path(info, ".json") as tmp:
+            tmp.write_text(json.dumps({"fingerprint": fp, "spec": asdict(spec)}, indent=2, default=str) + "\n")
+
+    done: set[tuple[str, int]] = set()
+    for f, _ in _done_parts(parts):
+        d = read_table(f, EPISODES, columns=["task", "repeat_idx"])
+        done |= {(str(a), int(b)) for a, b in zip(d["task"], d["repeat_idx"], strict=True)}
+    todo = [(i, t, r) for i, (t, r) in enumerate(episodes) if (t, r) not in done]
+    resumed = len(episodes) - len(todo)
+    chunk = spec.evaluate.chunk
+    units = [todo[i : i + chunk] for i in range(0, len(todo), chunk)]
+    workers = min(spec.evaluate.workers, max(1, len(units)))
+    if units:
+        if workers == 1:
+            _init_worker(spec)
+            results = (( u, _do_unit(u)) for u in units)
+            for u, (eps, steps) in track(results, f"evaluate {spec.run}", total=len(units)):
+                _write_part(parts, u, eps, steps, spec)
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(spec,)) as pool:
+                it = pool.imap(_do_unit, units)
+                for u, (eps, steps) in track(zip(units, it), f"evaluate {spec.run}", total=len(units)):
+                    _write_part(parts, u, eps, steps, spec)
+    return merge(spec, out, episodes, resumed)
+
+
+def merge(spec: RunSpec, out: Path, episodes: Sequence[tuple[str, int]], resumed: int = 0) -> RunResult:
+    """Join the parts for ``episodes`` into the run's three artifacts."""
+    want = {(t, int(r)): i for i, (t, r) in enumerate(episodes)}
+    ep_frames, st_frames = [], []
+    for f, s in _done_parts(out / "parts"):
+        e = read_table(f, EPISODES)
+        keep = [(str(a), int(b)) in want for a, b in zip(e["task"], e["repeat_idx"], strict=True)]
+        e = e[keep]
+        if e.empty:
+            continue
+        st = read_table(s, STEPS)
+        keys = set(zip(e["task"], e["repeat_idx"].astype(int), strict=True))
+        st = st[[(a, int(b)) in keys for a, b in zip(st["task"], st["repeat_idx"], strict=True)]]
+        ep_frames.append(e)
+        st_frames.append(st)
+    eps = pd.concat(ep_frames, ignore_index=True) if ep_frames else pd.DataFrame(columns=list(EPISODES.columns))
+    eps = eps.drop_duplicates(["task", "repeat_idx"], keep="last")
+    eps["order"] = [want[(t, int(r))] for t, r in zip(eps["task"], eps["repeat_idx"], strict=True)]
+    eps = eps.sort_values("order").drop(columns="order").reset_index(drop=True)
+    steps = pd.concat(st_frames, ignore_index=True) if st_frames else _steps_frame([])
+    steps = steps.drop_duplicates(["task", "repeat_idx", "t"], keep="last")
+    inputs = [spec.alfred] + ([spec.milestones] if spec.milestones else [])
+    write_table(eps, out / "episodes.parquet", EPISODES, params=spec, inputs=inputs)
+    write_table(steps.reset_index(drop=True), out / "steps.parquet", STEPS, params=spec, inputs=inputs)
+    metrics = summarise(eps, spec.evaluate)
+    metrics = {"run": spec.run, **metrics}
+    write_json(metrics, out / "metrics.json", METRICS)
+    return RunResult(out, eps, metrics, resumed)
+
+
+def _nan_to_none(x: float) -> float | None:
+    return None if isinstance(x, float) and math.isnan(x) else x

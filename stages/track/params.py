@@ -1,0 +1,29 @@
+"""Typed parameters of the milestone checker and tracker (params.yaml section ``track``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class TrackParams:
+    """How targets are grounded and when a milestone counts as reached."""
+
+    # Wu-Palmer similarity a detected class must reach to ground a target word.
+    wup_threshold: float = 0.85
+    # A detection counts as reachable when its reachability score is at least this.
+    reachable_threshold: float = 0.5
+    # Detections below this confidence are ignored.
+    min_score: float = 0.3
+    # The agent's interaction mask matches the grounded instance at this IoU (the paper: 0.5).
+    iou_threshold: float = 0.5
+    # Proactive checking walks the agent's top-N candidates (the paper: 5).
+    top_n: int = 5
+    # Navigation milestones with several targets: "any" one grounded and reachable, or "all".
+    nav_require: str = "any"
+
+    def __post_init__(self) -> None:
+        if self.nav_require not in ("any", "all"):
+            raise ValueError(f"nav_require must be 'any' or 'all', got {self.nav_require!r}")
+        if self.top_n < 1:
+            raise ValueError(f"top_n must be at least 1, got {self.top_n}")
