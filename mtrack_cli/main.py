@@ -7,7 +7,6 @@ import typer
 from stages import __version__
 
 from . import prepare
-from . import tag
 from . import report
 
 app = typer.Typer(
@@ -37,7 +36,6 @@ def _root(
 
 
 prepare.register(app)
-tag.register(app)
 report.register(app)
 
 
