@@ -127,7 +127,7 @@ _ROWS = [
     _t("Bathtub", (1.60, 0.55, 0.80), "RX"),
     _t("BathtubBasin", (1.40, 0.35, 0.65), "RXWI", CENTER),
     _t("Bed", (1.80, 0.60, 2.10), "RX"),
-    _t("Cabinet", (0.55, 0.70, 0.55), "ROXI", CENTER),
+    _t("Cabinet", (0.45, 0.60, 0.45), "ROXI", CENTER),
     _t("Cart", (0.70, 0.90, 0.50), "RX"),
     _t("CoffeeMachine", (0.30, 0.40, 0.30), "RTX"),
     _t("CoffeeTable", (1.10, 0.45, 0.65), "RX"),

@@ -196,11 +196,16 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
         # The basin's id carries its parent's position (the rim); the basin sits just below it.
         pos = (pos[0], pos[1] - 0.12, pos[2])
     size = _oriented_extent(info.extent, _static_yaw(poses))
-    center = _center_from_anchor(pos, size, info.anchor)
+    anchor = info.anchor
+    if anchor == BOTTOM and t in SURFACE_TYPES and pos[1] > 0.3:
+        # Some floor plans' furniture ids carry the top of the object, not its foot.
+        size = np.array([size[0], pos[1], size[2]])
+        anchor = TOP
+    center = _center_from_anchor(pos, size, anchor)
     obj = WorldObject(object_id=oid, object_type=t, center=center, size=size, pickupable=info.pickupable,
                       receptacle=info.receptacle, openable=info.openable, toggleable=info.toggleable,
                       sliceable=info.sliceable, static=True)
-    if t in SURFACE_TYPES:
+    if t in SURFACE_TYPES and anchor == BOTTOM:
         top = _surface_top(obj, pts)
         if top is not None and top > 0.15:
             obj.size = np.array([size[0], top - pos[1], size[2]])
@@ -382,10 +387,13 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
                 continue
             lo, hi = r.lo, r.hi
             info = TYPES.get(r.object_type)
-            pad = 0.06
+            contained = info is not None and info.contained
+            # Inside a container: the centre well within its box (boxes are generous guesses);
+            # on a surface: the centre over its footprint.
+            pad = -0.03 if contained else 0.06
             if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
                 continue
-            if info is not None and info.contained:
+            if contained:
                 if not lo[1] - 0.05 <= c[1] <= hi[1] + 0.02:
                     continue
                 score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins

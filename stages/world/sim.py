@@ -19,6 +19,7 @@ import numpy as np
 
 from stages.world.objects import SLICING_TOOLS, TYPES, type_info
 from stages.world.render import Frame, Renderer
+from stages.world.render.camera import camera_basis
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
 NAV_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
@@ -32,6 +33,8 @@ VISIBILITY_DISTANCE = 1.5
 # camera, so the reach of an object is essentially its horizontal distance from the agent.
 CAPSULE_BELOW, CAPSULE_ABOVE = 0.7, 0.7 + VISIBILITY_DISTANCE
 HORIZON_MIN, HORIZON_MAX = -30, 60
+# Movable receptacles whose contents sit on their floor.
+BASIN_LIKE = frozenset({"Bowl", "Pot", "Pan", "Cup", "Mug", "Box", "Plate", "SinkBasin", "BathtubBasin", "GarbageCan"})
 MAX_STEPS = 1000
 MAX_FAILS = 10
 
@@ -293,19 +296,37 @@ class Simulator:
         return ""
 
     def _place(self, h: WorldObject, r: WorldObject) -> None:
-        """Put ``h`` (and what it carries) on/in ``r`` at the point of ``r`` nearest the camera's
-        line of sight, so the agent sees what it put down (ALFRED places where the mask points)."""
+        """Put ``h`` (and what it carries) on/in ``r`` where the agent looks at ``r``: the view
+        ray's point on the receptacle (its top for a surface, its inside for a container),
+        clamped into the receptacle, so the agent sees what it put down (ALFRED places at the
+        mask's point)."""
         cam = self.camera()
-        yaw = math.radians(self.pose.rotation)
-        ahead = cam[[0, 2]] + 0.6 * np.array([math.sin(yaw), math.cos(yaw)])
+        _, _, fwd = camera_basis(self.pose.rotation, self.pose.horizon)
         info = TYPES.get(r.object_type)
+        contained = (info is not None and info.contained) or r.object_type in BASIN_LIKE
         lo, hi = r.lo, r.hi
         half = h.size / 2
-        px = float(np.clip(ahead[0], lo[0] + min(half[0], (hi[0] - lo[0]) / 2), hi[0] - min(half[0], (hi[0] - lo[0]) / 2)))
-        pz = float(np.clip(ahead[1], lo[2] + min(half[2], (hi[2] - lo[2]) / 2), hi[2] - min(half[2], (hi[2] - lo[2]) / 2)))
-        inside = (info is not None and info.contained) or r.object_type in ("Bowl", "Pot", "Pan", "Cup", "Mug", "Box", "Plate")
-        floor = lo[1] + 0.01 if inside else hi[1]
-        new_center = np.array([px, floor + half[1], pz])
+        if contained:
+            # The view ray at the receptacle's centre distance (horizontal), inside its box.
+            dh = float(np.hypot(r.center[0] - cam[0], r.center[2] - cam[2]))
+            hor = float(np.hypot(fwd[0], fwd[2]))
+            t = dh / hor if hor > 1e-6 else 0.0
+            p = cam + t * fwd
+            y_lo = lo[1] + 0.01
+            y_top = max(y_lo, hi[1] - h.size[1] - 0.01)
+            bottom = float(np.clip(p[1] - half[1], y_lo, y_top))
+            # Containers with shelves (fridges, cabinets) hold things at any height; basins and
+            # bowls on their floor.
+            if r.object_type in BASIN_LIKE or r.size[1] < 0.45:
+                bottom = y_lo
+        else:
+            top = hi[1]
+            t = (top - cam[1]) / fwd[1] if fwd[1] < -1e-6 else 0.8
+            p = cam + max(t, 0.0) * fwd
+            bottom = top + 0.002
+        px = _clamp_in(p[0], lo[0], hi[0], half[0])
+        pz = _clamp_in(p[2], lo[2], hi[2], half[2])
+        new_center = np.array([px, bottom + half[1], pz])
         delta = new_center - h.center
         for c in self._carried(h):
             c.center = c.center + delta
@@ -400,6 +421,13 @@ class Simulator:
         """AI2-THOR's ``visible``: has pixels in the current frame and is within 1.5 m."""
         i = self.render().index(object_id)
         return i is not None and float(self.reach_distances()[i]) <= self.visibility_distance
+
+
+def _clamp_in(v: float, lo: float, hi: float, half: float) -> float:
+    """v clamped so that an object of half-width ``half`` stays within [lo, hi] (centred if wider)."""
+    if hi - lo <= 2 * half:
+        return (lo + hi) / 2
+    return float(np.clip(v, lo + half, hi - half))
 
 
 def capsule_distance(pose: AgentPose, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
