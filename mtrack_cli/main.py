@@ -8,6 +8,7 @@ from stages import __version__
 
 from . import prepare
 from . import report
+from . import world
 
 app = typer.Typer(
     name="mtrack",
@@ -37,6 +38,7 @@ def _root(
 
 prepare.register(app)
 report.register(app)
+world.register(app)
 
 
 

@@ -1,0 +1,240 @@
+"""Gymnasium API of the world: env id ``mtrack/Alfred-v0``, wrappers and a vectorised constructor.
+
+    env = gymnasium.make("mtrack/Alfred-v0", alfred_root="../shared/alfred", split="valid_seen")
+    obs, info = env.reset(seed=0, options={"trajectory": traj, "repeat_idx": 0})
+    obs, reward, terminated, truncated, info = env.step({"action": 5, "mask": mask})
+
+obs holds the RGB frame and the instructions (goal and step sentences, ASCII); segmentation,
+depth and detections come through wrappers. ``info["objects"]`` has every drawn object's
+visibility and distance (AI2-THOR's capsule distance), ``info["visible"]`` the visible ones.
+"""
+
+from __future__ import annotations
+
+import os
+import string
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from stages.alfred.records import Trajectory
+from stages.world.goals import goal_conditions
+from stages.world.reconstruct import load_alfred_scene
+from stages.world.sim import ACTIONS, INTERACT_ACTIONS, MAX_FAILS, MAX_STEPS, Simulator
+
+ENV_ID = "mtrack/Alfred-v0"
+CHARSET = frozenset(string.printable)
+MAX_TEXT = 4000
+
+
+def _ascii(text: str, limit: int = MAX_TEXT) -> str:
+    """Text the observation space accepts: printable ASCII, at most ``limit`` characters."""
+    return "".join(c if c in CHARSET else "?" for c in text)[:limit]
+
+
+class AlfredEnv(gym.Env):
+    """One ALFRED task at a time in the world: RGB + instructions in, ALFRED's 13 actions out."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
+
+    def __init__(self, trajectories: Sequence[Trajectory] | None = None, alfred_root: str | os.PathLike | None = None,
+                 split: str | None = None, width: int = 300, height: int = 300, fov: float = 60.0,
+                 max_steps: int = MAX_STEPS, max_fails: int = MAX_FAILS, render_mode: str | None = "rgb_array") -> None:
+        if trajectories is None and alfred_root is not None and split is not None:
+            from stages.alfred.reader import iter_split, locate
+
+            trajectories = list(iter_split(locate(alfred_root), split))
+        self.trajectories = list(trajectories or [])
+        self.alfred_root = alfred_root
+        self.width, self.height, self.fov = width, height, fov
+        self.max_steps, self.max_fails = max_steps, max_fails
+        self.render_mode = render_mode
+        self.action_space = spaces.Dict({
+            "action": spaces.Discrete(len(ACTIONS)),
+            "mask": spaces.MultiBinary([height, width]),
+        })
+        self.observation_space = spaces.Dict({
+            "rgb": spaces.Box(0, 255, (height, width, 3), np.uint8),
+            "goal": spaces.Text(MAX_TEXT, charset=string.printable, min_length=0),
+            "instructions": spaces.Text(MAX_TEXT, charset=string.printable, min_length=0),
+        })
+        self.sim: Simulator | None = None
+        self.traj: Trajectory | None = None
+        self.repeat_idx = 0
+        self._renderer = None
+
+    # --- gymnasium API -------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        traj = options.get("trajectory")
+        if traj is None:
+            if not self.trajectories:
+                raise ValueError("AlfredEnv.reset: no trajectory given (options['trajectory']) and none to choose from")
+            traj = self.trajectories[int(self.np_random.integers(len(self.trajectories)))]
+        self.traj = traj
+        n_ann = max(len(traj.annotations), 1)
+        self.repeat_idx = int(options.get("repeat_idx", self.np_random.integers(n_ann) if "trajectory" not in options else 0))
+        scene = load_alfred_scene(traj, options.get("alfred_root", self.alfred_root))
+        if self._renderer is None:
+            from stages.world.render import Renderer
+
+            self._renderer = Renderer(width=self.width, height=self.height, fov=self.fov)
+        self.sim = Simulator(scene, renderer=self._renderer, max_steps=self.max_steps, max_fails=self.max_fails)
+        return self._obs(), self._info(None)
+
+    def step(self, action: dict[str, Any]):
+        if self.sim is None:
+            raise RuntimeError("AlfredEnv.step called before reset")
+        a = int(action["action"])
+        if not 0 <= a < len(ACTIONS):
+            raise ValueError(f"action {a} is outside 0..{len(ACTIONS) - 1}")
+        name = ACTIONS[a]
+        mask = action.get("mask") if name in INTERACT_ACTIONS else None
+        res = self.sim.step(name, mask=None if mask is None else np.asarray(mask).astype(bool))
+        met, total = goal_conditions(self.sim, self.traj.task_type, self.traj.pddl)
+        success = name == "Stop" and met == total
+        terminated = self.sim.state.stopped or self.sim.state.failures >= self.sim.max_fails
+        truncated = not terminated and self.sim.state.steps >= self.sim.max_steps
+        info = self._info(res)
+        info.update(goal_conditions=(met, total), success=success)
+        return self._obs(), float(success), bool(terminated), bool(truncated), info
+
+    def render(self):
+        return None if self.sim is None else self.sim.render().rgb
+
+    # --- helpers -------------------------------------------------------------------------
+    def _obs(self) -> dict[str, Any]:
+        ann = self.traj.annotation(self.repeat_idx) if self.traj.annotations else None
+        return {
+            "rgb": self.sim.render().rgb.copy(),  # the frame is cached; callers keep what they get
+            "goal": _ascii(ann.task_desc if ann else ""),
+            "instructions": _ascii("\n".join(ann.high_descs) if ann else ""),
+        }
+
+    def _info(self, res) -> dict[str, Any]:
+        sim = self.sim
+        vis = {v.object_id: v for v in sim.visible_objects()}
+        objects = {}
+        for oid, o in sim.scene.objects.items():
+            if o.held or o.removed:
+                continue
+            v = vis.get(oid)
+            objects[oid] = {"visible": v is not None and v.reachable, "in_view": v is not None,
+                            "distance": v.distance if v is not None else sim.distance(oid)}
+        return {
+            "task": self.traj.task, "repeat_idx": self.repeat_idx,
+            "last_action": res.action if res else None, "last_action_success": res.success if res else True,
+            "error": res.error if res else "", "object_id": res.object_id if res else None,
+            "held": sim.held, "steps": sim.state.steps, "failures": sim.state.failures,
+            "pose": (sim.pose.x, sim.pose.z, sim.pose.rotation, sim.pose.horizon),
+            "visible": list(vis.values()), "objects": objects,
+        }
+
+
+class SegmentationWrapper(gym.ObservationWrapper):
+    """Adds ``obs["instance"]`` (H,W int32, index into ``info["object_ids"]``, -1 = none)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        h, w = env.unwrapped.height, env.unwrapped.width
+        self.observation_space = spaces.Dict({**env.observation_space.spaces,
+                                              "instance": spaces.Box(-1, 1 << 20, (h, w), np.int32)})
+
+    def observation(self, obs):
+        return {**obs, "instance": self.env.unwrapped.sim.render().instance.copy()}
+
+    def reset(self, **kw):
+        obs, info = super().reset(**kw)
+        info["object_ids"] = list(self.env.unwrapped.sim.render().object_ids)
+        return obs, info
+
+    def step(self, action):
+        obs, r, te, tr, info = super().step(action)
+        info["object_ids"] = list(self.env.unwrapped.sim.render().object_ids)
+        return obs, r, te, tr, info
+
+
+class DepthWrapper(gym.ObservationWrapper):
+    """Adds ``obs["depth"]`` (H,W float32 z-depth in metres)."""
+
+    def __init__(self, env: gym.Env, far: float = 10.0) -> None:
+        super().__init__(env)
+        h, w = env.unwrapped.height, env.unwrapped.width
+        self.observation_space = spaces.Dict({**env.observation_space.spaces,
+                                              "depth": spaces.Box(0.0, np.float32(far), (h, w), np.float32)})
+        self.far = np.float32(far)
+
+    def observation(self, obs):
+        return {**obs, "depth": np.minimum(self.env.unwrapped.sim.render().depth, self.far).astype(np.float32)}
+
+
+class DetectionsWrapper(gym.Wrapper):
+    """Puts a predictor's detections of the current frame in ``info["detections"]``
+    (a list of stages.detect Detection; the oracle reads the simulator's ground truth)."""
+
+    def __init__(self, env: gym.Env, predictor) -> None:
+        super().__init__(env)
+        self.predictor = predictor
+
+    def _detect(self, obs, info):
+        info["detections"] = self.predictor.predict([obs["rgb"]], sims=[self.env.unwrapped.sim])[0]
+        return info
+
+    def reset(self, **kw):
+        obs, info = self.env.reset(**kw)
+        return obs, self._detect(obs, info)
+
+    def step(self, action):
+        obs, r, te, tr, info = self.env.step(action)
+        return obs, r, te, tr, self._detect(obs, info)
+
+
+class InstructionWrapper(gym.ObservationWrapper):
+    """Feeds one step instruction at a time: ``obs["instruction"]`` is the sentence of the current
+    subgoal index, which the caller (a milestone tracker) moves with :meth:`advance` / :meth:`set_index`."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.observation_space = spaces.Dict({**env.observation_space.spaces,
+                                              "instruction": spaces.Text(MAX_TEXT, charset=string.printable, min_length=0),
+                                              "instruction_index": spaces.Discrete(64)})
+        self.index = 0
+
+    def set_index(self, k: int) -> None:
+        self.index = max(0, int(k))
+
+    def advance(self) -> None:
+        self.index += 1
+
+    def reset(self, **kw):
+        self.index = 0
+        return super().reset(**kw)
+
+    def observation(self, obs):
+        u = self.env.unwrapped
+        ann = u.traj.annotation(u.repeat_idx)
+        k = min(self.index, max(len(ann.high_descs) - 1, 0))
+        text = ann.high_descs[k] if ann.high_descs else ""
+        return {**obs, "instruction": _ascii(text), "instruction_index": min(k, 63)}
+
+
+def make_vec(n: int, trajectories: Sequence[Trajectory] | None = None, wrappers: Sequence = (), **kwargs):
+    """``n`` envs in one process (gymnasium SyncVectorEnv), each wrapped by ``wrappers`` in order."""
+
+    def factory():
+        env: gym.Env = AlfredEnv(trajectories=trajectories, **kwargs)
+        for w in wrappers:
+            env = w(env)
+        return env
+
+    return gym.vector.SyncVectorEnv([factory for _ in range(n)])
+
+
+def register() -> None:
+    """Register ``mtrack/Alfred-v0`` with gymnasium (idempotent; done on importing stages.world)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="stages.world.env:AlfredEnv")

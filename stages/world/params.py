@@ -1,0 +1,23 @@
+"""Typed parameters of the world stage (params.yaml section ``world``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class WorldParams:
+    """Simulator, replay and frame-rendering settings."""
+
+    width: int = 300  # frame size in pixels (ALFRED: 300x300)
+    height: int = 300
+    fov: float = 60.0  # horizontal field of view, degrees
+    visibility_distance: float = 1.5  # metres (ALFRED's VISIBILITY_DISTANCE)
+    max_steps: int = 1000  # ALFRED's evaluation limits
+    max_fails: int = 10
+    # world render: frames along expert trajectories for the detector
+    render_every: int = 3  # keep every n-th expert step (the first and interaction frames always)
+    frames_per_shard: int = 256
+    max_trajectories: int = 0  # per split; 0 = all
+    seed: int = 0  # which trajectories when max_trajectories subsamples
+    show_frames: int = 8  # frames in a `world show` strip
