@@ -52,3 +52,18 @@ report:
     approach_window: 40   # ... within this many steps
   decimals: 2             # percentages in the tables
   dpi: 110                # PNG resolution
+
+world:
+  # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.
+  width: 300
+  height: 300
+  fov: 60.0                 # horizontal, degrees
+  visibility_distance: 1.5  # m, from the agent's capsule (AI2-THOR)
+  max_steps: 1000
+  max_fails: 10
+  # `mtrack world render` (the detector's frames): every n-th expert step plus interaction views
+  render_every: 3
+  frames_per_shard: 256
+  max_trajectories: 0       # per split; 0 = all
+  seed: 0
+  show_frames: 8            # frames in a `mtrack world show` strip
