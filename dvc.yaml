@@ -23,3 +23,16 @@ stages:
       - generate
     outs:
       - data/generated
+
+  render:
+    # Frames along the generated world's expert trajectories with ground-truth instances: the
+    # detector's training (train) and scoring (valid_seen) data.
+    cmd: mtrack world render --alfred data/generated --split train --out data/world/render &&
+      mtrack world render --alfred data/generated --split valid_seen --out data/world/render
+    deps:
+      - data/generated
+      - stages/world
+    params:
+      - world
+    outs:
+      - data/world/render
