@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from stages.report.inputs import Plan
+from stages.report.inputs import Plan, object_type
 from stages.report.params import ErrorParams
 
 NAV_ACTIONS = frozenset({"MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"})
@@ -187,7 +187,7 @@ def find_interactions(
             if not ep.target_reachable[i]:
                 return i, ahead
             continue
-        typ = oid.split("|", 1)[0]
+        typ = object_type(oid)
         if typ in targets:
             continue
         if typ in later:

@@ -1,8 +1,8 @@
 """Reading what the report tables are made of: evaluation runs, plan targets, the tagger's scores.
 
-The evaluation Schemas follow docs/architecture.md "Evaluation artifacts" column for column; a run
-directory holds episodes.parquet, steps.parquet and metrics.json. Readers name the file and the
-field on any mismatch.
+A run directory holds episodes.parquet, steps.parquet and metrics.json (docs/architecture.md,
+"Evaluation artifacts"; the Schemas are stages/evaluate's). Readers name the file and the field on
+any mismatch.
 """
 
 from __future__ import annotations
@@ -16,42 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-import pyarrow as pa
 
 from stages.alfred.prepare import ACTIONS
-from stages.artifacts import Schema, read_json, read_table
+from stages.artifacts import read_json, read_table
+from stages.evaluate.schemas import EPISODES, METRICS, STEPS
 from stages.errors import ArtifactError, MtrackError
 
-_STR = pa.string()
-_I32 = pa.int32()
-_F64 = pa.float64()
-_BOOL = pa.bool_()
-
-EPISODES = Schema(
-    "evaluate.episodes",
-    1,
-    {
-        "run": _STR, "split": _STR, "task": _STR, "repeat_idx": _I32, "task_type": _STR,
-        "agent": _STR, "tracker": _STR, "perception": _STR, "success": _BOOL,
-        "gc_met": _I32, "gc_total": _I32, "expert_length": _I32, "steps": _I32,
-        "failed_actions": _I32, "plw_sr": _F64, "plw_gc": _F64, "subtasks_total": _I32,
-        "subtasks_completed": _I32, "crashed": _BOOL, "error": _STR, "injected": pa.list_(_STR),
-    },
-)
-
-STEPS = Schema(
-    "evaluate.steps",
-    1,
-    {
-        "run": _STR, "task": _STR, "repeat_idx": _I32, "t": _I32, "subtask": _I32, "action": _STR,
-        "object_id": _STR, "success": _BOOL, "error": _STR, "rank": _I32, "rejected": pa.list_(_STR),
-        "milestone": _STR, "verdict": _STR, "agent_x": _F64, "agent_z": _F64, "rotation": _I32,
-        "horizon": _I32, "target_distance": _F64, "target_reachable": _BOOL,
-        "next_target_distance": _F64,
-    },
-)
-
-METRICS_SCHEMA = "evaluate.metrics"
+# The evaluation artifacts' schemas are stages/evaluate's own (docs/architecture.md).
+METRICS_SCHEMA = METRICS
 METRIC_NAMES = ("SR", "GC", "PLWSR", "PLWGC")
 
 # The step columns the error classifier reads (the rest stay on disk).
@@ -128,10 +100,11 @@ def load_steps(path: str | Path) -> pd.DataFrame:
 
 
 def object_type(object_id: str | None) -> str | None:
-    """ALFRED object ids are ``Type|x|y|z`` (slices append ``|TypeSliced_N``); the type is the head."""
+    """ALFRED object ids are ``Type|x|y|z``; a slice's, ``Type|x|y|z|TypeSliced_N``, is a TypeSliced."""
     if not object_id:
         return None
-    return object_id.split("|", 1)[0]
+    parts = object_id.split("|")
+    return parts[-1].rsplit("_", 1)[0] if len(parts) > 4 else parts[0]
 
 
 Plan = dict[str, dict[int, frozenset[str]]]
@@ -157,6 +130,27 @@ def load_plan_targets(path: str | Path, tasks: Iterable[str] | None = None) -> P
             if isinstance(oid, str) and oid:
                 types.add(object_type(oid))
     return {task: {k: frozenset(v) for k, v in subs.items()} for task, subs in out.items()}
+
+
+def parse_injected(entry: str) -> tuple[str, int, int]:
+    """The perturbed agent's ``"<kind>@<t>:<subtask>"`` -> (kind, t, subtask); -1 where absent."""
+    kind, _, where = str(entry).partition("@")
+    t, _, k = where.partition(":")
+    try:
+        return kind, int(t) if t else -1, int(k) if k else -1
+    except ValueError:
+        return kind, -1, -1
+
+
+def injected_category(kind: str, aliases: dict[str, list[str]]) -> str | None:
+    """The error category an injected-failure label names (longest matching alias wins), or None."""
+    norm = re.sub(r"[^a-z0-9]", "_", kind.lower())
+    best: tuple[int, str] | None = None
+    for category, words in aliases.items():
+        for w in words:
+            if w in norm and (best is None or len(w) > best[0]):
+                best = (len(w), category)
+    return best[1] if best else None
 
 
 # --- the tagger's score JSON -------------------------------------------------------------------

@@ -71,7 +71,7 @@ def step_frame(walks: dict[str, Walk], run: str) -> pd.DataFrame:
         df = w.frame(task)
         df["run"] = run
         frames.append(df)
-    df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=list(STEPS.columns))
+    df = pd.concat(frames, ignore_index=True)
     df["error"], df["milestone"], df["verdict"] = "", "", ""
     df["rank"] = 0
     df["rejected"] = [[] for _ in range(len(df))]
@@ -85,7 +85,8 @@ def write_run(root: Path, episodes: list[dict], walks: dict[str, Walk] | None = 
     out = Path(root) / run
     ep = pd.DataFrame(episodes)
     write_table(ep, out / "episodes.parquet", EPISODES)
-    write_table(step_frame(walks or {}, run), out / "steps.parquet", STEPS)
+    steps = step_frame(walks, run) if walks else STEPS.arrow.empty_table()
+    write_table(steps, out / "steps.parquet", STEPS)
     if metrics is None:
         sr = float(ep["success"].mean())
         gc = float(ep["gc_met"].sum() / ep["gc_total"].sum())

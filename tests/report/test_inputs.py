@@ -1,0 +1,122 @@
+"""Reading the inputs: contract checks on runs, defensive reading of the tagger's scores."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from stages.artifacts import write_table
+from stages.errors import ArtifactError, MtrackError
+from stages.evaluate.schemas import EPISODES
+from stages.report.inputs import (
+    injected_category,
+    load_plan_targets,
+    load_run,
+    object_type,
+    parse_injected,
+    read_builder_scores,
+    resolve_runs,
+)
+from stages.report.params import ReportParams
+from tests.report.helpers import Walk, episode_row, write_run
+
+
+def test_load_run_reads_the_contract(tmp_path):
+    d = write_run(tmp_path, [episode_row("a", True), episode_row("b")], {"b": Walk().act("MoveAhead")})
+    run = load_run(d)
+    assert run.name == "valid_unseen-perturbed-none-oracle" and run.split == "valid_unseen"
+    assert run.field("tracker") == "none"
+    assert run.metrics["SR"]["value"] == pytest.approx(0.5)
+
+
+def test_a_wrongly_typed_column_names_file_and_column(tmp_path):
+    d = write_run(tmp_path, [episode_row("a", True)])
+    df = pd.read_parquet(d / "episodes.parquet")
+    df["steps"] = df["steps"].astype("int64")
+    import pyarrow as pa
+
+    from stages.artifacts import Schema
+
+    wrong = Schema(EPISODES.name, EPISODES.version, {**EPISODES.columns, "steps": pa.int64()})
+    write_table(df, d / "episodes.parquet", wrong)
+    with pytest.raises(ArtifactError, match=r"episodes\.parquet: column 'steps' has type int64"):
+        load_run(d)
+
+
+def test_metrics_json_without_a_value_is_named(tmp_path):
+    d = write_run(tmp_path, [episode_row("a", True)], metrics={"run": "x", "n": 1, "SR": {"lo": 0}})
+    with pytest.raises(ArtifactError, match=r"metrics\.json: field 'SR\.value'"):
+        load_run(d)
+
+
+def test_resolve_runs_by_name_path_or_all(tmp_path):
+    d = write_run(tmp_path, [episode_row("a", True)])
+    assert resolve_runs([], tmp_path) == [d]
+    assert resolve_runs([d.name], tmp_path) == [d]
+    assert resolve_runs([str(d)], tmp_path / "elsewhere") == [d]
+    with pytest.raises(MtrackError, match="no such run"):
+        resolve_runs(["nope"], tmp_path)
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(MtrackError, match="no run holds episodes.parquet"):
+        resolve_runs([], tmp_path / "empty")
+    with pytest.raises(MtrackError, match="no evaluation runs directory"):
+        resolve_runs([], tmp_path / "missing")
+
+
+def test_object_types_follow_alfred_ids():
+    assert object_type("Apple|-1.00|+0.90|+0.30") == "Apple"
+    assert object_type("Apple|-1.00|+0.90|+0.30|AppleSliced_2") == "AppleSliced"
+    assert object_type(None) is None
+
+
+def test_plan_targets_from_the_prepare_actions_table(tmp_path):
+    from stages.alfred.prepare import ACTIONS
+
+    rows = [
+        ("t/1", 0, "MoveAhead", None, None), ("t/1", 1, "PickupObject", "Pen|1|2|3", None),
+        ("t/1", 2, "PutObject", "Pen|1|2|3", "Desk|0|0|0"), ("u/1", 0, "OpenObject", "Fridge|0|0|0", None),
+    ]
+    df = pd.DataFrame([{"task": t, "split": "valid_unseen", "step": i, "high_idx": h, "action": a,
+                        "discrete": a, "object_id": o, "receptacle_object_id": r}
+                       for i, (t, h, a, o, r) in enumerate(rows)])
+    write_table(df, tmp_path / "actions.parquet", ACTIONS)
+    plan = load_plan_targets(tmp_path, tasks=["t/1"])
+    assert plan == {"t/1": {0: frozenset(), 1: frozenset({"Pen"}), 2: frozenset({"Pen", "Desk"})}}
+
+
+def test_injected_labels():
+    assert parse_injected("moved_on_early@12:3") == ("moved_on_early", 12, 3)
+    assert parse_injected("wander") == ("wander", -1, -1)
+    aliases = ReportParams().injected_aliases
+    got = [injected_category(k, aliases) for k in ("moved_on_early", "wrong_object", "wander", "collision", "x")]
+    assert got == ["next_subtask", "other_object", "wander", "collision", None]
+
+
+@pytest.mark.parametrize("doc, expect", [
+    ({"nav": {"f1": 0.91, "precision": 0.9}, "inter": {"f1": 0.97}}, (91.0, 97.0)),
+    ({"mtrack.schema": {"name": "tag.score", "version": 1},
+      "per_type": {"navigation": {"F1": 90.5}, "interaction": {"F1": 96.0}}}, (90.5, 96.0)),
+    ({"goal": {"nav": {"f1": 0.5}, "inter": {"f1": 0.5}}, "step": {"nav": {"f1": 0.8}, "inter": {"f1": 0.9}}},
+     (80.0, 90.0)),
+    ({"entity": {"NAV": 0.9, "INTER": 1.0}}, (90.0, 100.0)),
+])
+def test_builder_scores_are_read_defensively(tmp_path, doc, expect):
+    p = tmp_path / "score_valid_seen.json"
+    p.write_text(json.dumps(doc))
+    s = read_builder_scores(p)
+    assert (s["navigation"], s["interaction"]) == pytest.approx(expect)
+
+
+def test_builder_scores_missing_type_names_file_and_field(tmp_path):
+    p = tmp_path / "score_valid_seen.json"
+    p.write_text(json.dumps({"nav": {"f1": 0.9}, "inter": {"precision": 0.9}}))
+    with pytest.raises(ArtifactError, match=r"score_valid_seen\.json: no F1 for entity type\(s\) interaction"):
+        read_builder_scores(p)
+    p.write_text("{not json")
+    with pytest.raises(ArtifactError, match="not valid JSON"):
+        read_builder_scores(p)
+    p.write_text(json.dumps({"nav": {"f1": 190}, "inter": {"f1": 0.9}}))
+    with pytest.raises(ArtifactError, match=r"field 'nav' is 190"):
+        read_builder_scores(p)
