@@ -19,7 +19,8 @@ generate:
   sliced_fraction: 0.15
   objects_per_task: 22
   validate: world              # replay every task in the world and replace failures ("geometry": skip)
-  max_attempts: 6
+  max_attempts: 6              # replay rounds (failures are replaced, then all replayed again)
+  workers: 2                   # processes for the replay check; results do not depend on it
 
 tag:
   # Milestone builder (stages/tag/params.py). The demo trains on the generated world; the full
@@ -52,6 +53,31 @@ report:
     approach_window: 40   # ... within this many steps
   decimals: 2             # percentages in the tables
   dpi: 110                # PNG resolution
+
+detect:
+  # Mask R-CNN + reachability head (stages/detect/params.py, model.py). The CPU recipe: the
+  # small ResNet-FPN trained from scratch with AdamW for at most 55 minutes of training
+  # (the cosine schedule anneals by the step budget or the time limit, whichever comes first).
+  device: cpu
+  seed: 0
+  min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
+  score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
+  eval_score_thresh: 0.05 # detections kept for AP
+  features: false         # write RoI feature vectors to detections.parquet
+  model:
+    backbone: small_resnet  # resnet50 = the paper's ResNet-50-FPN
+    fpn_channels: 64
+    min_size: 300           # = max_size = frame size: no rescaling
+    max_size: 300
+  train:
+    steps: 6000
+    batch_size: 4
+    optimizer: adamw
+    lr: 0.002
+    warmup_steps: 200
+    time_limit_min: 55
+    checkpoint_every: 100
+    num_threads: 2
 
 world:
   # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.

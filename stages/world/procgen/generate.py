@@ -89,7 +89,10 @@ def draw_task(params: GenerateParams, split: str, index: int, attempt: int, fps:
     """One task of ``split`` (None when this attempt's draw cannot be planned)."""
     rng = random.Random(f"task:{params.seed}:{split}:{index}:{attempt}")
     types = list(TYPE_WEIGHTS)
-    task_type = rng.choices(types, weights=[TYPE_WEIGHTS[t] for t in types])[0]
+    # The type is fixed per task index (so that types that are harder to plan keep their share);
+    # only after many failed draws does the index get another type.
+    trng = random.Random(f"tasktype:{params.seed}:{split}:{index}:{attempt // 40}")
+    task_type = trng.choices(types, weights=[TYPE_WEIGHTS[t] for t in types])[0]
     kinds = ROOMS_FOR.get(task_type, V.ROOM_KINDS)
     cands = [fp for fp in fps if fp.kind in kinds]
     fp = rng.choice(cands)
@@ -147,6 +150,36 @@ def _replay(out_dir: Path, split: str, key: str) -> tuple[bool, str]:
     traj = load_trajectory(out_dir / "json_2.1.0" / split / key / "traj_data.json", split, key)
     r = replay_trajectory(traj, out_dir)
     return r.success, r.reason
+
+
+def _replay_chunk(out_dir: Path, jobs: list[tuple[str, int, str, str]]) -> list[bool]:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return [_replay(out_dir, split, key)[0] for split, _, key, _ in jobs]
+
+
+def _replay_all(out_dir: Path, jobs: list[tuple[str, int, str, str]], workers: int) -> list[bool]:
+    """Replay every job (split, index, task key, floor plan); in ``workers`` processes, one
+    floor plan's tasks per chunk so that each process builds a floor plan once."""
+    if workers <= 1:
+        return [ok for job in track(jobs, "replay") for ok in _replay_chunk(out_dir, [job])]
+    from concurrent.futures import ProcessPoolExecutor
+
+    order = sorted(range(len(jobs)), key=lambda k: (jobs[k][3], k))
+    chunks: list[list[int]] = []
+    for k in order:
+        if not chunks or jobs[chunks[-1][0]][3] != jobs[k][3] or len(chunks[-1]) >= 40:
+            chunks.append([])
+        chunks[-1].append(k)
+    results: list[bool] = [False] * len(jobs)
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        futs = [(c, ex.submit(_replay_chunk, out_dir, [jobs[k] for k in c])) for c in chunks]
+        for c, f in track(futs, "replay"):
+            for k, ok in zip(c, f.result(), strict=True):
+                results[k] = ok
+    return results
 
 
 def _clear_world_caches() -> None:
@@ -216,28 +249,36 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
     info = GeneratedInfo(out_dir, counts, {s: sorted({fp.name for fp in fps_by_split[s]}) for s in SPLITS},
                          validate=params.validate)
     if params.validate == "world":
+        dirty: set[str] | None = None
+        ok_total = dict.fromkeys(SPLITS, 0)
         for _round in range(params.max_attempts):
             _clear_world_caches()
             failed = []
             ok = dict.fromkeys(SPLITS, 0)
-            for split in SPLITS:
-                for i in track(sorted(chosen[split]), f"replay {split}"):
-                    key = chosen[split][i][0]
-                    success, _ = _replay(out_dir, split, key)
-                    if success:
-                        ok[split] += 1
-                    else:
-                        failed.append((split, i))
+            # a floor plan's scene depends on all its trajectories: replay every task of the floor
+            # plans that changed (all of them in the first round)
+            jobs = [(split, i, chosen[split][i][0], chosen[split][i][2].name) for split in SPLITS
+                    for i in sorted(chosen[split]) if dirty is None or chosen[split][i][2].name in dirty]
+            for (split, i, _, _), success in zip(jobs, _replay_all(out_dir, jobs, params.workers), strict=True):
+                if success:
+                    ok[split] += 1
+                else:
+                    failed.append((split, i))
+            if dirty is None:
+                ok_total = ok
+            else:  # tasks of untouched floor plans keep their earlier result (success)
+                ok_total = {s: ok[s] + sum(1 for i in chosen[s] if chosen[s][i][2].name not in dirty) for s in SPLITS}
             info.replayed = {s: len(chosen[s]) for s in SPLITS}
-            info.replay_success = ok
+            info.replay_success = ok_total
             if not failed:
                 break
+            dirty = {chosen[split][i][2].name for split, i in failed}
             for split, i in failed:
                 key = chosen[split].pop(i)[0]
                 taken.discard(key)
-                shutil.rmtree(out_dir / "json_2.1.0" / split / key.split("/")[0], ignore_errors=True)
                 info.replaced += 1
                 fill(split, i)
+                dirty.add(chosen[split][i][2].name)
             shutil.rmtree(out_dir / "json_2.1.0")
             write_all()
         else:

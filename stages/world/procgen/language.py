@@ -293,7 +293,9 @@ def annotate(task: Any, rng: random.Random, n: int) -> list[dict]:
         for idx, sg in enumerate(subgoals):
             if sg["kind"] == "goto":
                 seg = segs[idx]
-                descs.append(goto_sentence(an, seg["acts"], an.name(seg["target"])))
+                # annotators mostly name the furniture they walk to, sometimes the object itself
+                dest = seg["where"] if an.rng.random() < 0.65 else seg["target"]
+                descs.append(goto_sentence(an, seg["acts"], an.name(dest)))
             else:
                 if sg["kind"] == "put" and task.spec.mrecep_target and sg["recep"] == task.spec.mrecep_target:
                     carrying = an.name(sg["obj"], sg.get("sliced", False))

@@ -25,4 +25,5 @@ class GenerateParams:
     # "world": replay every task in stages.world's Simulator and keep only those that succeed;
     # "geometry": only the generator's own visibility / distance rules (faster, no renderer).
     validate: str = "world"
-    max_attempts: int = 6  # tries per task before another task is drawn instead
+    max_attempts: int = 6  # replay rounds: failed tasks are replaced and everything replayed again
+    workers: int = 2  # processes for the replay check (results do not depend on it)

@@ -212,14 +212,14 @@ class Plan:
         self.low.append({"api_action": dict(api), "discrete_action": {"action": disc, "args": {}},
                          "high_idx": self.hi_idx})
 
-    def goto(self, target: Pose, arg: str, what: str) -> None:
+    def goto(self, target: Pose, arg: str, what: str, where: str | None = None) -> None:
         """A GotoLocation subgoal to ``target`` (BFS on the grid, then tilt to its horizon)."""
         p = self.pose
         acts = bfs_path(self.fp.cells, (p.i, p.j, p.rotation), (target.i, target.j, target.rotation))
         for a in acts:
             self._nav(a)
         self._look(target.horizon)
-        self.segments.append({"high_idx": self.hi_idx, "acts": acts, "target": what,
+        self.segments.append({"high_idx": self.hi_idx, "acts": acts, "target": what, "where": where or what,
                               "start": (p.i, p.j, p.rotation), "end": (target.i, target.j, target.rotation)})
         self.high.append({"discrete_action": {"action": "GotoLocation", "args": [arg]},
                           "high_idx": self.hi_idx,
@@ -397,7 +397,7 @@ def plan_task(fp: FloorPlan, spec: TaskSpec, rng: random.Random, n_extra: int) -
         note(kind="goto", target=s.object_type, static=s)
 
     def goto_movable(m: Movable, arg: str) -> None:
-        plan.goto(_pose_for_movable(fp, m), arg, m.object_type)
+        plan.goto(_pose_for_movable(fp, m), arg, m.object_type, m.parent.object_type)
         note(kind="goto", target=arg, static=m.parent, movable=m)
 
     def open_if(s: Static) -> bool:

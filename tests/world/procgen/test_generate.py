@@ -25,13 +25,13 @@ def _digest(root: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen")
-    generate(GenerateParams(seed=3, validate="world", **SMALL), out)
+    generate(GenerateParams(seed=3, validate="world", workers=1, **SMALL), out)
     return out
 
 
 def test_same_seed_same_bytes(tmp_path, generated):
-    again = tmp_path / "again"
-    generate(GenerateParams(seed=3, validate="world", **SMALL), again)
+    again = tmp_path / "again"  # the replay check in 2 processes must not change a byte
+    generate(GenerateParams(seed=3, validate="world", workers=2, **SMALL), again)
     assert _digest(again) == _digest(generated)
     other = tmp_path / "other"
     generate(GenerateParams(seed=4, validate="geometry", **SMALL), other)
