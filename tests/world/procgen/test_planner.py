@@ -49,3 +49,24 @@ def test_floor_plans_are_reproducible_and_furnished():
     bath = generate_floor_plan("bathroom", 1, 7)
     assert "Toilet" in {s.object_type for s in bath.statics}
     assert a.scene_num == 1001 and bath.scene_num == 1401
+
+
+def test_objects_rest_where_such_objects_go():
+    import random
+
+    from stages.world.procgen.tasks import populate
+    from stages.world.procgen.vocab import PARENT_ONLY, PLACES
+
+    fp = generate_floor_plan("kitchen", 2, 5)
+    objs = populate(fp, random.Random(0), [("Mug", None), ("Apple", None)], 20)
+    assert len(objs) >= 15
+    for m in objs:
+        t = m.parent.object_type
+        assert t in PLACES[m.object_type] or m.object_type in PARENT_ONLY.get(t, ()), (m.object_type, t)
+        if m.parent.inside:  # inside a container: within its box
+            assert all(m.parent.box.lo[k] - 1e-6 <= m.box.lo[k] and m.box.hi[k] <= m.parent.box.hi[k] + 1e-6
+                       for k in range(3)), (m.object_type, t)
+        else:  # resting on the top surface
+            assert abs(m.box.lo[1] - m.parent.box.hi[1]) < 0.011, (m.object_type, t)
+    boxes = [m.box for m in objs]
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
