@@ -1,0 +1,221 @@
+"""Milestone labels for ALFRED step sentences, derived from the trajectory's metadata (no hand labels).
+
+The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
+
+1. Step sentence ``i`` of an annotation (``high_descs[i]``) belongs to subgoal ``i`` of
+   ``plan.high_pddl`` (the closing NoOp has no sentence). An annotation whose sentence count differs
+   from its subgoal count cannot be aligned and is left out of training and scoring (counted).
+2. ``GotoLocation`` gives one navigation target: its destination, ``discrete_action.args[0]``.
+   When the destination is a small object the sentence often names the furniture it stands on, so
+   if the destination is not named the alignment tries, in order, the receptacle and then the object
+   of the next subgoal's planner action (where the agent really goes), and tags the first found.
+3. Every other subgoal gives interaction targets: the objects the agent *newly* interacts with in
+   that subgoal's low actions (api ``objectId``; for ``PutObject`` the ``receptacleObjectId``), in
+   order, without the object it already holds when the subgoal starts. Hence picking a potato from
+   a closed fridge tags potato and fridge (OpenObject, PickupObject, CloseObject); PutObject tags the
+   receptacle, not the held object; Heat tags the microwave, Cool the fridge, Clean the sink basin
+   and the faucet, Slice the sliced object, Toggle the lamp. A subgoal with no object action falls
+   back to its discrete arguments. The class of an objectId is its first field, or for compound ids
+   (``Sink|..|SinkBasin``, ``Apple|..|AppleSliced_1``) the last field without its ``_N`` suffix.
+4. Each target class is aligned to the sentence's words through the lexicon
+   (:mod:`stages.tag.lexicon`: class-name splits, curated synonyms, WordNet lemmas): the first
+   occurrence of its highest-priority phrase, grown to the longest phrase there; targets never
+   share a word. A target the sentence does not name is unaligned (the sentence keeps its other
+   targets); coverage counts sentences with at least one aligned target.
+5. Aligned targets become BIOES tags with the types ``nav`` and ``inter`` (S- for one word,
+   B-/I-/E- for longer spans, O elsewhere).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+from stages.alfred.records import Subgoal, Trajectory
+from stages.tag.lexicon import Lexicon, canonical_class, words
+
+TYPES = ("nav", "inter")
+LABELS = ("O",) + tuple(f"{p}-{t}" for t in TYPES for p in ("B", "I", "E", "S"))
+
+
+def object_class(object_id: str) -> str:
+    """'Apple|+01.17|+00.82|-01.65' -> 'Apple'; 'Sink|..|SinkBasin' -> 'SinkBasin'; '..|AppleSliced_1' -> 'AppleSliced'."""
+    parts = object_id.split("|")
+    if len(parts) > 4:
+        return parts[-1].split("_", 1)[0]
+    return parts[0]
+
+
+@dataclass(frozen=True)
+class Entity:
+    """One target mention: type, word span [start, end) and the class it names."""
+
+    type: str
+    start: int
+    end: int
+    cls: str = ""
+
+
+@dataclass
+class Example:
+    """One step sentence with its gold targets and their alignment."""
+
+    task: str
+    split: str
+    repeat_idx: int
+    high_idx: int
+    sentence: str
+    words: list[str]
+    targets: list[tuple[str, str]]  # (type, class) from the metadata
+    entities: list[Entity] = field(default_factory=list)
+
+    @property
+    def tags(self) -> list[str]:
+        return bioes(len(self.words), self.entities)
+
+    @property
+    def aligned(self) -> bool:
+        """At least one target found in the sentence."""
+        return bool(self.entities)
+
+    @property
+    def fully_aligned(self) -> bool:
+        return len(self.entities) == len(self.targets)
+
+
+def subgoal_targets(traj: Trajectory, subgoal: Subgoal, known_classes: Iterable[str] = ()) -> list[tuple[str, str]]:
+    """(type, class) targets of one subgoal by rules 2-3 of the module docstring."""
+    known = list(known_classes)
+    if subgoal.action == "GotoLocation":
+        args = [a for a in subgoal.args if a]
+        return [("nav", canonical_class(args[0], known))] if args else []
+    held: str | None = None
+    for a in traj.low_actions:  # the inventory when the subgoal starts
+        if a.high_idx >= subgoal.high_idx:
+            break
+        held = _after(a.action, a.object_id, held)
+    start_held = held
+    ids: list[str] = []
+    for a in traj.low_actions:
+        if a.high_idx != subgoal.high_idx:
+            continue
+        oid = a.receptacle_object_id if a.action == "PutObject" else a.object_id
+        if oid and oid != start_held and oid not in ids:
+            ids.append(oid)
+    classes = list(dict.fromkeys(object_class(i) for i in ids))
+    if not classes:
+        classes = [canonical_class(a, known) for a in subgoal.args[-1:] if a]
+    return [("inter", c) for c in classes]
+
+
+def _after(action: str, object_id: str | None, held: str | None) -> str | None:
+    if action == "PickupObject" and object_id:
+        return object_id
+    if action == "PutObject":
+        return None
+    return held
+
+
+def nav_fallbacks(traj: Trajectory, subgoal: Subgoal) -> list[str]:
+    """Rule 2's fallbacks: the classes of the next subgoal's receptacle and object, in that order."""
+    nxt = [s for s in traj.real_subgoals if s.high_idx == subgoal.high_idx + 1]
+    if not nxt:
+        return []
+    pa = nxt[0].planner_action
+    out = []
+    for key in ("coordinateReceptacleObjectId", "coordinateObjectId"):
+        v = pa.get(key)
+        if isinstance(v, list) and v and isinstance(v[0], str):
+            out.append(v[0])
+    return list(dict.fromkeys(out))
+
+
+def align(tokens: Sequence[str], targets: Sequence[tuple[str, str]], lexicon: Lexicon,
+          fallbacks: Sequence[str] = ()) -> list[Entity]:
+    """Rule 4: place each target on the words that name it (unfound targets are skipped).
+
+    ``fallbacks`` are rule 2's alternative classes for a navigation target that is not named.
+    """
+    taken: set[int] = set()
+    out = []
+    for typ, cls in targets:
+        span = lexicon.find(tokens, cls, taken)
+        if span is None and typ == "nav":
+            for alt in fallbacks:
+                span = lexicon.find(tokens, alt, taken)
+                if span is not None:
+                    cls = alt
+                    break
+        if span is None:
+            continue
+        taken.update(range(*span))
+        out.append(Entity(typ, span[0], span[1], cls))
+    return sorted(out, key=lambda e: e.start)
+
+
+def bioes(n: int, entities: Iterable[Entity]) -> list[str]:
+    """Rule 5: BIOES tags for ``n`` words."""
+    tags = ["O"] * n
+    for e in entities:
+        if e.end - e.start == 1:
+            tags[e.start] = f"S-{e.type}"
+            continue
+        tags[e.start] = f"B-{e.type}"
+        for i in range(e.start + 1, e.end - 1):
+            tags[i] = f"I-{e.type}"
+        tags[e.end - 1] = f"E-{e.type}"
+    return tags
+
+
+@dataclass
+class LabelStats:
+    """Per split: annotations used and skipped, sentences, and alignment coverage."""
+
+    annotations: int = 0
+    skipped_annotations: int = 0
+    sentences: int = 0
+    aligned: int = 0
+    fully_aligned: int = 0
+    targets: int = 0
+    aligned_targets: int = 0
+    unaligned_classes: collections.Counter = field(default_factory=collections.Counter)
+
+    def as_dict(self) -> dict:
+        return {
+            "annotations": self.annotations,
+            "skipped_annotations": self.skipped_annotations,
+            "sentences": self.sentences,
+            "coverage": self.aligned / self.sentences if self.sentences else 0.0,
+            "full_coverage": self.fully_aligned / self.sentences if self.sentences else 0.0,
+            "target_coverage": self.aligned_targets / self.targets if self.targets else 0.0,
+            "top_unaligned": dict(self.unaligned_classes.most_common(10)),
+        }
+
+
+def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | None = None) -> Iterator[Example]:
+    """Labelled examples for every aligned-able annotation of one trajectory."""
+    subgoals = traj.real_subgoals
+    known = list(lexicon.phrases)
+    per_subgoal = [subgoal_targets(traj, sg, known) for sg in subgoals]
+    fallbacks = [nav_fallbacks(traj, sg) if sg.action == "GotoLocation" else [] for sg in subgoals]
+    for ann in traj.annotations:
+        if stats is not None:
+            stats.annotations += 1
+        if len(ann.high_descs) != len(subgoals):
+            if stats is not None:
+                stats.skipped_annotations += 1
+            continue
+        for sg, sentence, targets, alts in zip(subgoals, ann.high_descs, per_subgoal, fallbacks, strict=True):
+            toks = words(sentence)
+            ents = align(toks, targets, lexicon, alts)
+            ex = Example(traj.task, traj.split, ann.repeat_idx, sg.high_idx, sentence, toks, targets, ents)
+            if stats is not None:
+                stats.sentences += 1
+                stats.aligned += ex.aligned
+                stats.fully_aligned += ex.fully_aligned
+                stats.targets += len(targets)
+                stats.aligned_targets += len(ents)
+                found = {e.type for e in ents} if len(ents) == len(targets) else {e.cls for e in ents}
+                stats.unaligned_classes.update(c for t, c in targets if c not in found and t not in found)
+            yield ex

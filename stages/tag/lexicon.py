@@ -1,0 +1,291 @@
+"""Words of a sentence and the lexicon that links ALFRED object classes to the words people use.
+
+The lexicon of a class is the union of: its name split at case changes ("CounterTop" -> "counter
+top") and joined ("countertop"), curated synonyms seen in ALFRED's human instructions
+("refrigerator" for Fridge, "trash can" for GarbageCan), and the lemmas of the first WordNet noun
+synset of the name and of its head word ("icebox" for Fridge). Sliced pieces ("AppleSliced") use
+their parent's phrases plus "slice"/"piece" forms. Matching is on lower-case words, with plurals
+folded and one typo tolerated in long words, so "refridgerators" still finds Fridge.
+"""
+
+from __future__ import annotations
+
+import re
+import unicodedata
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+# A word is a run of letters/digits (with an inner apostrophe); any other non-space character is a
+# word of its own, so spans index the same list whatever the punctuation.
+_WORD_RE = re.compile(r"[A-Za-z0-9]+(?:'[A-Za-z]+)?|[^\sA-Za-z0-9]")
+
+
+def to_ascii(text: str) -> str:
+    """Fold accents and compatibility characters to ASCII; drop what has no ASCII form."""
+    return unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode("ascii")
+
+
+def words(text: str) -> list[str]:
+    """Split ``text`` into the words that spans index (punctuation marks are words too)."""
+    return _WORD_RE.findall(to_ascii(text))
+
+
+def split_camel(name: str) -> list[str]:
+    """'CounterTop' -> ['counter', 'top']; 'TVStand' -> ['tv', 'stand']; 'CD' -> ['cd']."""
+    parts = re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+", name)
+    return [p.lower() for p in parts] or [name.lower()]
+
+
+# ALFRED's object classes (the types in objectIds and the GotoLocation destinations).
+CLASSES = (
+    "AlarmClock", "Apple", "AppleSliced", "ArmChair", "BaseballBat", "BasketBall", "Bathtub", "BathtubBasin",
+    "Bed", "Book", "Bowl", "Box", "Bread", "BreadSliced", "ButterKnife", "CD", "Cabinet", "Candle", "Cart",
+    "CellPhone", "Cloth", "CoffeeMachine", "CoffeeTable", "CounterTop", "CreditCard", "Cup", "Desk",
+    "DeskLamp", "DiningTable", "DishSponge", "Drawer", "Dresser", "Egg", "Faucet", "FloorLamp", "Fork",
+    "Fridge", "GarbageCan", "Glassbottle", "HandTowel", "HandTowelHolder", "Kettle", "KeyChain", "Knife",
+    "Ladle", "Laptop", "Lettuce", "LettuceSliced", "Microwave", "Mug", "Newspaper", "Ottoman", "Pan", "Pen",
+    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Pot", "Potato", "PotatoSliced", "RemoteControl",
+    "Safe", "SaltShaker", "Shelf", "SideTable", "Sink", "SinkBasin", "SoapBar", "SoapBottle", "Sofa",
+    "Spatula", "Spoon", "SprayBottle", "Statue", "StoveBurner", "TVStand", "TennisRacket", "TissueBox",
+    "Toilet", "ToiletPaper", "ToiletPaperHanger", "Tomato", "TomatoSliced", "Towel", "TowelHolder", "Vase",
+    "Watch", "WateringCan", "WineBottle",
+)
+
+# Synonyms people use in ALFRED's instructions, by class (read off the training instructions).
+SYNONYMS: dict[str, tuple[str, ...]] = {
+    "AlarmClock": ("alarm clock", "clock", "alarm"),
+    "ArmChair": ("arm chair", "chair", "recliner", "armchair"),
+    "BaseballBat": ("bat", "baseball bat"),
+    "BasketBall": ("basketball", "basket ball", "ball"),
+    "Bathtub": ("tub", "bathtub", "bath tub", "bath"),
+    "BathtubBasin": ("tub", "bathtub", "bath tub", "bath", "basin"),
+    "Bed": ("bed",),
+    "Book": ("book",),
+    "Bowl": ("bowl",),
+    "Box": ("box", "cardboard box"),
+    "Bread": ("bread", "loaf", "loaf of bread"),
+    "ButterKnife": ("knife", "butter knife"),
+    "CD": ("cd", "disc", "disk", "compact disc"),
+    "Cabinet": ("cabinet", "cupboard", "drawer", "cabinet door"),
+    "Candle": ("candle",),
+    "Cart": ("cart",),
+    "CellPhone": ("phone", "cell phone", "cellphone", "mobile phone", "smartphone", "smart phone", "cell"),
+    "Cloth": ("cloth", "rag", "washcloth", "wash cloth", "towel"),
+    "CoffeeMachine": ("coffee machine", "coffee maker", "coffeemaker", "coffee pot", "espresso machine"),
+    "CoffeeTable": ("coffee table", "table"),
+    "CounterTop": ("counter", "counter top", "countertop", "counters", "island", "kitchen island", "bar"),
+    "CreditCard": ("credit card", "card"),
+    "Cup": ("cup", "glass"),
+    "Desk": ("desk", "table", "desk top"),
+    "DeskLamp": ("lamp", "desk lamp", "light"),
+    "DiningTable": ("table", "dining table", "kitchen table", "dinner table"),
+    "DishSponge": ("sponge", "dish sponge"),
+    "Drawer": ("drawer", "cabinet"),
+    "Dresser": ("dresser", "chest of drawers", "chest", "bureau", "tv stand", "stand", "cabinet", "drawer",
+                "table"),
+    "Egg": ("egg",),
+    "Faucet": ("faucet", "tap", "water"),
+    "FloorLamp": ("lamp", "floor lamp", "light"),
+    "Fork": ("fork",),
+    "Fridge": ("fridge", "refrigerator", "refridgerator", "frig", "freezer"),
+    "GarbageCan": ("garbage can", "trash can", "trashcan", "garbage", "trash", "bin", "trash bin",
+                   "garbage bin", "waste basket", "wastebasket", "recycling bin"),
+    "Glassbottle": ("glass bottle", "bottle", "vase"),
+    "HandTowel": ("hand towel", "towel"),
+    "HandTowelHolder": ("towel holder", "hand towel holder", "towel rack", "towel bar", "towel"),
+    "Kettle": ("kettle", "tea kettle", "teakettle", "teapot", "tea pot"),
+    "KeyChain": ("keys", "key", "key chain", "keychain", "key ring"),
+    "Knife": ("knife", "butcher knife", "kitchen knife"),
+    "Ladle": ("ladle", "spoon", "scoop"),
+    "Laptop": ("laptop", "computer", "lap top", "notebook"),
+    "Lettuce": ("lettuce", "head of lettuce", "salad", "cabbage"),
+    "Microwave": ("microwave", "microwave oven", "oven"),
+    "Mug": ("mug", "cup", "coffee mug", "coffee cup"),
+    "Newspaper": ("newspaper", "paper", "news paper"),
+    "Ottoman": ("ottoman", "foot stool", "footstool", "stool", "foot rest"),
+    "Pan": ("pan", "frying pan", "skillet", "fry pan", "pot"),
+    "Pen": ("pen",),
+    "Pencil": ("pencil",),
+    "PepperShaker": ("pepper shaker", "pepper", "shaker", "pepper grinder"),
+    "Pillow": ("pillow", "cushion"),
+    "Plate": ("plate", "dish"),
+    "Plunger": ("plunger",),
+    "Pot": ("pot", "saucepan", "sauce pan", "pan"),
+    "Potato": ("potato",),
+    "RemoteControl": ("remote", "remote control", "controller", "control", "tv remote"),
+    "Safe": ("safe",),
+    "SaltShaker": ("salt shaker", "salt", "shaker"),
+    "Shelf": ("shelf", "shelving", "bookshelf", "book shelf", "shelves"),
+    "SideTable": ("side table", "table", "end table", "night stand", "nightstand", "stand"),
+    "Sink": ("sink", "basin"),
+    "SinkBasin": ("sink", "basin", "sink basin", "wash basin"),
+    "SoapBar": ("soap", "bar of soap", "soap bar"),
+    "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser"),
+    "Sofa": ("sofa", "couch"),
+    "Spatula": ("spatula",),
+    "Spoon": ("spoon",),
+    "SprayBottle": ("spray bottle", "bottle", "spray"),
+    "Statue": ("statue", "figurine", "sculpture", "statuette"),
+    "StoveBurner": ("stove", "burner", "stove top", "stovetop", "range", "oven"),
+    "TVStand": ("tv stand", "television stand", "stand", "tv table"),
+    "TennisRacket": ("racket", "tennis racket", "racquet", "tennis racquet"),
+    "TissueBox": ("tissue box", "tissues", "box of tissues", "tissue", "box"),
+    "Toilet": ("toilet", "commode"),
+    "ToiletPaper": ("toilet paper", "roll", "paper", "toilet paper roll", "roll of toilet paper"),
+    "ToiletPaperHanger": ("toilet paper hanger", "toilet paper holder", "holder", "hanger", "roll holder"),
+    "Tomato": ("tomato",),
+    "Towel": ("towel",),
+    "TowelHolder": ("towel holder", "towel rack", "towel bar", "rack"),
+    "Vase": ("vase", "bottle"),
+    "Watch": ("watch", "wristwatch", "wrist watch"),
+    "WateringCan": ("watering can", "can", "water can"),
+    "WineBottle": ("wine bottle", "bottle", "wine"),
+}
+
+SLICE_WORDS = ("slice", "piece", "wedge", "chunk", "half", "sliced")
+IRREGULAR_PLURALS = {"knives": "knife", "shelves": "shelf", "loaves": "loaf", "halves": "half",
+                     "potatoes": "potato", "tomatoes": "tomato", "boxes": "box", "dishes": "dish",
+                     "glasses": "glass", "benches": "bench", "couches": "couch"}
+
+
+def fold(word: str) -> str:
+    """Lower-case and fold plurals so 'Knives' and 'knife' compare equal."""
+    w = word.lower()
+    if w in IRREGULAR_PLURALS:
+        return IRREGULAR_PLURALS[w]
+    if len(w) > 3 and w.endswith("s") and not w.endswith(("ss", "us")):
+        return w[:-1]
+    return w
+
+
+def _within_one_edit(a: str, b: str) -> bool:
+    """True if ``a`` becomes ``b`` by one insertion, deletion, substitution or adjacent swap."""
+    if a == b:
+        return True
+    la, lb = len(a), len(b)
+    if abs(la - lb) > 1:
+        return False
+    if la == lb:
+        diff = [i for i in range(la) if a[i] != b[i]]
+        if len(diff) == 1:
+            return True
+        return len(diff) == 2 and diff[1] == diff[0] + 1 and a[diff[0]] == b[diff[1]] and a[diff[1]] == b[diff[0]]
+    if la > lb:
+        a, b = b, a
+    for i in range(len(b)):
+        if b[:i] + b[i + 1:] == a:
+            return True
+    return False
+
+
+def word_matches(token: str, lex_word: str, fuzzy_min_len: int = 6) -> bool:
+    """Does a sentence token match a lexicon word (plural-folded; one typo allowed in long words)?"""
+    return _folded_match(fold(token), lex_word, fuzzy_min_len)
+
+
+@lru_cache(maxsize=200_000)
+def _folded_match(t: str, lex_word: str, fuzzy_min_len: int) -> bool:
+    if t == lex_word:
+        return True
+    return len(lex_word) >= fuzzy_min_len and len(t) >= fuzzy_min_len - 1 and _within_one_edit(t, lex_word)
+
+
+@lru_cache(maxsize=1)
+def _wordnet():
+    """NLTK's WordNet reader, or None where the corpus is not installed (the lexicon still works)."""
+    try:
+        from nltk.corpus import wordnet as wn
+
+        wn.ensure_loaded()
+        return wn
+    except (LookupError, OSError, ImportError):
+        return None
+
+
+def wordnet_lemmas(phrase: str) -> list[str]:
+    """Lemmas of the first noun synset of ``phrase`` (spaces as WordNet's underscores)."""
+    wn = _wordnet()
+    if wn is None:
+        return []
+    synsets = wn.synsets(phrase.replace(" ", "_"), pos="n")
+    if not synsets:
+        return []
+    return [lem.name().replace("_", " ").lower() for lem in synsets[0].lemmas()]
+
+
+@dataclass(frozen=True)
+class Lexicon:
+    """Class name -> phrases (tuples of folded words) in priority order; built once per label run."""
+
+    phrases: dict[str, tuple[tuple[str, ...], ...]] = field(default_factory=dict)
+    fuzzy_min_len: int = 6
+
+    def lookup(self, cls: str) -> tuple[tuple[str, ...], ...]:
+        """Phrases for ``cls`` (any case, e.g. 'sinkbasin' or 'SinkBasin'); unknown classes by their split name."""
+        key = canonical_class(cls, self.phrases)
+        if key in self.phrases:
+            return self.phrases[key]
+        return _phrases_for(key, use_wordnet=False)
+
+    def find(self, tokens: Sequence[str], cls: str, taken: Iterable[int] = ()) -> tuple[int, int] | None:
+        """Where ``cls`` is named in ``tokens``, avoiding the word indices in ``taken``.
+
+        Phrases are tried in priority order (the class's own name, then synonyms, then WordNet
+        lemmas); the first occurrence of the first phrase found wins, grown to the longest phrase
+        starting at that word ("butter knife", not "knife"). Returns (start, end), end exclusive.
+        """
+        blocked = set(taken)
+        phrases = self.lookup(cls)
+        folded = [fold(t) for t in tokens]
+        fz = self.fuzzy_min_len
+
+        def at(i: int, phrase: tuple[str, ...]) -> bool:
+            n = len(phrase)
+            if i + n > len(folded):
+                return False
+            for k in range(n):
+                if i + k in blocked or not _folded_match(folded[i + k], phrase[k], fz):
+                    return False
+            return True
+
+        for phrase in phrases:
+            for i in range(len(folded) - len(phrase) + 1):
+                if at(i, phrase):
+                    return (i, max(i + len(p) for p in phrases if at(i, p)))
+        return None
+
+
+def canonical_class(cls: str, known: Iterable[str]) -> str:
+    """Map 'sinkbasin' / 'SinkBasin' / 'SINKBASIN' onto the known class spelling."""
+    low = cls.lower()
+    for k in known:
+        if k.lower() == low:
+            return k
+    return cls
+
+
+def _ordered(items: Iterable[tuple[str, ...]]) -> tuple[tuple[str, ...], ...]:
+    return tuple(dict.fromkeys(p for p in items if p))
+
+
+def _phrases_for(cls: str, use_wordnet: bool) -> tuple[tuple[str, ...], ...]:
+    """The phrases naming ``cls``, in priority order (see :meth:`Lexicon.find`)."""
+    base = cls[: -len("Sliced")] if cls.endswith("Sliced") and len(cls) > len("Sliced") else None
+    if base is not None:
+        parent = _phrases_for(base, use_wordnet)
+        combos = [q for p in parent for s in SLICE_WORDS for q in ((s, "of", *p), (*p, s), (s, *p))]
+        return _ordered([*combos, *parent, *((s,) for s in SLICE_WORDS if s != "sliced")])
+    split = split_camel(cls)
+    raw = [" ".join(split), "".join(split), *SYNONYMS.get(cls, ())]
+    if use_wordnet:
+        raw += wordnet_lemmas("".join(split))
+        if len(split) > 1:
+            raw += wordnet_lemmas(" ".join(split))
+    return _ordered(tuple(fold(w) for w in p.split()) for p in raw if p.strip())
+
+
+def build_lexicon(classes: Iterable[str] = (), use_wordnet: bool = True, fuzzy_min_len: int = 6) -> Lexicon:
+    """The lexicon over ALFRED's classes plus any extra ``classes`` (e.g. a generated world's)."""
+    names = set(classes) | set(CLASSES) | set(SYNONYMS)
+    return Lexicon({c: _phrases_for(c, use_wordnet) for c in sorted(names)}, fuzzy_min_len)
