@@ -7,7 +7,6 @@ import typer
 from stages import __version__
 
 from . import prepare
-from . import detect
 from . import tag
 from . import report
 from . import world
@@ -39,7 +38,6 @@ def _root(
 
 
 prepare.register(app)
-detect.register(app)
 tag.register(app)
 report.register(app)
 world.register(app)
