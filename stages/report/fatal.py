@@ -92,7 +92,12 @@ class EpisodeSteps:
 
     @classmethod
     def from_frame(cls, df: pd.DataFrame) -> EpisodeSteps:
-        df = df.sort_values("t", kind="stable")
+        """One episode's rows (any order)."""
+        return cls.all_of(df.sort_values("t", kind="stable"))
+
+    @classmethod
+    def all_of(cls, df: pd.DataFrame) -> EpisodeSteps:
+        """Every row of ``df`` as arrays, in the frame's order (slice it per episode)."""
         codes = df["action_code"].to_numpy() if "action_code" in df else pd.factorize(df["action"])[0]
         return cls(
             t=df["t"].to_numpy(),
@@ -109,6 +114,10 @@ class EpisodeSteps:
             target_reachable=df["target_reachable"].fillna(False).to_numpy(dtype=bool),
             next_distance=df["next_target_distance"].to_numpy(dtype=float),
         )
+
+    def rows(self, start: int, stop: int) -> EpisodeSteps:
+        """Rows start..stop-1 (views, no copies)."""
+        return EpisodeSteps(**{f: getattr(self, f)[start:stop] for f in self.__dataclass_fields__})
 
     def __len__(self) -> int:
         return len(self.t)
@@ -278,18 +287,24 @@ def classify_run(
     plan: Plan | None = None,
 ) -> pd.DataFrame:
     """Per episode of a run: task, repeat_idx, failure, next, subtask, t_fail, t_next."""
+    steps = steps.sort_values(["task", "repeat_idx", "t"], kind="stable").reset_index(drop=True)
     steps = steps.assign(action_code=pd.factorize(steps["action"])[0])
-    groups = {key: idx for key, idx in steps.groupby(["task", "repeat_idx"], sort=False).indices.items()}
+    arrays = EpisodeSteps.all_of(steps)
+    # (task, repeat_idx) -> the row range of its steps in the sorted frame.
+    keys = list(zip(steps["task"], steps["repeat_idx"].astype(int), strict=True))
+    bounds: dict[tuple[str, int], tuple[int, int]] = {}
+    for i, key in enumerate(keys):
+        lo, _ = bounds.get(key, (i, i))
+        bounds[key] = (lo, i + 1)
+    empty = arrays.rows(0, 0)
     rows = []
-    empty = steps.iloc[:0]
     for task, rep, success, crashed in episodes[["task", "repeat_idx", "success", "crashed"]].itertuples(
         index=False
     ):
         if success or crashed:
-            fe = classify(EpisodeSteps.from_frame(empty), bool(success), bool(crashed), params)
+            fe = classify(empty, bool(success), bool(crashed), params)
         else:
-            idx = groups.get((task, rep))
-            frame = steps.iloc[idx] if idx is not None else empty
-            fe = classify(EpisodeSteps.from_frame(frame), False, False, params, plan, str(task))
+            lo, hi = bounds.get((task, int(rep)), (0, 0))
+            fe = classify(arrays.rows(lo, hi), False, False, params, plan, str(task))
         rows.append((task, int(rep), fe.failure, fe.next, fe.subtask, fe.t_fail, fe.t_next))
     return pd.DataFrame(rows, columns=["task", "repeat_idx", "failure", "next", "subtask", "t_fail", "t_next"])

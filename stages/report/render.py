@@ -129,7 +129,8 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
         size = (6.5 * n, 1.2 + 0.3 * ncat * max(nseries, 2))
     else:
         size = (max(5.0, 1.2 * sum(len(p.categories) for p in panels)) + 2.5 * n, 4.6)
-    fig, axes = plt.subplots(1, n, figsize=size, squeeze=False, sharey=not spec.horizontal and n > 1)
+    fig, axes = plt.subplots(1, n, figsize=size, squeeze=False, sharey=not spec.horizontal and n > 1,
+                             sharex=spec.horizontal and not spec.heatmap and n > 1)
     for ax, panel in zip(axes[0], panels, strict=False):
         if spec.heatmap:
             _heatmap(fig, ax, panel, spec)
@@ -139,14 +140,14 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
             _bars(ax, panel, spec)
     fig.suptitle(spec.title, fontsize=11)
     handles, labels = axes[0][0].get_legend_handles_labels()
-    ncol = 2 if spec.stacked else 3
+    fig.tight_layout()
     if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), ncol), fontsize=8, frameon=False)
-    rows = math.ceil(len(labels) / ncol) if handles else 0
-    bottom = min(0.6, (0.35 + 0.17 * rows) / size[1]) if handles else 0.05
-    fig.tight_layout(rect=(0, bottom, 1, 0.95))
+        # Below the axes, outside them; savefig's tight bounding box makes room for it.
+        ncol = 2 if spec.stacked else min(len(labels), 3)
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=8,
+                   frameon=False)
     with atomic_path(path, ".png") as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
     plt.close(fig)
     return path
 

@@ -9,8 +9,10 @@ import pytest
 
 from stages.artifacts import write_table
 from stages.errors import ArtifactError, MtrackError
-from stages.evaluate.schemas import EPISODES
 from stages.report.inputs import (
+    EPISODES,
+    METRICS_SCHEMA,
+    STEPS,
     injected_category,
     load_plan_targets,
     load_run,
@@ -21,6 +23,13 @@ from stages.report.inputs import (
 )
 from stages.report.params import ReportParams
 from tests.report.helpers import Walk, episode_row, write_run
+
+
+def test_schemas_are_stages_evaluates():
+    # The report keeps its own copy to stay off torch (see inputs.py); it must not drift.
+    from stages.evaluate import schemas
+
+    assert EPISODES == schemas.EPISODES and STEPS == schemas.STEPS and METRICS_SCHEMA == schemas.METRICS
 
 
 def test_load_run_reads_the_contract(tmp_path):

@@ -1,0 +1,183 @@
+"""Benchmark of the report stage: render time per table, and the error classifier against injected failures.
+
+1. Timing: synthetic runs that follow the evaluate contract (stages/report/synthetic.py), 1,000
+   episodes per run; every table is built and written (md, csv, png) in-process and through the CLI
+   (a fresh `mtrack report <table>` process: interpreter start and imports included). Bar: <= 10 s.
+2. Classifier: on perturbed-agent runs the injected failure that was fatal is known. For a failed
+   episode the fatal subtask K is the last step's ``subtask``; the truth is the last injected failure
+   recorded at K (``kind@t:K``), mapped to a category by params ``report.injected_aliases``; failed
+   episodes with none at K count as "(none)". A ``moved_on_early`` at the last subtask is the agent
+   stopping early (there is no next subtask to walk to): it is expected as "other" and shown apart.
+   Precision and recall per category; bar >= 0.9. Real runs are read from --evaluate-dir
+   (data/evaluate) when any perturbed run exists; synthetic runs are used otherwise, and say so.
+
+Usage: python bench/bench_report.py [--evaluate-dir data/evaluate] [--episodes 1000] [--plan auto]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+CATEGORIES = ("collision", "other_object", "wander", "next_subtask")
+
+
+def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float]]:
+    """(table, n episodes, in-process seconds, CLI seconds) for one and for four runs."""
+    from stages.report import ablation_report, errors_report, results_report, tasks_report
+    from stages.report.params import ReportParams
+    from stages.report.synthetic import SyntheticConfig, make_run
+
+    params = ReportParams()
+    out = []
+    for n_runs in (1, 4):
+        root = work / f"eval{n_runs}"
+        dirs = []
+        for i in range(n_runs):
+            split = ("valid_unseen", "valid_seen")[i % 2]
+            tracker = ("none", "proactive")[i // 2]
+            d, _ = make_run(root / f"{split}-perturbed-{tracker}-oracle", SyntheticConfig(episodes=episodes),
+                            seed=100 + i, split=split, tracker=tracker)
+            dirs.append(d)
+        for name, fn in (("errors", lambda: errors_report(params, dirs, work / "out")),
+                         ("results", lambda: results_report(params, dirs, work / "out")),
+                         ("ablation", lambda: ablation_report(params, dirs, work / "out")),
+                         ("tasks", lambda: tasks_report(params, dirs, work / "out"))):
+            t0 = time.perf_counter()
+            fn()
+            inproc = time.perf_counter() - t0
+            cmd = [sys.executable, "-m", "mtrack_cli.main", "report", name, "--evaluate-dir", str(root),
+                   "--out", str(work / "cli")]
+            if name == "errors":
+                cmd += ["--plan", "none"]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "MTRACK_PROGRESS": "0"})
+            cli = time.perf_counter() - t0
+            out.append((name, n_runs * episodes, inproc, cli))
+    return out
+
+
+def truth(episode, steps_of_episode, aliases) -> str:
+    """The category of the fatal injected failure (see the module docstring)."""
+    from stages.report.inputs import injected_category, parse_injected
+
+    injected = [parse_injected(e) for e in episode["injected"]]
+    if not injected:
+        return "(none)"
+    if steps_of_episode is not None and len(steps_of_episode):
+        k = int(steps_of_episode.sort_values("t")["subtask"].iloc[-1])
+    else:
+        k = -1
+    at_k = [e for e in injected if e[2] == k] if any(e[2] >= 0 for e in injected) else injected
+    if not at_k:
+        return "(none)"
+    kind = at_k[-1][0]
+    cat = injected_category(kind, aliases) or f"?{kind}"
+    if cat == "next_subtask" and k == int(episode["subtasks_total"]) - 1:
+        return "stopped early"
+    return cat
+
+
+def classifier_scores(run_dirs: list[Path], plans) -> tuple[Counter, list[str]]:
+    """Confusion counts (truth, predicted) over failed, uncrashed episodes of the runs."""
+    from stages.report.fatal import classify_run
+    from stages.report.inputs import load_run, load_steps
+    from stages.report.params import ReportParams
+
+    params = ReportParams()
+    conf: Counter = Counter()
+    lines = []
+    for d in run_dirs:
+        run = load_run(d)
+        steps = load_steps(d)
+        pred = classify_run(run.episodes, steps, params.errors, plans(d, run))
+        groups = dict(tuple(steps.groupby(["task", "repeat_idx"])))
+        n = 0
+        for (_, ep), (_, p) in zip(run.episodes.iterrows(), pred.iterrows(), strict=True):
+            if ep["success"] or ep["crashed"]:
+                continue
+            n += 1
+            conf[(truth(ep, groups.get((ep["task"], ep["repeat_idx"])), params.injected_aliases), p["next"])] += 1
+        lines.append(f"  {run.name}: {len(run.episodes)} episodes, {n} failed and classified")
+    return conf, lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--evaluate-dir", type=Path, default=Path("data/evaluate"))
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--plan", default="auto", help="prepare actions.parquet, 'auto' or 'none' (real runs)")
+    ap.add_argument("--skip-timing", action="store_true")
+    args = ap.parse_args()
+    os.environ.setdefault("MTRACK_PROGRESS", "0")
+
+    with tempfile.TemporaryDirectory(prefix="bench_report_") as tmp:
+        work = Path(tmp)
+        if not args.skip_timing:
+            print(f"== render time (synthetic runs, {args.episodes} episodes each; machine shared, figures pessimistic)")
+            print(f"{'table':10s} {'episodes':>8s} {'in-process s':>13s} {'CLI s':>7s} {'bar':>5s}")
+            for name, n, inproc, cli in time_reports(args.episodes, work):
+                print(f"{name:10s} {n:8d} {inproc:13.2f} {cli:7.2f} {'ok' if cli <= 10.0 else 'MISS':>5s}")
+
+        from stages.artifacts import read_table
+        from stages.evaluate.schemas import EPISODES
+        from stages.report.inputs import load_plan_targets
+
+        real = []
+        if args.evaluate_dir.is_dir():
+            for d in sorted(p.parent for p in args.evaluate_dir.glob("*/episodes.parquet")):
+                agents = set(read_table(d / "episodes.parquet", EPISODES, columns=["agent"])["agent"])
+                if "perturbed" in agents:
+                    real.append(d)
+        if real:
+            from mtrack_cli.report import _resolve_plan
+
+            print(f"\n== classifier vs injected failures: {len(real)} real perturbed run(s) in {args.evaluate_dir}")
+
+            def plans(d, run):
+                path = _resolve_plan(args.plan, [d])
+                print(f"  {d.name}: plan {path}")
+                return load_plan_targets(path, set(run.episodes["task"])) if path else None
+
+            conf, lines = classifier_scores(real, plans)
+        else:
+            from stages.report.synthetic import SyntheticConfig, make_run
+
+            print("\n== classifier vs injected failures: SYNTHETIC runs (no real perturbed run found in "
+                  f"{args.evaluate_dir}); the generator and the classifier share their author, so this is a "
+                  "self-consistency check, not the bar")
+            made = {}
+            for i, tracker in enumerate(("none", "proactive")):
+                d, plan = make_run(work / "syn" / f"valid_unseen-perturbed-{tracker}-oracle",
+                                   SyntheticConfig(episodes=args.episodes), seed=7 + i, tracker=tracker)
+                made[d] = plan
+            conf, lines = classifier_scores(list(made), lambda d, run: made[d])
+        print("\n".join(lines))
+        truths = sorted({t for t, _ in conf})
+        preds = ["collision", "other_object", "wander", "next_subtask", "other"]
+        print("\nconfusion (rows: injected truth, columns: classified as)")
+        print(f"{'':16s}" + "".join(f"{p:>14s}" for p in preds))
+        for t in truths:
+            print(f"{t:16s}" + "".join(f"{conf[(t, p)]:14d}" for p in preds))
+        print(f"\n{'category':14s} {'precision':>10s} {'recall':>8s} {'support':>8s} {'bar':>5s}")
+        for c in CATEGORIES:
+            tp = conf[(c, c)]
+            npred = sum(v for (t, p), v in conf.items() if p == c)
+            ntrue = sum(v for (t, p), v in conf.items() if t == c)
+            prec = tp / npred if npred else float("nan")
+            rec = tp / ntrue if ntrue else float("nan")
+            ok = "ok" if npred and ntrue and prec >= 0.9 and rec >= 0.9 else "MISS"
+            print(f"{c:14s} {prec:10.3f} {rec:8.3f} {ntrue:8d} {ok:>5s}")
+        stop = conf[("stopped early", "other")], sum(v for (t, _), v in conf.items() if t == "stopped early")
+        if stop[1]:
+            print(f"stopped early (moved on at the last subtask) classified 'other': {stop[0]}/{stop[1]}")
+
+
+if __name__ == "__main__":
+    main()
