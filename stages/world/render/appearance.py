@@ -209,12 +209,13 @@ class TextureStore:
         slot = self._slots.get(key)
         return self._add(key, instance_material(obj)) if slot is None else slot
 
-    def room_slots(self, floor_plan: str) -> tuple[int, int, int]:
-        """Slots of the floor, walls and ceiling of a floor plan."""
+    def room_slots(self, floor_plan: str) -> tuple[int, int, int, int]:
+        """Slots of a floor plan's floor, walls and ceiling, and of nothing (black)."""
         key = ("<room>", floor_plan)
         slot = self._slots.get(key + (0,))
         if slot is None:
-            slot = self._add(key + (0,), room_materials(floor_plan)[0])
-            self._add(key + (1,), room_materials(floor_plan)[1])
-            self._add(key + (2,), room_materials(floor_plan)[2])
-        return slot, slot + 1, slot + 2
+            parts = room_materials(floor_plan) + [Material((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), PLAIN, 1.0, 0.0)]
+            slot = self._add(key + (0,), parts[0])
+            for i, m in enumerate(parts[1:], start=1):
+                self._add(key + (i,), m)
+        return slot, slot + 1, slot + 2, slot + 3

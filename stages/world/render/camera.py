@@ -17,7 +17,7 @@ import numpy as np
 _YAW = {0: (0.0, 1.0), 90: (1.0, 0.0), 180: (0.0, -1.0), 270: (-1.0, 0.0)}  # (sin, cos)
 
 # A ray component of exactly zero would give 0 * inf = NaN in the slab test; this replaces it.
-_TINY = 1e-12
+_TINY = 1e-20
 
 
 def yaw_sin_cos(rotation: float) -> tuple[float, float]:
@@ -68,8 +68,8 @@ class ViewRays:
     right: np.ndarray  # (3,)
     up: np.ndarray  # (3,)
     forward: np.ndarray  # (3,)
-    dirs: np.ndarray  # (H*W, 3) float64, row-major pixels, row 0 = top of the image
-    inv: np.ndarray  # (H*W, 3) float64, 1 / dirs with zeros replaced by a tiny value
+    dirs: np.ndarray  # (3, H*W) float32, one row per axis (SoA), pixels row-major, row 0 = top
+    inv: np.ndarray  # (3, H*W) float32, 1 / dirs with zeros replaced by a tiny value
 
 
 def view_rays(intr: Intrinsics, rotation: float, horizon: float) -> ViewRays:
@@ -84,4 +84,6 @@ def view_rays(intr: Intrinsics, rotation: float, horizon: float) -> ViewRays:
         - v[:, None, None] * up[None, None, :]
     ).reshape(-1, 3)  # (H*W, 3)
     safe = np.where(np.abs(dirs) < _TINY, _TINY, dirs)
-    return ViewRays(right, up, forward, np.ascontiguousarray(dirs), np.ascontiguousarray(1.0 / safe))
+    # float32: the frame loop is bound by memory traffic, and 1e-7 relative error is a micrometre.
+    return ViewRays(right, up, forward, np.ascontiguousarray(dirs.T, dtype=np.float32),
+                    np.ascontiguousarray((1.0 / safe).T, dtype=np.float32))

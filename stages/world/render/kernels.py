@@ -1,9 +1,14 @@
-"""Numba kernels of the box ray caster: screen rectangles, slab tests into a z-buffer, shading.
+"""Numba kernels of the box ray caster: room, per-row box spans and slab tests, texel shading.
 
 Every object is an axis-aligned box, so a pixel's hit is a slab test (three interval
-intersections). Each box is tested only inside its projected screen rectangle; the room (floor,
-walls, ceiling) is the exit face of the room's own box. All loops are serial and read/write in a
-fixed order, so a frame is byte-identical for identical input.
+intersections). Because the camera's right vector is a world axis (the agent only faces 0, 90,
+180 or 270 degrees), the pixels of one image row where a box can be hit form an interval that
+is computed exactly per row; only those pixels are slab-tested, so the work is about the pixels
+each box covers. All loops are serial and in a fixed order: a frame is byte-identical for
+identical input.
+
+Buffers are row-major pixel arrays of length H*W; ray tables are (3, H*W) (one row per axis).
+Depths and rays are float32 and ids int32: the per-pixel passes are bound by memory traffic.
 """
 
 from __future__ import annotations
@@ -13,24 +18,20 @@ import math
 import numpy as np
 from numba import njit
 
-
-NONE = -1  # id-buffer code of a pixel that hit nothing
+ROOM_PARTS = 4  # ids after the boxes: floor, walls, ceiling, nothing
 
 _JIT = dict(cache=True, nogil=True, boundscheck=False)
 
 
 @njit(**_JIT)
-def project_rects(lo, hi, origin, right, up, forward, focal, width, height, near, rects):
-    """Fill rects (B,4) = (row0, row1, col0, col1), half-open, with each box's screen rectangle.
+def box_rows(lo, hi, origin, up, forward, focal, height, near, rows):
+    """Fill rows (B,2) = (row0, row1), half-open, with the image rows each box can touch.
 
-    A box entirely behind the near plane gets an empty rectangle; one that straddles it gets
-    the whole screen (rare: only boxes beside the camera), which is conservative and exact.
+    Uses the 8 corners' vertical projection; a box with corners behind the near plane gets all
+    rows (its per-row spans in cast_boxes are still exact).
     """
-    cx = width * 0.5
     cy = height * 0.5
     for b in range(lo.shape[0]):
-        umin = 1e30
-        umax = -1e30
         vmin = 1e30
         vmax = -1e30
         behind = 0
@@ -42,61 +43,155 @@ def project_rects(lo, hi, origin, right, up, forward, focal, width, height, near
             if zc <= near:
                 behind += 1
                 continue
-            xc = px * right[0] + py * right[1] + pz * right[2]
-            yc = px * up[0] + py * up[1] + pz * up[2]
-            u = cx + focal * xc / zc
-            v = cy - focal * yc / zc
-            umin = min(umin, u)
-            umax = max(umax, u)
+            v = cy - focal * (px * up[0] + py * up[1] + pz * up[2]) / zc
             vmin = min(vmin, v)
             vmax = max(vmax, v)
         if behind == 8:
-            rects[b, 0] = 0
-            rects[b, 1] = 0
-            rects[b, 2] = 0
-            rects[b, 3] = 0
+            rows[b, 0] = 0
+            rows[b, 1] = 0
         elif behind > 0:
-            rects[b, 0] = 0
-            rects[b, 1] = height
-            rects[b, 2] = 0
-            rects[b, 3] = width
+            rows[b, 0] = 0
+            rows[b, 1] = height
         else:
-            # One pixel of slack each side: the slab test decides the exact coverage.
-            rects[b, 0] = max(0, min(height, int(math.floor(vmin)) - 1))
-            rects[b, 1] = max(0, min(height, int(math.ceil(vmax)) + 1))
-            rects[b, 2] = max(0, min(width, int(math.floor(umin)) - 1))
-            rects[b, 3] = max(0, min(width, int(math.ceil(umax)) + 1))
+            rows[b, 0] = max(0, min(height, int(math.floor(vmin)) - 1))
+            rows[b, 1] = max(0, min(height, int(math.ceil(vmax)) + 1))
 
 
 @njit(**_JIT)
-def cast_boxes(inv, width, origin, lo, hi, back, rects, near, zbuf, idbuf, face):
-    """Slab-test each box inside its rectangle; keep the nearest hit per pixel.
+def cast_room(inv, origin, rlo, rhi, room_id, zbuf, idbuf, face):
+    """Start every pixel at its exit point from the room box: floor, wall or ceiling.
+
+    The room's parts get ids room_id + 0 (floor), + 1 (walls), + 2 (ceiling) and + 3 (nothing:
+    a camera outside the room); boxes must be nearer than the room to show, so walls hide what
+    lies outside it. face[k] = 2 * axis + (d[axis] > 0), as for boxes.
+    """
+    # float32 throughout, as in cast_boxes, so a box face on a wall's plane ties with the wall
+    # exactly instead of speckling.
+    lx = np.float32(rlo[0] - origin[0])
+    ly = np.float32(rlo[1] - origin[1])
+    lz = np.float32(rlo[2] - origin[2])
+    hx = np.float32(rhi[0] - origin[0])
+    hy = np.float32(rhi[1] - origin[1])
+    hz = np.float32(rhi[2] - origin[2])
+    for k in range(zbuf.shape[0]):
+        ix = inv[0, k]
+        iy = inv[1, k]
+        iz = inv[2, k]
+        ax = max(lx * ix, hx * ix)
+        ay = max(ly * iy, hy * iy)
+        az = max(lz * iz, hz * iz)
+        t = min(ax, ay, az)
+        inside = t > 0.0
+        zbuf[k] = t if inside else np.float32(math.inf)
+        if not inside:
+            part = 3
+            f = 0
+        elif t == ay:
+            part = 2 if iy > 0 else 0
+            f = 3 if iy > 0 else 2
+        else:
+            part = 1
+            f = (1 if ix > 0 else 0) if t == ax else (5 if iz > 0 else 4)
+        idbuf[k] = room_id + part
+        face[k] = f
+
+
+@njit(**_JIT)
+def _row_span(lo, hi, origin, ax, ay, az, ra, rs, near, focal, width):
+    """Columns [c0, c1) of one image row whose rays can hit the box [lo, hi].
+
+    The row's rays are A + u * R with R = rs * e_ra (the camera's right vector, a world axis)
+    and u = (col + 0.5 - W/2) / focal. The two other axes bound the ray parameter t to an
+    interval; along ra the box then bounds u to [L/t - A, H/t - A] (mirrored when rs < 0), whose
+    union over that interval has its ends at the interval's ends. One column of slack each
+    side: the slab test decides the pixels exactly.
+    """
+    t0 = near
+    t1 = math.inf
+    a = (ax, ay, az)
+    for i in range(3):
+        if i == ra:
+            continue
+        li = lo[i] - origin[i]
+        hi_ = hi[i] - origin[i]
+        ai = a[i]
+        if abs(ai) < 1e-12:
+            if li > 0.0 or hi_ < 0.0:
+                return 0, 0
+            continue
+        p = li / ai
+        q = hi_ / ai
+        t0 = max(t0, min(p, q))
+        t1 = min(t1, max(p, q))
+    if t1 < t0:
+        return 0, 0
+    lr = lo[ra] - origin[ra]
+    hr = hi[ra] - origin[ra]
+    ar = a[ra]
+    inv0 = 1.0 / t0
+    inv1 = 0.0 if t1 == math.inf else 1.0 / t1
+    if rs > 0:
+        umin = min(lr * inv0, lr * inv1) - ar
+        umax = max(hr * inv0, hr * inv1) - ar
+    else:
+        umin = ar - max(hr * inv0, hr * inv1)
+        umax = ar - min(lr * inv0, lr * inv1)
+    cmid = width * 0.5 - 0.5
+    fc0 = umin * focal + cmid
+    fc1 = umax * focal + cmid
+    if fc1 < -1.0 or fc0 > width:
+        return 0, 0
+    c0 = max(0, int(math.floor(max(fc0, -2.0))) - 1)
+    c1 = min(width, int(math.ceil(min(fc1, width + 1.0))) + 2)
+    return c0, c1
+
+
+@njit(**_JIT)
+def cast_boxes(inv, width, focal, origin, right, up, forward, lo, hi, back, rows, near, zbuf, idbuf, face):
+    """Slab-test each box inside its per-row spans; keep the nearest hit per pixel.
 
     A box with back[b] set is drawn by its exit face (an open or basin-like receptacle, so what
-    is inside it is in front of it); face[k] = axis (0..2) + 3 for such an interior face. A box
-    that contains the camera is skipped: it would otherwise blank the view.
+    is inside it is in front of it). face[k] = 2 * axis + (d[axis] > 0) of the face hit, + 6 for
+    an exit face (seen from inside). A box that contains the camera is skipped: it would
+    otherwise blank the view. Ties keep what was drawn first (strict <).
     """
+    height = zbuf.shape[0] // width
+    # The camera's right vector: exactly one world axis for the four ALFRED headings.
+    ra = -1
+    rs = 0.0
+    nonzero = 0
+    for i in range(3):
+        if right[i] != 0.0:
+            nonzero += 1
+            ra = i
+            rs = right[i]
+    axis_aligned = nonzero == 1
     for b in range(lo.shape[0]):
-        r0 = rects[b, 0]
-        r1 = rects[b, 1]
-        c0 = rects[b, 2]
-        c1 = rects[b, 3]
-        if r1 <= r0 or c1 <= c0:
+        r0 = rows[b, 0]
+        r1 = rows[b, 1]
+        if r1 <= r0:
             continue
-        lx = lo[b, 0] - origin[0]
-        ly = lo[b, 1] - origin[1]
-        lz = lo[b, 2] - origin[2]
-        hx = hi[b, 0] - origin[0]
-        hy = hi[b, 1] - origin[1]
-        hz = hi[b, 2] - origin[2]
+        lx = np.float32(lo[b, 0] - origin[0])
+        ly = np.float32(lo[b, 1] - origin[1])
+        lz = np.float32(lo[b, 2] - origin[2])
+        hx = np.float32(hi[b, 0] - origin[0])
+        hy = np.float32(hi[b, 1] - origin[1])
+        hz = np.float32(hi[b, 2] - origin[2])
+        fnear = np.float32(near)
         use_exit = back[b] != 0
         for r in range(r0, r1):
+            if axis_aligned:
+                v = (r + 0.5 - height * 0.5) / focal
+                c0, c1 = _row_span(lo[b], hi[b], origin, forward[0] - v * up[0], forward[1] - v * up[1],
+                                   forward[2] - v * up[2], ra, rs, near, focal, width)
+            else:
+                c0 = 0
+                c1 = width
             row = r * width
-            for c in range(c0, c1):
-                k = row + c
-                ix = inv[k, 0]
-                iy = inv[k, 1]
-                iz = inv[k, 2]
+            for k in range(row + c0, row + c1):
+                ix = inv[0, k]
+                iy = inv[1, k]
+                iz = inv[2, k]
                 a1 = lx * ix
                 a2 = hx * ix
                 b1 = ly * iy
@@ -111,116 +206,97 @@ def cast_boxes(inv, width, origin, lo, hi, back, rects, near, zbuf, idbuf, face)
                 fz = max(d1, d2)
                 tn = max(nx, ny, nz)
                 tf = min(fx, fy, fz)
-                if tf < tn or tn <= near:
+                if tf < tn or tn <= fnear:
                     continue
                 if use_exit:
                     if tf < zbuf[k]:
                         zbuf[k] = tf
                         idbuf[k] = b
-                        face[k] = 3 + (0 if tf == fx else (1 if tf == fy else 2))
+                        if tf == fx:
+                            face[k] = 7 if ix > 0 else 6
+                        elif tf == fy:
+                            face[k] = 9 if iy > 0 else 8
+                        else:
+                            face[k] = 11 if iz > 0 else 10
                 elif tn < zbuf[k]:
                     zbuf[k] = tn
                     idbuf[k] = b
-                    face[k] = 0 if tn == nx else (1 if tn == ny else 2)
+                    if tn == nx:
+                        face[k] = 1 if ix > 0 else 0
+                    elif tn == ny:
+                        face[k] = 3 if iy > 0 else 2
+                    else:
+                        face[k] = 5 if iz > 0 else 4
 
 
 @njit(**_JIT)
-def shade(dirs, inv, width, origin, rlo, rhi, zbuf, idbuf, face, lo, slots, room, textures, tparams,
-          far, rgb, depth, inst, counts, bbox):
-    """Resolve each pixel against the room, fetch its texel, and gather per-box pixel stats.
+def _flush(counts, bbox, b, c0, c1, r):
+    """Add the run of pixels [c0, c1) of row r to id b's count and box."""
+    counts[b] += c1 - c0
+    bbox[b, 0] = min(bbox[b, 0], c0)
+    bbox[b, 1] = min(bbox[b, 1], r)
+    bbox[b, 2] = max(bbox[b, 2], c1)
+    bbox[b, 3] = max(bbox[b, 3], r + 1)
 
-    The room (floor, walls, ceiling) is the exit face of its box, tested here per pixel: a box
-    hit nearer than it wins, so walls hide what lies outside the room. slots[b] is box b's
-    texture slot, room = (floor, wall, ceiling) slots; textures[slot, face, v, u] is baked
-    (appearance.bake) with face = 2*axis + (d[axis] > 0), +6 seen from inside. Writes rgb (N,3)
-    uint8, depth (N,) float32 (z-depth; far where nothing was hit) and inst (N,) int32 (box
-    index; -1 room or nothing); adds to counts (B,) and widens bbox (B,4) = x0, y0, x1, y1
-    (x1, y1 exclusive).
+
+@njit(**_JIT)
+def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots, textures, tparams,
+          far, rgb, depth, inst, counts, bbox):
+    """Fetch each pixel's texel from its hit, and gather per-id pixel stats.
+
+    Ids index lo and slots (boxes first, then the room's four parts); slots[id] is a texture
+    slot and textures[slot, face, v, u] is baked (appearance.bake) for face codes as written by
+    the casts. Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit)
+    and inst (N,) int32 (the id; remap() turns room ids into -1); adds to counts and widens bbox
+    (x0, y0, x1, y1, with x1, y1 exclusive).
     """
     texels = textures.shape[2]
     tmask = texels - 1
-    lx = rlo[0] - origin[0]
-    ly = rlo[1] - origin[1]
-    lz = rlo[2] - origin[2]
-    hx = rhi[0] - origin[0]
-    hy = rhi[1] - origin[1]
-    hz = rhi[2] - origin[2]
     height = zbuf.shape[0] // width
+    cmid = width * 0.5 - 0.5
+    inv_focal = 1.0 / focal
     for r in range(height):
+        # The row's rays are A + u * right (computed, not read: this pass is memory-bound).
+        v = (r + 0.5 - height * 0.5) / focal
+        a0 = forward[0] - v * up[0]
+        a1 = forward[1] - v * up[1]
+        a2 = forward[2] - v * up[2]
+        # Stats go per run of equal ids along the row: per-pixel updates of counts[b] would
+        # chain every pixel through memory.
+        run = idbuf[r * width]
+        start = 0
         for c in range(width):
             k = r * width + c
-            # Room exit distance along each axis (the camera is inside the room box).
-            ex = max(lx * inv[k, 0], hx * inv[k, 0])
-            ey = max(ly * inv[k, 1], hy * inv[k, 1])
-            ez = max(lz * inv[k, 2], hz * inv[k, 2])
-            troom = min(ex, ey, ez)
             b = idbuf[k]
+            if b != run:
+                _flush(counts, bbox, run, start, c, r)
+                run = b
+                start = c
             t = zbuf[k]
-            if b == NONE or troom < t:
-                if troom <= 0.0:
-                    rgb[k, 0] = 0
-                    rgb[k, 1] = 0
-                    rgb[k, 2] = 0
-                    depth[k] = far
-                    inst[k] = -1
-                    continue
-                t = troom
-                axis = 0 if troom == ex else (1 if troom == ey else 2)
-                fi = 0
-                inst[k] = -1
-                if axis == 1:
-                    s = room[0] if dirs[k, 1] < 0 else room[2]
-                else:
-                    s = room[1]
-                # World coordinates, shifted positive so the texel wrap-around is seamless.
-                ox = -64.0
-                oy = -64.0
-                oz = -64.0
-            else:
-                f = face[k]
-                fi = 6 if f >= 3 else 0
-                axis = f - 3 if f >= 3 else f
-                inst[k] = b
-                s = slots[b]
-                ox = lo[b, 0]
-                oy = lo[b, 1]
-                oz = lo[b, 2]
-                counts[b] += 1
-                if c < bbox[b, 0]:
-                    bbox[b, 0] = c
-                if r < bbox[b, 1]:
-                    bbox[b, 1] = r
-                if c >= bbox[b, 2]:
-                    bbox[b, 2] = c + 1
-                if r >= bbox[b, 3]:
-                    bbox[b, 3] = r + 1
-            depth[k] = t
+            f = face[k]
+            depth[k] = t if t < far else far
+            inst[k] = b
             # Face coordinates: metres from the box's low corner, in the face's plane.
-            if axis == 0:
-                ta = origin[2] + t * dirs[k, 2] - oz
-                tb = origin[1] + t * dirs[k, 1] - oy
-                fi += 1 if dirs[k, 0] > 0 else 0
-            elif axis == 1:
-                ta = origin[0] + t * dirs[k, 0] - ox
-                tb = origin[2] + t * dirs[k, 2] - oz
-                fi += 3 if dirs[k, 1] > 0 else 2
-            else:
-                ta = origin[0] + t * dirs[k, 0] - ox
-                tb = origin[1] + t * dirs[k, 1] - oy
-                fi += 5 if dirs[k, 2] > 0 else 4
+            axis = (f - 6 if f >= 6 else f) >> 1
+            u = (c - cmid) * inv_focal
+            px = origin[0] + t * (a0 + u * right[0]) - lo[b, 0]
+            py = origin[1] + t * (a1 + u * right[1]) - lo[b, 1]
+            pz = origin[2] + t * (a2 + u * right[2]) - lo[b, 2]
+            ta = pz if axis == 0 else px
+            tb = pz if axis == 1 else py
+            s = slots[b]
             freq = tparams[s, 0] * texels
             ph = tparams[s, 1] * texels
             iu = int(ta * freq + ph) & tmask
             iv = int(tb * freq + 0.7 * ph) & tmask
-            rgb[k, 0] = textures[s, fi, iv, iu, 0]
-            rgb[k, 1] = textures[s, fi, iv, iu, 1]
-            rgb[k, 2] = textures[s, fi, iv, iu, 2]
+            rgb[k, 0] = textures[s, f, iv, iu, 0]
+            rgb[k, 1] = textures[s, f, iv, iu, 1]
+            rgb[k, 2] = textures[s, f, iv, iu, 2]
+        _flush(counts, bbox, run, start, width, r)
 
 
 @njit(**_JIT)
 def remap(inst, lut):
-    """Replace box indices by compact visible indices (lut[b]); -1 stays -1."""
+    """Replace ids by compact visible indices, inst[k] = lut[inst[k]] (-1 for the room)."""
     for k in range(inst.shape[0]):
-        b = inst[k]
-        if b >= 0:
-            inst[k] = lut[b]
+        inst[k] = lut[inst[k]]

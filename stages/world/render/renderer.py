@@ -29,6 +29,10 @@ BASINS = frozenset(
 # each of a box's six faces gets its own brightness.
 LIGHT = (0.36, 0.8, -0.48)
 
+# Texture origin of the room's surfaces: world coordinates shifted positive, so the texel
+# wrap-around is seamless.
+_ROOM_ORIGIN = -64.0
+
 
 @dataclass
 class Frame:
@@ -101,6 +105,9 @@ class Renderer:
         # its normal is -sign(d) along the axis; a two-sided Lambert term keeps all six distinct.
         face_light = np.array([0.55 + 0.4 * s * light[a] for a in range(3) for s in (1.0, -1.0)])
         self._textures = TextureStore(face_light)
+        self._zbuf: np.ndarray | None = None
+        self._idbuf: np.ndarray | None = None
+        self._face: np.ndarray | None = None
 
     @property
     def width(self) -> int:
@@ -122,6 +129,15 @@ class Renderer:
             rays = self._views[key] = view_rays(self.intrinsics, key[0], key[1])
         return rays
 
+    def _buffers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The z-, id- and face-buffers, reused across frames (cast_room overwrites them)."""
+        if self._zbuf is None:
+            npx = self.width * self.height
+            self._zbuf = np.empty(npx, dtype=np.float32)
+            self._idbuf = np.empty(npx, dtype=np.int32)
+            self._face = np.empty(npx, dtype=np.int8)
+        return self._zbuf, self._idbuf, self._face
+
     def drawn(self, scene: Scene) -> list[WorldObject]:
         """The objects a frame shows: every one not held and not removed, in scene order."""
         return [o for o in scene.objects.values() if not (o.held or o.removed)]
@@ -142,35 +158,36 @@ class Renderer:
         hi = centers + half
         back = np.array([self._by_exit(o) for o in objs], dtype=np.uint8)
         store = self._textures
-        slots = np.array([store.object_slot(o) for o in objs], dtype=np.int64)
-        room = np.array(store.room_slots(scene.floor_plan), dtype=np.int64)
+        # Ids 0..n-1 are the boxes, n..n+3 the room's floor, walls, ceiling and "nothing".
+        ids = n + kernels.ROOM_PARTS
+        slots = np.empty(ids, dtype=np.int64)
+        slots[:n] = [store.object_slot(o) for o in objs]
+        slots[n:] = store.room_slots(scene.floor_plan)
+        lo_ids = np.full((ids, 3), _ROOM_ORIGIN)
+        lo_ids[:n] = lo
 
         npx = w * h
-        zbuf = np.full(npx, np.inf, dtype=np.float64)
-        idbuf = np.full(npx, kernels.NONE, dtype=np.int64)
-        face = np.zeros(npx, dtype=np.int8)
-        rects = np.zeros((n, 4), dtype=np.int64)
-        kernels.project_rects(
-            lo, hi, origin, rays.right, rays.up, rays.forward, self.intrinsics.focal, w, h,
-            self.near, rects,
-        )  # fmt: skip
-        kernels.cast_boxes(rays.inv, w, origin, lo, hi, back, rects, self.near, zbuf, idbuf, face)
-
+        zbuf, idbuf, face = self._buffers()
         xmin, xmax, zmin, zmax = scene.bounds
+        kernels.cast_room(rays.inv, origin, np.array([xmin, 0.0, zmin]), np.array([xmax, scene.ceiling, zmax]),
+                          n, zbuf, idbuf, face)
+        rows = np.empty((n, 2), dtype=np.int64)
+        focal = self.intrinsics.focal
+        kernels.box_rows(lo, hi, origin, rays.up, rays.forward, focal, h, self.near, rows)
+        kernels.cast_boxes(rays.inv, w, focal, origin, rays.right, rays.up, rays.forward, lo, hi, back, rows,
+                           self.near, zbuf, idbuf, face)
+
         rgb = np.empty((npx, 3), dtype=np.uint8)
         depth = np.empty(npx, dtype=np.float32)
         inst = np.empty(npx, dtype=np.int32)
-        counts = np.zeros(n, dtype=np.int64)
-        bbox = np.empty((n, 4), dtype=np.int64)
+        counts = np.zeros(ids, dtype=np.int64)
+        bbox = np.empty((ids, 4), dtype=np.int64)
         bbox[:, :2] = np.iinfo(np.int64).max
         bbox[:, 2:] = -1
-        kernels.shade(
-            rays.dirs, rays.inv, w, origin, np.array([xmin, 0.0, zmin]),
-            np.array([xmax, scene.ceiling, zmax]), zbuf, idbuf, face, lo, slots, room,
-            store.textures, store.params, self.far, rgb, depth, inst, counts, bbox,
-        )  # fmt: skip
-        seen = np.flatnonzero(counts)
-        lut = np.full(n, -1, dtype=np.int32)
+        kernels.shade(w, focal, origin, rays.right, rays.up, rays.forward, zbuf, idbuf, face, lo_ids, slots,
+                      store.textures, store.params, self.far, rgb, depth, inst, counts, bbox)
+        seen = np.flatnonzero(counts[:n])
+        lut = np.full(ids, -1, dtype=np.int32)
         lut[seen] = np.arange(len(seen), dtype=np.int32)
         kernels.remap(inst, lut)
 
