@@ -45,7 +45,7 @@ class FloorPlanIndex:
     reachable: frozenset[tuple[int, int]]  # layout cells plus cells expert paths stood on
     bounds: tuple[float, float, float, float]
     static_ids: dict[str, list[tuple[float, float, int, int]]]  # id -> agent poses (x, z, rot, hor)
-    pose_points: np.ndarray  # (N, 3) positions of movable objects over all its trajectories
+    pose_points: np.ndarray  # (N, 4) movable objects over all its trajectories: x, bottom y, z, half width
     sources: list[str] = field(default_factory=list)
 
 
@@ -123,7 +123,10 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             continue
         for op in doc["scene"].get("object_poses", []):
             p = op["position"]
-            points.append((p["x"], p["y"], p["z"]))
+            info = TYPES.get(op["objectName"].split("_", 1)[0])
+            ext = info.extent if info is not None else (0.2, 0.2, 0.2)
+            yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
+            points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
             info = TYPES.get(t)
@@ -142,7 +145,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
         except ValueError:
             continue
         bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
     return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources)
 
 
