@@ -143,30 +143,27 @@ def write_layouts(out_dir: Path, fps: list[FloorPlan], movable_types: dict[str, 
         _write_bytes(lay / f"{fp.name}-openable.json", _dumps(fp.openable_json()))
 
 
-def _replay(out_dir: Path, split: str, key: str) -> tuple[bool, str]:
-    from stages.alfred.reader import load_trajectory
-    from stages.world import replay_trajectory
-
-    traj = load_trajectory(out_dir / "json_2.1.0" / split / key / "traj_data.json", split, key)
-    r = replay_trajectory(traj, out_dir)
-    return r.success, r.reason
-
-
 def _replay_chunk(out_dir: Path, jobs: list[tuple[str, int, str, str]]) -> list[bool]:
+    """Replay jobs (split, index, task key, floor plan) with one shared renderer (its ray tables
+    and textures are built once)."""
     import warnings
 
+    from stages.alfred.reader import load_trajectory
+    from stages.world import Renderer, replay_trajectory
+
+    renderer = Renderer(width=300, height=300, fov=60.0)
+    out = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return [_replay(out_dir, split, key)[0] for split, _, key, _ in jobs]
+        for split, _, key, _ in jobs:
+            traj = load_trajectory(out_dir / "json_2.1.0" / split / key / "traj_data.json", split, key)
+            out.append(replay_trajectory(traj, out_dir, renderer=renderer).success)
+    return out
 
 
 def _replay_all(out_dir: Path, jobs: list[tuple[str, int, str, str]], workers: int) -> list[bool]:
-    """Replay every job (split, index, task key, floor plan); in ``workers`` processes, one
-    floor plan's tasks per chunk so that each process builds a floor plan once."""
-    if workers <= 1:
-        return [ok for job in track(jobs, "replay") for ok in _replay_chunk(out_dir, [job])]
-    from concurrent.futures import ProcessPoolExecutor
-
+    """Replay every job; in ``workers`` processes, one floor plan's tasks per chunk so that each
+    process builds a floor plan once."""
     order = sorted(range(len(jobs)), key=lambda k: (jobs[k][3], k))
     chunks: list[list[int]] = []
     for k in order:
@@ -174,6 +171,13 @@ def _replay_all(out_dir: Path, jobs: list[tuple[str, int, str, str]], workers: i
             chunks.append([])
         chunks[-1].append(k)
     results: list[bool] = [False] * len(jobs)
+    if workers <= 1:
+        for c in track(chunks, "replay"):
+            for k, ok in zip(c, _replay_chunk(out_dir, [jobs[k] for k in c]), strict=True):
+                results[k] = ok
+        return results
+    from concurrent.futures import ProcessPoolExecutor
+
     with ProcessPoolExecutor(max_workers=workers) as ex:
         futs = [(c, ex.submit(_replay_chunk, out_dir, [jobs[k] for k in c])) for c in chunks]
         for c, f in track(futs, "replay"):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,14 +36,13 @@ class Box:
     sx: float
     sy: float
     sz: float
+    lo: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    hi: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
-    @property
-    def lo(self) -> tuple[float, float, float]:
-        return (self.cx - self.sx / 2, self.cy - self.sy / 2, self.cz - self.sz / 2)
-
-    @property
-    def hi(self) -> tuple[float, float, float]:
-        return (self.cx + self.sx / 2, self.cy + self.sy / 2, self.cz + self.sz / 2)
+    def __post_init__(self) -> None:
+        # corners computed once: the placement and visibility tests read them millions of times
+        object.__setattr__(self, "lo", (self.cx - self.sx / 2, self.cy - self.sy / 2, self.cz - self.sz / 2))
+        object.__setattr__(self, "hi", (self.cx + self.sx / 2, self.cy + self.sy / 2, self.cz + self.sz / 2))
 
     def nearest_distance(self, p: tuple[float, float, float]) -> float:
         lo, hi = self.lo, self.hi
@@ -52,7 +51,8 @@ class Box:
 
     def overlaps(self, other: Box, pad: float = 0.0) -> bool:
         a_lo, a_hi, b_lo, b_hi = self.lo, self.hi, other.lo, other.hi
-        return all(a_lo[i] < b_hi[i] + pad and b_lo[i] < a_hi[i] + pad for i in range(3))
+        return (a_lo[0] < b_hi[0] + pad and b_lo[0] < a_hi[0] + pad and a_lo[2] < b_hi[2] + pad
+                and b_lo[2] < a_hi[2] + pad and a_lo[1] < b_hi[1] + pad and b_lo[1] < a_hi[1] + pad)
 
 
 @dataclass(frozen=True)

@@ -126,8 +126,11 @@ def populate(fp: FloorPlan, rng: random.Random, required: list[tuple[str, Static
         rng.shuffle(cands)
         ext = type_info(otype).extent
         for p in cands[:6]:
-            b = _free_spot(rng, p, ext, placed_boxes + [s.box for s in fp.statics if s is not p and not s.inside
-                                                         and s.object_type not in ("StoveBurner",)])
+            near = Box(p.box.cx, p.box.cy + 0.5, p.box.cz, p.box.sx + 0.1, p.box.sy + 1.2, p.box.sz + 0.1)
+            others = [b for b in placed_boxes if b.overlaps(near)]
+            others += [s.box for s in fp.statics if s is not p and not s.inside and s.object_type != "StoveBurner"
+                       and s.box.overlaps(near)]
+            b = _free_spot(rng, p, ext, others)
             if b is None:
                 continue
             b, pos = _snap(otype, b)
