@@ -30,7 +30,7 @@ DIRTY = 2  # dark spots
 FILLED = 4  # liquid on the top face
 CUT = 8  # a sliced piece: pale flesh on its x faces
 
-TEXELS = 32  # texels per pattern period, each way
+TEXELS = 16  # texels per pattern period, each way (small: the texel fetch must stay in cache)
 FACES = 12  # baked faces: index 2*axis + (ray d[axis] > 0), +6 when seen from inside
 
 
@@ -136,7 +136,7 @@ def pattern_atlas() -> np.ndarray:
     atlas[WAVES] = 0.5 + 0.5 * np.sin(2 * np.pi * (a + 0.25 * np.sin(2 * np.pi * b)))
     # Four planks along a per period, each its own shade, with a dark seam.
     plank = np.floor(b * 4).astype(int)
-    atlas[GRAIN] = np.where((b * 4) % 1.0 < 0.08, 1.0, np.array([0.1, 0.45, 0.25, 0.6])[plank])
+    atlas[GRAIN] = np.where((b * 4) % 1.0 < 0.25, 1.0, np.array([0.1, 0.45, 0.25, 0.6])[plank])
     return atlas
 
 

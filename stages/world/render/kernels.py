@@ -98,7 +98,8 @@ def cast_room(inv, origin, rlo, rhi, room_id, zbuf, idbuf, face):
 
 @njit(**_JIT)
 def _row_span(lo, hi, origin, ax, ay, az, ra, rs, near, focal, width):
-    """Columns [c0, c1) of one image row whose rays can hit the box [lo, hi].
+    """Columns [c0, c1) of one image row whose rays can hit the box [lo, hi], and the least ray
+    parameter (z-depth) of such a hit.
 
     The row's rays are A + u * R with R = rs * e_ra (the camera's right vector, a world axis)
     and u = (col + 0.5 - W/2) / focal. The two other axes bound the ray parameter t to an
@@ -117,14 +118,14 @@ def _row_span(lo, hi, origin, ax, ay, az, ra, rs, near, focal, width):
         ai = a[i]
         if abs(ai) < 1e-12:
             if li > 0.0 or hi_ < 0.0:
-                return 0, 0
+                return 0, 0, t0
             continue
         p = li / ai
         q = hi_ / ai
         t0 = max(t0, min(p, q))
         t1 = min(t1, max(p, q))
     if t1 < t0:
-        return 0, 0
+        return 0, 0, t0
     lr = lo[ra] - origin[ra]
     hr = hi[ra] - origin[ra]
     ar = a[ra]
@@ -140,16 +141,19 @@ def _row_span(lo, hi, origin, ax, ay, az, ra, rs, near, focal, width):
     fc0 = umin * focal + cmid
     fc1 = umax * focal + cmid
     if fc1 < -1.0 or fc0 > width:
-        return 0, 0
+        return 0, 0, t0
     c0 = max(0, int(math.floor(max(fc0, -2.0))) - 1)
     c1 = min(width, int(math.ceil(min(fc1, width + 1.0))) + 2)
-    return c0, c1
+    return c0, c1, t0
 
 
 @njit(**_JIT)
-def cast_boxes(inv, width, focal, origin, right, up, forward, lo, hi, back, rows, near, zbuf, idbuf, face):
+def cast_boxes(inv, width, focal, origin, right, up, forward, lo, hi, back, rows, order, near, zbuf, idbuf,
+               face):
     """Slab-test each box inside its per-row spans; keep the nearest hit per pixel.
 
+    Boxes go in the given order (nearest first is fastest): a pixel already nearer than the
+    least depth the box can have on that row is skipped before its slab test.
     A box with back[b] set is drawn by its exit face (an open or basin-like receptacle, so what
     is inside it is in front of it). face[k] = 2 * axis + (d[axis] > 0) of the face hit, + 6 for
     an exit face (seen from inside). A box that contains the camera is skipped: it would
@@ -166,7 +170,8 @@ def cast_boxes(inv, width, focal, origin, right, up, forward, lo, hi, back, rows
             ra = i
             rs = right[i]
     axis_aligned = nonzero == 1
-    for b in range(lo.shape[0]):
+    for j in range(order.shape[0]):
+        b = order[j]
         r0 = rows[b, 0]
         r1 = rows[b, 1]
         if r1 <= r0:
@@ -182,13 +187,18 @@ def cast_boxes(inv, width, focal, origin, right, up, forward, lo, hi, back, rows
         for r in range(r0, r1):
             if axis_aligned:
                 v = (r + 0.5 - height * 0.5) / focal
-                c0, c1 = _row_span(lo[b], hi[b], origin, forward[0] - v * up[0], forward[1] - v * up[1],
-                                   forward[2] - v * up[2], ra, rs, near, focal, width)
+                c0, c1, tlow = _row_span(lo[b], hi[b], origin, forward[0] - v * up[0], forward[1] - v * up[1],
+                                         forward[2] - v * up[2], ra, rs, near, focal, width)
             else:
                 c0 = 0
                 c1 = width
+                tlow = near
+            # float32 and a hair less, so a rounding difference never skips a real hit.
+            zlow = np.float32(tlow * (1.0 - 1e-6))
             row = r * width
             for k in range(row + c0, row + c1):
+                if zbuf[k] <= zlow:
+                    continue
                 ix = inv[0, k]
                 iy = inv[1, k]
                 iz = inv[2, k]

@@ -174,8 +174,11 @@ class Renderer:
         rows = np.empty((n, 2), dtype=np.int64)
         focal = self.intrinsics.focal
         kernels.box_rows(lo, hi, origin, rays.up, rays.forward, focal, h, self.near, rows)
+        # Nearest first, so nearer boxes let the farther ones skip pixels; the stable sort keeps
+        # ties in scene order (the result does not depend on it, only the speed does).
+        order = np.argsort(box_distance(origin, lo, hi), kind="stable")
         kernels.cast_boxes(rays.inv, w, focal, origin, rays.right, rays.up, rays.forward, lo, hi, back, rows,
-                           self.near, zbuf, idbuf, face)
+                           order, self.near, zbuf, idbuf, face)
 
         rgb = np.empty((npx, 3), dtype=np.uint8)
         depth = np.empty(npx, dtype=np.float32)

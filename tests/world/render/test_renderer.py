@@ -52,15 +52,29 @@ def reference(scene: Scene, right, up, fwd, eye, w=W, h=H, fov=60.0):
     return ids, best, [o.object_id for o in objs]
 
 
-def test_instances_and_depth_match_brute_force(r):
+def thor_basis(rotation: int, horizon: int):
+    """right, up, forward of AI2-THOR's camera (yaw clockwise from +z seen from above, pitch down)."""
+    th, h = math.radians(rotation), math.radians(horizon)
+    fwd = np.array([math.sin(th) * math.cos(h), -math.sin(h), math.cos(th) * math.cos(h)])
+    up = np.array([math.sin(th) * math.sin(h), math.cos(h), math.cos(th) * math.sin(h)])
+    right = np.array([math.cos(th), 0.0, -math.sin(th)])
+    return right, up, fwd
+
+
+@pytest.mark.parametrize(("rotation", "horizon"), [(0, 0), (0, 30), (90, -30), (180, 60), (270, 15)])
+def test_instances_and_depth_match_brute_force(r, rotation, horizon):
     s = scene_of(
         box("Apple|a", (0.1, 1.4, 1.5), (0.2, 0.2, 0.2)),
         box("CounterTop|c", (0.0, 0.45, 2.0), (3.0, 0.9, 0.6)),
         box("Fridge|f", (-1.2, 0.9, 3.0), (0.8, 1.8, 0.8)),
         box("Vase|v", (0.6, 1.0, 1.9), (0.1, 0.2, 0.1)),
+        box("Shelf|s", (1.5, 1.0, -1.0), (0.4, 2.0, 2.0)),
+        box("Chair|h", (-1.0, 0.5, -2.0), (0.5, 1.0, 0.5)),
+        # A long counter beside the camera, reaching behind it: it straddles the image plane.
+        box("DiningTable|d", (0.7, 0.5, 0.0), (0.5, 1.0, 6.0)),
     )
-    f = r.render(s, POSE)
-    ids, best, order = reference(s, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0]), EYE)
+    f = r.render(s, AgentPose(0.0, 0.0, rotation, horizon, y=0.75))
+    ids, best, order = reference(s, *thor_basis(rotation, horizon), EYE)
     got = np.array([order.index(f.object_ids[i]) if i >= 0 else -1 for i in f.instance.ravel()]).reshape(H, W)
     obj = ids >= 0
     # Pixels whose ray grazes an edge may go either way; everything else must agree exactly.
@@ -226,8 +240,9 @@ def test_types_instances_states_and_faces_look_different(r):
     low = box("Apple|x", (0.3, 0.6, 1.6), (0.4, 0.4, 0.4))
     f = r.render(scene_of(low), AgentPose(0.0, 0.0, 0, 30, y=0.75))
     x0, y0, x1, y1 = f.boxes[0]
-    top, front = f.rgb[y0 + 1, (x0 + x1) // 2], f.rgb[y1 - 2, (x0 + x1) // 2]
-    assert abs(int(top.astype(int).sum()) - int(front.astype(int).sum())) > 20
+    top = f.rgb[y0 + 1 : y0 + 3, x0 + 2 : x1 - 2].reshape(-1, 3).mean(0)
+    front = f.rgb[y1 - 4 : y1 - 1, x0 + 2 : x1 - 2].reshape(-1, 3).mean(0)
+    assert abs(top.sum() - front.sum()) > 30
 
 
 def test_overlay_tints_objects_and_keeps_the_room(r):
