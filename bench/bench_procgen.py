@@ -26,6 +26,7 @@ def stats(root: Path, splits: tuple[str, ...], limit: int | None = None) -> dict
     r = locate(root)
     mix: collections.Counter = collections.Counter()
     lengths, subgoals, words = [], [], []
+    named = [0, 0]  # step sentences with a target argument; of those, naming it by its class name
     n = 0
     for split in splits:
         for i, tr in enumerate(iter_split(r, split)):
@@ -35,9 +36,15 @@ def stats(root: Path, splits: tuple[str, ...], limit: int | None = None) -> dict
             mix[tr.task_type] += 1
             lengths.append(tr.expert_length)
             subgoals.append(len(tr.real_subgoals))
+            real_sg = tr.real_subgoals
             for a in tr.annotations:
                 words += [len(s.split()) for s in a.high_descs]
-    return {"n": n, "mix": mix, "len": lengths, "sub": subgoals, "words": words}
+                for sg, sent in zip(real_sg, a.high_descs, strict=False):
+                    if sg.args:
+                        named[0] += 1
+                        named[1] += sg.args[0] in sent.lower().replace(" ", "")
+    return {"n": n, "mix": mix, "len": lengths, "sub": subgoals, "words": words,
+            "class_named": named[1] / max(named[0], 1)}
 
 
 def _q(v: list[int]) -> str:
@@ -78,6 +85,8 @@ def main() -> None:
     for key, label in (("len", "expert length median (IQR)"), ("sub", "subgoals median (IQR)"),
                        ("words", "step sentence words median (IQR)")):
         print(f"{label:38s} {_q(gen[key]):>22s} {(_q(real[key]) if real else '-'):>22s}")
+    share = f"{100 * real['class_named']:.1f}%" if real else "-"
+    print(f"{'steps naming the target by class name':38s} {100 * gen['class_named']:>21.1f}% {share:>22s}")
     if real:
         ratio = statistics.median(gen["len"]) / statistics.median(real["len"])
         print(f"\nmedian expert length ratio generated/ALFRED: {ratio:.2f} (bar: within 0.5-2.0)")

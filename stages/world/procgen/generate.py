@@ -121,7 +121,9 @@ def trajectory_doc(task: PlannedTask, fp: FloorPlan, trial: str, rng: random.Ran
                         "object_target": s.object_target, "parent_target": s.parent_target,
                         "toggle_target": s.toggle_target},
         "plan": {"high_pddl": task.plan.high, "low_actions": task.plan.low},
-        "scene": {"dirty_and_empty": False, "floor_plan": fp.name,
+        # ALFRED starts many cleaning tasks with dirty dishes (dirty_and_empty)
+        "scene": {"dirty_and_empty": s.task_type == "pick_clean_then_place_in_recep" and rng.random() < 0.5,
+                  "floor_plan": fp.name,
                   "init_action": {"action": "TeleportFull", "horizon": task.start.horizon, "rotateOnTeleport": True,
                                   "rotation": task.start.rotation, "x": task.start.x, "y": AGENT_Y,
                                   "z": task.start.z},

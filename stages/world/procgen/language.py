@@ -10,7 +10,10 @@ sentences follow the planned path: the turns and walks it actually takes.
 from __future__ import annotations
 
 import random
+import re
 from typing import Any
+
+_ARTICLE = re.compile(r"\b([Aa]) ([aeiou])")  # "a apple" -> "an apple"
 
 NAMES: dict[str, tuple[str, ...]] = {
     "Fridge": ("fridge", "refrigerator", "fridge", "icebox"),
@@ -109,7 +112,7 @@ class Annotator:
         return w
 
     def finish(self, s: str) -> str:
-        s = s.strip()
+        s = _ARTICLE.sub(lambda m: m.group(1) + "n " + m.group(2), s.strip())
         if self.lower:
             return s[0].lower() + s[1:].rstrip(".")
         s = s[0].upper() + s[1:]
