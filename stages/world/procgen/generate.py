@@ -1,7 +1,9 @@
 """The generator's entry point: floor plans, tasks, language, ALFRED files, and replay checks.
 
 ``generate(params, out_dir)`` writes an ALFRED root (json_2.1.0/<split>/<task>/<trial>/
-traj_data.json, layouts/FloorPlanN-{layout.npy,objects.json,openable.json}, splits/oct21.json).
+traj_data.json, layouts/FloorPlanN-{layout.npy,objects.json,openable.json}, splits/oct21.json)
+and ``procgen.json`` (schema ``generate.summary/v1``: params, counts, floor plans per split and
+the replay figures).
 Every random choice comes from a generator seeded by (seed, split, task index, attempt), so the
 same seed gives the same bytes. With ``validate="world"`` each task is replayed in the world's
 Simulator and a failing task is replaced by a fresh draw.
@@ -13,12 +15,12 @@ import io
 import json
 import random
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from stages.artifacts import atomic_path
+from stages.artifacts import atomic_path, write_json
 from stages.errors import MtrackError
 from stages.progress import track
 from stages.world.procgen import vocab as V
@@ -290,4 +292,8 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
         else:
             raise MtrackError(f"{out_dir}: {len(failed)} generated tasks still fail replay after "
                               f"{params.max_attempts} rounds (field 'generate.max_attempts')")
+    summary = {"params": asdict(params), "counts": info.counts, "floor_plans": info.floor_plans,
+               "validate": info.validate, "replayed": info.replayed, "replay_success": info.replay_success,
+               "replaced": info.replaced}
+    write_json(summary, out_dir / "procgen.json", "generate.summary")
     return info

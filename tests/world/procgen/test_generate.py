@@ -106,3 +106,12 @@ def test_language_uses_words_that_are_not_class_names(generated):
     used = [w for w in synonyms if f" {w} " in f" {words} "]
     assert len(used) >= 5, used
     assert "turn" in words and ("walk" in words or "go" in words)
+
+
+def test_summary_reports_full_replay_success(generated):
+    from stages.artifacts import read_json
+
+    s = read_json(generated / "procgen.json", "generate.summary")
+    assert s["counts"] == {"train": 10, "valid_seen": 4, "valid_unseen": 4}
+    assert s["replay_success"] == s["replayed"] == s["counts"]
+    assert not set(s["floor_plans"]["valid_unseen"]) & set(s["floor_plans"]["train"])
