@@ -5,8 +5,10 @@
    (a fresh `mtrack report <table>` process: interpreter start and imports included). Bar: <= 10 s.
 2. Classifier: on perturbed-agent runs the injected failure that was fatal is known. For a failed
    episode the fatal subtask K is the last step's ``subtask``; the truth is the last injected failure
-   recorded at K (``kind@t:K``), mapped to a category by params ``report.injected_aliases``; failed
-   episodes with none at K count as "(none)". A ``moved_on_early`` at the last subtask is the agent
+   recorded in K's segment (``kind@t:k`` with t in the segment and k <= K: the agent's own count can
+   lag the real one), mapped to a category by params ``report.injected_aliases``; failed episodes
+   with no such injection have no known truth ("(none)"): they are listed but left out of precision
+   and recall (a second precision counts them as false positives). A ``moved_on_early`` at the last subtask is the agent
    stopping early (there is no next subtask to walk to): it is expected as "other" and shown apart.
    Precision and recall per category; bar >= 0.9. Real runs are read from --evaluate-dir
    (data/evaluate) when any perturbed run exists; synthetic runs are used otherwise, and say so.
@@ -70,14 +72,21 @@ def truth(episode, steps_of_episode, aliases) -> str:
     injected = [parse_injected(e) for e in episode["injected"]]
     if not injected:
         return "(none)"
-    if steps_of_episode is not None and len(steps_of_episode):
-        k = int(steps_of_episode.sort_values("t")["subtask"].iloc[-1])
+    if steps_of_episode is not None and len(steps_of_episode) and any(e[2] >= 0 for e in injected):
+        st = steps_of_episode.sort_values("t")
+        sub = st["subtask"].to_numpy()
+        k = int(sub[-1])
+        changed = (sub != k).nonzero()[0]
+        t_k = int(st["t"].to_numpy()[changed[-1] + 1]) if len(changed) else 0
+        # The agent's own subtask count can lag the real one (it is still walking when the target
+        # comes into reach), so an injection counts for K when it happened in K's segment at a
+        # subtask <= K; the last such one is the one that stuck.
+        fatal = [e for e in injected if e[2] <= k and e[1] >= t_k]
     else:
-        k = -1
-    at_k = [e for e in injected if e[2] == k] if any(e[2] >= 0 for e in injected) else injected
-    if not at_k:
+        k, fatal = -1, injected
+    if not fatal:
         return "(none)"
-    kind = at_k[-1][0]
+    kind = fatal[-1][0]
     cat = injected_category(kind, aliases) or f"?{kind}"
     if cat == "next_subtask" and k == int(episode["subtasks_total"]) - 1:
         return "stopped early"
@@ -123,7 +132,9 @@ def main() -> None:
             print(f"== render time (synthetic runs, {args.episodes} episodes each; machine shared, figures pessimistic)")
             print(f"{'table':10s} {'episodes':>8s} {'in-process s':>13s} {'CLI s':>7s} {'bar':>5s}")
             for name, n, inproc, cli in time_reports(args.episodes, work):
-                print(f"{name:10s} {n:8d} {inproc:13.2f} {cli:7.2f} {'ok' if cli <= 10.0 else 'MISS':>5s}")
+                # The bar is for 1,000 episodes; the four-run rows are for scale only.
+                mark = ("ok" if cli <= 10.0 else "MISS") if n <= 1000 else "info"
+                print(f"{name:10s} {n:8d} {inproc:13.2f} {cli:7.2f} {mark:>5s}")
 
         from stages.artifacts import read_table
         from stages.evaluate.schemas import EPISODES
@@ -165,15 +176,18 @@ def main() -> None:
         print(f"{'':16s}" + "".join(f"{p:>14s}" for p in preds))
         for t in truths:
             print(f"{t:16s}" + "".join(f"{conf[(t, p)]:14d}" for p in preds))
-        print(f"\n{'category':14s} {'precision':>10s} {'recall':>8s} {'support':>8s} {'bar':>5s}")
+        print(f"\n{'category':14s} {'precision':>10s} {'recall':>8s} {'support':>8s} {'bar':>5s} "
+              f"{'precision incl. (none)':>23s}")
         for c in CATEGORIES:
             tp = conf[(c, c)]
-            npred = sum(v for (t, p), v in conf.items() if p == c)
+            npred = sum(v for (t, p), v in conf.items() if p == c and t != "(none)")
+            nall = sum(v for (t, p), v in conf.items() if p == c)
             ntrue = sum(v for (t, p), v in conf.items() if t == c)
             prec = tp / npred if npred else float("nan")
             rec = tp / ntrue if ntrue else float("nan")
+            strict = tp / nall if nall else float("nan")
             ok = "ok" if npred and ntrue and prec >= 0.9 and rec >= 0.9 else "MISS"
-            print(f"{c:14s} {prec:10.3f} {rec:8.3f} {ntrue:8d} {ok:>5s}")
+            print(f"{c:14s} {prec:10.3f} {rec:8.3f} {ntrue:8d} {ok:>5s} {strict:23.3f}")
         stop = conf[("stopped early", "other")], sum(v for (t, _), v in conf.items() if t == "stopped early")
         if stop[1]:
             print(f"stopped early (moved on at the last subtask) classified 'other': {stop[0]}/{stop[1]}")

@@ -23,13 +23,14 @@ What it did next
       (``object_id`` set) that is not a target of subtask k. With the expert plan (prepare's
       actions table) "not a target" means its type is not among the types the plan interacts with
       in subtask k (a navigation subtask has none, so any interaction there is unneeded) nor in a
-      later subtask (that is moving on, below); without the plan it means k's target was not
+      later subtask (that is moving on, below), a slice counting as its whole object; without the plan it means k's target was not
       reachable at that step, so it cannot have been touched.
     - *next subtask* (navigate to the next subtask's location): within ``approach_window`` steps
       ``next_target_distance`` falls by at least ``approach_m`` and by at least ``approach_margin``
-      more than ``target_distance`` falls, ending outside any loop (onset: the approach's start);
-      or, with the plan, an interaction with an object of a later subtask's type only (onset:
-      that step).
+      more than ``target_distance`` falls, while the current target never comes closer, ending
+      outside any loop (onset: the first of those steps that brings
+      the next target closer); or, with the plan, an interaction with an object of a later
+      subtask's type only (onset: that step).
     - *wander endlessly*: a block of p <= ``wander_max_period`` actions repeated
       ``wander_repeats`` times in a row, each action with the same outcome and the same resulting
       pose (x, z, rotation, horizon) as the one p steps later (a loop; a run of successful
@@ -59,6 +60,8 @@ NEXT = ("collision", "other_object", "wander", "next_subtask", "other")
 # Tie-break order when two patterns start on the same step.
 _PRIORITY = {"collision": 0, "other_object": 1, "next_subtask": 2, "wander": 3}
 _POSE_TOL = 1e-3
+# During an approach to the next target the current one may not come closer (m, beyond noise).
+_CLOSER_TOL = 0.05
 
 
 @dataclass(frozen=True)
@@ -178,6 +181,11 @@ def find_collision_run(ep: EpisodeSteps, w0: int, p: ErrorParams) -> int | None:
     return w0 + int(starts[0]) if len(starts) else None
 
 
+def _family(object_type: str) -> str:
+    """A slice counts as its whole object: 'LettuceSliced' -> 'Lettuce'."""
+    return object_type[: -len("Sliced")] if object_type.endswith("Sliced") else object_type
+
+
 def find_interactions(
     ep: EpisodeSteps, w0: int, targets: frozenset[str] | None, later: frozenset[str]
 ) -> tuple[int | None, int | None]:
@@ -196,7 +204,7 @@ def find_interactions(
             if not ep.target_reachable[i]:
                 return i, ahead
             continue
-        typ = object_type(oid)
+        typ = _family(object_type(oid))
         if typ in targets:
             continue
         if typ in later:
@@ -207,7 +215,13 @@ def find_interactions(
 
 
 def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, int, bool] | None) -> int | None:
-    """Index where the agent starts heading for the next subtask's target (see the module doc)."""
+    """Index where the agent starts heading for the next subtask's target (see the module doc).
+
+    An approach over steps i..j: the next target's distance falls by approach_m, by approach_margin
+    more than the current target's, and the current target never gets closer than it was at i (so
+    walking past the current target toward the next one is not moving on). Its onset is the first
+    step after i that actually brings the next target closer.
+    """
     nd = ep.next_distance[w0:]
     cd = np.nan_to_num(ep.target_distance[w0:], nan=0.0)
     m = len(nd)
@@ -217,15 +231,22 @@ def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, in
     if loop is not None:
         in_loop[max(loop[0] - w0, 0) : max(loop[1] - w0, 0)] = True
     first = m
+    low = cd.copy()  # low[i] = min(cd[i..i+lag]) as lag grows
     with np.errstate(invalid="ignore"):
         for lag in range(1, min(p.approach_window, m - 1) + 1):
+            low = np.minimum(low[:-1], cd[lag:])
             dn = nd[:-lag] - nd[lag:]
             dc = cd[:-lag] - cd[lag:]
             ok = (dn >= p.approach_m) & (dn - dc >= p.approach_margin) & ~in_loop[lag:]
+            ok &= low >= cd[:-lag] - _CLOSER_TOL
             hits = np.flatnonzero(ok[:first])
             if len(hits):
                 first = int(hits[0])
-    return w0 + first if first < m else None
+    if first >= m:
+        return None
+    with np.errstate(invalid="ignore"):
+        closer = np.flatnonzero(nd[first + 1 :] < nd[first : -1] - 1e-6)
+    return w0 + first + 1 + int(closer[0]) if len(closer) else w0 + first
 
 
 def classify(
@@ -255,8 +276,8 @@ def classify(
         failure, w0 = "navigation", s0
 
     subs = plan.get(task) if plan is not None else None
-    targets = subs.get(k, frozenset()) if subs is not None else None
-    later = frozenset().union(*(v for j, v in subs.items() if j > k)) - targets if subs else frozenset()
+    targets = frozenset(map(_family, subs.get(k, frozenset()))) if subs is not None else None
+    later = frozenset(_family(t) for j, v in subs.items() if j > k for t in v) - targets if subs else frozenset()
     loop = find_loop(ep, w0, params)
     onsets: dict[str, int] = {}
     bump = find_collision_run(ep, w0, params)

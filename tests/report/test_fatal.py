@@ -167,3 +167,23 @@ def test_classify_run_lines_up_episodes_and_steps(missing):
     assert list(out["next"][:2]) == ["collision", ""]
     if missing:  # a failed episode with no steps at all
         assert (out["failure"][2], out["next"][2]) == ("navigation", "other")
+
+
+def test_approach_onset_is_when_the_agent_starts_closing_on_the_next_target():
+    # Walks up to the current target (the next lies beyond it), stands, touches a wrong object,
+    # then walks on to the next target: the wrong object came first.
+    plan = {"t/1": {0: frozenset({"Pen"}), 1: frozenset(), 2: frozenset({"Desk"})}}
+    w = Walk(target=(2.0, 0.0), next_target=(5.0, 0.0)).act("MoveAhead", n=8).act("LookDown")
+    w.act("OpenObject", object_id="Drawer|0|0|0").act("MoveAhead", n=8)
+    fe = fatal(w, plan)
+    assert (fe.failure, fe.next, fe.t_next) == ("interaction", "other_object", 9)
+    # Without the wrong object the walk on is moving on, from its first step.
+    w = Walk(target=(2.0, 0.0), next_target=(5.0, 0.0)).act("MoveAhead", n=8).act("LookDown").act("MoveAhead", n=8)
+    fe = fatal(w, plan)
+    assert (fe.next, fe.t_next) == ("next_subtask", 9)
+
+
+def test_a_slice_counts_as_its_whole_object():
+    plan = {"t/1": {0: frozenset({"Knife"}), 1: frozenset(), 2: frozenset({"LettuceSliced"})}}
+    w = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Lettuce|1|1|1").act("Stop")
+    assert fatal(w, plan).next == "next_subtask"
