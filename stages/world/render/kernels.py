@@ -262,46 +262,67 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
     """
     texels = textures.shape[2]
     tmask = texels - 1
+    face_size = texels * texels * 3
+    slot_size = textures.shape[1] * face_size
+    flat = textures.reshape(-1)
     height = zbuf.shape[0] // width
     cmid = width * 0.5 - 0.5
     inv_focal = 1.0 / focal
+    rx = right[0] * inv_focal
+    ry = right[1] * inv_focal
+    rz = right[2] * inv_focal
     for r in range(height):
         # The row's rays are A + u * right (computed, not read: this pass is memory-bound).
         v = (r + 0.5 - height * 0.5) / focal
         a0 = forward[0] - v * up[0]
         a1 = forward[1] - v * up[1]
         a2 = forward[2] - v * up[2]
-        # Stats go per run of equal ids along the row: per-pixel updates of counts[b] would
-        # chain every pixel through memory.
-        run = idbuf[r * width]
+        # Work goes per run of equal ids along the row: the id's texture, scale and offsets are
+        # loaded once per run, and the stats are added per run (per-pixel updates of counts[b]
+        # would chain every pixel through memory).
+        run = -1
         start = 0
+        base = 0
+        freq = 0.0
+        pha = 0.0
+        phb = 0.0
+        ox = 0.0
+        oy = 0.0
+        oz = 0.0
         for c in range(width):
             k = r * width + c
             b = idbuf[k]
             if b != run:
-                _flush(counts, bbox, run, start, c, r)
+                if run >= 0:
+                    _flush(counts, bbox, run, start, c, r)
                 run = b
                 start = c
+                sl = slots[b]
+                base = sl * slot_size
+                freq = tparams[sl, 0] * texels
+                pha = tparams[sl, 1] * texels
+                phb = 0.7 * pha
+                ox = origin[0] - lo[b, 0]
+                oy = origin[1] - lo[b, 1]
+                oz = origin[2] - lo[b, 2]
             t = zbuf[k]
             f = face[k]
             depth[k] = t if t < far else far
             inst[k] = b
             # Face coordinates: metres from the box's low corner, in the face's plane.
             axis = (f - 6 if f >= 6 else f) >> 1
-            u = (c - cmid) * inv_focal
-            px = origin[0] + t * (a0 + u * right[0]) - lo[b, 0]
-            py = origin[1] + t * (a1 + u * right[1]) - lo[b, 1]
-            pz = origin[2] + t * (a2 + u * right[2]) - lo[b, 2]
+            u = c - cmid
+            px = ox + t * (a0 + u * rx)
+            py = oy + t * (a1 + u * ry)
+            pz = oz + t * (a2 + u * rz)
             ta = pz if axis == 0 else px
             tb = pz if axis == 1 else py
-            s = slots[b]
-            freq = tparams[s, 0] * texels
-            ph = tparams[s, 1] * texels
-            iu = int(ta * freq + ph) & tmask
-            iv = int(tb * freq + 0.7 * ph) & tmask
-            rgb[k, 0] = textures[s, f, iv, iu, 0]
-            rgb[k, 1] = textures[s, f, iv, iu, 1]
-            rgb[k, 2] = textures[s, f, iv, iu, 2]
+            iu = int(ta * freq + pha) & tmask
+            iv = int(tb * freq + phb) & tmask
+            q = base + f * face_size + (iv * texels + iu) * 3
+            rgb[k, 0] = flat[q]
+            rgb[k, 1] = flat[q + 1]
+            rgb[k, 2] = flat[q + 2]
         _flush(counts, bbox, run, start, width, r)
 
 

@@ -147,24 +147,31 @@ class Renderer:
         w, h = self.width, self.height
         rays = self.view(pose.rotation, pose.horizon)
         origin = self.camera(pose)
-        objs = self.drawn(scene)
-        n = len(objs)
-        if n:
-            centers = np.array([o.center for o in objs], dtype=np.float64).reshape(n, 3)
-            half = np.array([o.size for o in objs], dtype=np.float64).reshape(n, 3) * 0.5
-        else:
-            centers = half = np.zeros((0, 3))
-        lo = centers - half
-        hi = centers + half
-        back = np.array([self._by_exit(o) for o in objs], dtype=np.uint8)
         store = self._textures
+        objs: list[WorldObject] = []
+        corners: list[np.ndarray] = []
+        back: list[bool] = []
+        slot_list: list[int] = []
+        for o in scene.objects.values():
+            if o.held or o.removed:
+                continue
+            objs.append(o)
+            corners.append(o.center)
+            corners.append(o.size)
+            back.append(o.object_type in self.basins or (o.openable and o.is_open))
+            slot_list.append(store.object_slot(o))
+        n = len(objs)
+        cs = np.array(corners, dtype=np.float64).reshape(n, 2, 3)
+        lo = cs[:, 0] - 0.5 * cs[:, 1]
+        hi = cs[:, 0] + 0.5 * cs[:, 1]
         # Ids 0..n-1 are the boxes, n..n+3 the room's floor, walls, ceiling and "nothing".
         ids = n + kernels.ROOM_PARTS
         slots = np.empty(ids, dtype=np.int64)
-        slots[:n] = [store.object_slot(o) for o in objs]
+        slots[:n] = slot_list
         slots[n:] = store.room_slots(scene.floor_plan)
         lo_ids = np.full((ids, 3), _ROOM_ORIGIN)
         lo_ids[:n] = lo
+        dist = box_distance(origin, lo, hi)
 
         npx = w * h
         zbuf, idbuf, face = self._buffers()
@@ -176,9 +183,9 @@ class Renderer:
         kernels.box_rows(lo, hi, origin, rays.up, rays.forward, focal, h, self.near, rows)
         # Nearest first, so nearer boxes let the farther ones skip pixels; the stable sort keeps
         # ties in scene order (the result does not depend on it, only the speed does).
-        order = np.argsort(box_distance(origin, lo, hi), kind="stable")
-        kernels.cast_boxes(rays.inv, w, focal, origin, rays.right, rays.up, rays.forward, lo, hi, back, rows,
-                           order, self.near, zbuf, idbuf, face)
+        order = np.argsort(dist, kind="stable")
+        kernels.cast_boxes(rays.inv, w, focal, origin, rays.right, rays.up, rays.forward, lo, hi,
+                           np.array(back, dtype=np.uint8), rows, order, self.near, zbuf, idbuf, face)
 
         rgb = np.empty((npx, 3), dtype=np.uint8)
         depth = np.empty(npx, dtype=np.float32)
@@ -201,7 +208,7 @@ class Renderer:
             object_ids=[objs[i].object_id for i in seen],
             pixels=counts[seen].astype(np.int32),
             boxes=bbox[seen].astype(np.int32).reshape(-1, 4),
-            distances=box_distance(origin, lo[seen], hi[seen]).astype(np.float32),
+            distances=dist[seen].astype(np.float32),
         )
 
     def visible_objects(self, frame: Frame, scene: Scene, pose: AgentPose | None = None) -> list[VisibleObject]:
@@ -229,9 +236,6 @@ class Renderer:
         hi = np.array([o.hi for o in objs], dtype=np.float64)
         d = box_distance(self.camera(pose), lo, hi)
         return {o.object_id: float(v) for o, v in zip(objs, d, strict=True)}
-
-    def _by_exit(self, obj: WorldObject) -> bool:
-        return obj.object_type in self.basins or (obj.openable and obj.is_open)
 
 
 def box_distance(point: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
