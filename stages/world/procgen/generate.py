@@ -292,7 +292,8 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
         else:
             raise MtrackError(f"{out_dir}: {len(failed)} generated tasks still fail replay after "
                               f"{params.max_attempts} rounds (field 'generate.max_attempts')")
-    summary = {"params": asdict(params), "counts": info.counts, "floor_plans": info.floor_plans,
+    # everything that determines the data (workers only changes how fast it is checked)
+    summary = {"params": {k: v for k, v in asdict(params).items() if k != "workers"}, "counts": info.counts, "floor_plans": info.floor_plans,
                "validate": info.validate, "replayed": info.replayed, "replay_success": info.replay_success,
                "replaced": info.replaced}
     write_json(summary, out_dir / "procgen.json", "generate.summary")
