@@ -195,15 +195,29 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
     t = type_of_id(oid)
     info = type_info(t)
     pos = id_position(oid)
-    if t in ("SinkBasin", "BathtubBasin"):
+    if t == "SinkBasin":
         # The basin's id carries its parent's position (the rim); the basin sits just below it.
         pos = (pos[0], pos[1] - 0.12, pos[2])
     size = _oriented_extent(info.extent, _static_yaw(poses))
     anchor = info.anchor
+    if t in ("Bathtub", "BathtubBasin"):
+        # Tubs stand on the floor whatever their id's y (which is often the rim or even negative);
+        # their contents lie at 0.05-0.3 m.
+        pos, anchor = (pos[0], 0.0, pos[2]), BOTTOM
+        size = np.array([size[0], 0.5 if t == "BathtubBasin" else 0.55, size[2]])
     if anchor == BOTTOM and t in SURFACE_TYPES and pos[1] > 0.3:
         # Some floor plans' furniture ids carry the top of the object, not its foot.
-        size = np.array([size[0], pos[1], size[2]])
+        size = np.array([size[0], min(size[1], pos[1]), size[2]])
         anchor = TOP
+    if t == "CounterTop" and len(pts):
+        # The counter's surface: where the objects over its footprint rest, if just below its id.
+        lo, hi = pos[0] - size[0] / 2, pos[0] + size[0] / 2
+        zlo, zhi = pos[2] - size[2] / 2, pos[2] + size[2] / 2
+        on = (pts[:, 0] >= lo) & (pts[:, 0] <= hi) & (pts[:, 2] >= zlo) & (pts[:, 2] <= zhi)
+        ys = pts[on, 1]
+        ys = ys[(ys >= pos[1] - 0.45) & (ys <= pos[1] + 0.05)]
+        if len(ys) >= 3:
+            pos = (pos[0], float(np.percentile(ys, 10)), pos[2])
     center = _center_from_anchor(pos, size, anchor)
     obj = WorldObject(object_id=oid, object_type=t, center=center, size=size, pickupable=info.pickupable,
                       receptacle=info.receptacle, openable=info.openable, toggleable=info.toggleable,
@@ -237,9 +251,38 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
                     objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
     problems += [str(w.message) for w in caught if issubclass(w.category, UnknownTypeWarning)]
     _cut_sinks_out_of_counters(objs)
+    _open_up_furniture(objs)
     for i, oid in enumerate(sorted(objs)):
         objs[oid].appearance = i
     return objs, tuple(problems)
+
+
+FURNITURE_WITH_DRAWERS = frozenset({"Dresser", "Desk", "SideTable", "TVStand", "CoffeeTable", "Cart", "DiningTable",
+                                    "CounterTop", "Shelf"})
+
+
+def _overlaps(a: WorldObject, b: WorldObject) -> bool:
+    return bool(np.all(a.lo < b.hi) and np.all(b.lo < a.hi))
+
+
+def _open_up_furniture(objs: dict[str, WorldObject]) -> None:
+    """Drawers and cabinets are parts of dressers and desks; a solid furniture box would hide
+    them. Furniture that holds any reduces to its top slab (what things are put on); stove
+    burners sit on top of the counter around them."""
+    parts = [o for o in objs.values() if o.object_type in ("Drawer", "Cabinet", "Safe")]
+    for f in objs.values():
+        if f.object_type in FURNITURE_WITH_DRAWERS and f.object_type != "CounterTop" and any(_overlaps(f, d) for d in parts):
+            top = f.hi[1]
+            h = min(0.05, f.size[1])
+            f.center = np.array([f.center[0], top - h / 2, f.center[2]])
+            f.size = np.array([f.size[0], h, f.size[2]])
+    counters = [o for o in objs.values() if o.object_type == "CounterTop"]
+    for b in objs.values():
+        if b.object_type != "StoveBurner":
+            continue
+        for c in counters:
+            if _overlaps(b, c) and b.lo[1] < c.hi[1]:
+                b.center = b.center + np.array([0.0, c.hi[1] - b.lo[1] + 0.001, 0.0])
 
 
 def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:
@@ -353,7 +396,13 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                       horizon=int(round(float(init["horizon"]))), y=float(init.get("y", 0.9)))
     if (round(start.x / GRID), round(start.z / GRID)) not in idx.reachable:
         scene_warnings.append(f"{traj.path}: init_action ({start.x}, {start.z}) is not a reachable grid cell")
-    return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=idx.bounds, start=start,
+    # The walls enclose every object (static ones near walls, movable ones on wall shelves).
+    bounds = list(idx.bounds)
+    for o in objects.values():
+        lo, hi = o.lo, o.hi
+        bounds = [min(bounds[0], lo[0] - 0.05), max(bounds[1], hi[0] + 0.05),
+                  min(bounds[2], lo[2] - 0.05), max(bounds[3], hi[2] + 0.05)]
+    return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=tuple(bounds), start=start,
                  warnings=scene_warnings)
 
 

@@ -326,12 +326,39 @@ class Simulator:
             bottom = top + 0.002
         px = _clamp_in(p[0], lo[0], hi[0], half[0])
         pz = _clamp_in(p[2], lo[2], hi[2], half[2])
+        px, pz = self._free_spot(h, r, px, pz, bottom)
         new_center = np.array([px, bottom + half[1], pz])
         delta = new_center - h.center
         for c in self._carried(h):
             c.center = c.center + delta
             c.held = False
         h.parent = r.object_id
+
+    def _free_spot(self, h: WorldObject, r: WorldObject, px: float, pz: float, bottom: float) -> tuple[float, float]:
+        """The spot nearest (px, pz) on ``r`` where ``h`` overlaps none of ``r``'s other contents
+        (AI2-THOR does not stack objects into each other); (px, pz) itself if none is free."""
+        others = [c for c in self.children(r.object_id) if c.object_id != h.object_id and not c.held]
+        if not others:
+            return px, pz
+        half = h.size / 2
+        y0, y1 = bottom, bottom + h.size[1]
+        olo = np.array([c.lo for c in others])
+        ohi = np.array([c.hi for c in others])
+        lo, hi = r.lo, r.hi
+        step = 0.05
+        best = None
+        for dx in np.arange(-0.6, 0.61, step):
+            for dz in np.arange(-0.6, 0.61, step):
+                x = _clamp_in(px + dx, lo[0], hi[0], half[0])
+                z = _clamp_in(pz + dz, lo[2], hi[2], half[2])
+                hit = ((olo[:, 0] < x + half[0]) & (ohi[:, 0] > x - half[0]) & (olo[:, 2] < z + half[2])
+                       & (ohi[:, 2] > z - half[2]) & (olo[:, 1] < y1) & (ohi[:, 1] > y0))
+                if hit.any():
+                    continue
+                d = (x - px) ** 2 + (z - pz) ** 2
+                if best is None or d < best[0] - 1e-12:
+                    best = (d, x, z)
+        return (best[1], best[2]) if best is not None else (px, pz)
 
     def _OpenObject(self, o: WorldObject) -> str:
         if not o.openable:
@@ -385,8 +412,9 @@ class Simulator:
         info = type_info(o.object_type, warn=False)
         piece = type_info(info.sliced_type, warn=False)
         n = max(info.slices, 1)
-        # Pieces side by side along the object's longest horizontal axis.
-        axis = 0 if o.size[0] >= o.size[2] else 2
+        # Pieces side by side across the agent's view (AI2-THOR cuts across the object's own
+        # axis; laying them across the view keeps each piece visible from where it was cut).
+        axis = 0 if self.pose.rotation % 180 == 0 else 2
         length = o.size[axis]
         size = np.array(piece.extent, dtype=np.float64)
         size[axis] = max(length / n, 0.01)

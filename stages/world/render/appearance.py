@@ -32,6 +32,11 @@ CUT = 8  # a sliced piece: pale flesh on its x faces
 
 TEXELS = 16  # texels per pattern period, each way (small: the texel fetch must stay in cache)
 FACES = 12  # baked faces: index 2*axis + (ray d[axis] > 0), +6 when seen from inside
+# Mip levels TEXELS, TEXELS/2, ..., 1 packed one after another (box-filtered), so distant and
+# grazing surfaces fetch an average instead of aliasing into moire.
+MIP_SIDES = tuple(TEXELS >> level for level in range(TEXELS.bit_length()))
+MIP_OFFSETS = tuple(sum(s * s for s in MIP_SIDES[:i]) for i in range(len(MIP_SIDES)))
+MIP_TEXELS = sum(s * s for s in MIP_SIDES)  # texels per face, all levels
 
 
 def _h(text: str) -> int:
@@ -53,6 +58,7 @@ class Material:
     freq: float  # pattern repeats per metre
     phase: float  # pattern offset (per instance)
     flags: int = 0
+    grain: float = 0.08  # amplitude of the per-texel brightness noise
 
 
 def type_material(object_type: str) -> Material:
@@ -108,12 +114,13 @@ def room_materials(floor_plan: str) -> list[Material]:
     wall_hue = _unit(h, 20)
     wall = Material(
         colorsys.hsv_to_rgb(wall_hue, 0.12, 0.82),
-        colorsys.hsv_to_rgb(wall_hue, 0.15, 0.74),
+        colorsys.hsv_to_rgb(wall_hue, 0.14, 0.77),
         STRIPES_A,
-        1.5,
+        3.0,
         0.0,
+        grain=0.02,
     )
-    ceiling = Material((0.9, 0.9, 0.88), (0.85, 0.85, 0.83), PLAIN, 1.0, 0.0)
+    ceiling = Material((0.9, 0.9, 0.88), (0.85, 0.85, 0.83), PLAIN, 1.0, 0.0, grain=0.01)
     return [floor, wall, ceiling]
 
 
@@ -150,24 +157,25 @@ def hash_noise(seed: int, shape: tuple[int, int]) -> np.ndarray:
 
 
 def bake(m: Material, face_light: np.ndarray, seed: int) -> np.ndarray:
-    """(FACES, TEXELS, TEXELS, 3) uint8: the material's look on each face orientation.
+    """(FACES, MIP_TEXELS, 3) uint8: the material's look on each face orientation, all mip levels.
 
     face_light[2*axis + (d > 0)] is the brightness of a face seen along a ray with that sign;
-    faces 6..11 are the same orientations seen from inside (shadowed, never filled).
+    faces 6..11 are the same orientations seen from inside (shadowed). Level L of a face is
+    (TEXELS >> L)^2 texels, row-major, from MIP_OFFSETS[L].
     """
     w = pattern_atlas()[m.pattern][..., None]  # (T, T, 1)
     base = np.asarray(m.c1) * (1.0 - w) + np.asarray(m.c2) * w  # (T, T, 3)
-    grain = 0.08 * hash_noise(seed, (TEXELS, TEXELS))[..., None]
+    grain = m.grain * hash_noise(seed, (TEXELS, TEXELS))[..., None]
     spots = hash_noise(seed + 1, (TEXELS // 4, TEXELS // 4)) < -0.18
     spots = np.repeat(np.repeat(spots, 4, axis=0), 4, axis=1)[..., None]
-    out = np.empty((FACES, TEXELS, TEXELS, 3), dtype=np.uint8)
+    out = np.empty((FACES, MIP_TEXELS, 3), dtype=np.uint8)
     for fi in range(FACES):
         orient, interior = fi % 6, fi >= 6
         axis = orient // 2
         col = base.copy()
         if m.flags & CUT and axis == 0:
             col = np.array([0.8, 0.78, 0.6]) + 0.2 * col
-        if m.flags & FILLED and orient == 2 and not interior:  # the top face, seen from above
+        if m.flags & FILLED and orient == 2:  # the top face or the inside bottom, seen from above
             col = 0.3 * col + 0.7 * np.array([0.25, 0.45, 0.8])
         if m.flags & DIRTY:
             col = np.where(spots, 0.3 * col + 0.7 * np.array([0.32, 0.24, 0.12]), col)
@@ -177,7 +185,11 @@ def bake(m: Material, face_light: np.ndarray, seed: int) -> np.ndarray:
         col = col * g
         if m.flags & GLOW:
             col = col * 0.8 + np.array([0.35, 0.3, 0.15])
-        out[fi] = np.clip(np.floor(col * 255.0 + 0.5), 0, 255).astype(np.uint8)
+        for level, side in enumerate(MIP_SIDES):
+            k = TEXELS // side
+            mip = col.reshape(side, k, side, k, 3).mean(axis=(1, 3))
+            o = MIP_OFFSETS[level]
+            out[fi, o : o + side * side] = np.clip(np.floor(mip * 255.0 + 0.5), 0, 255).reshape(-1, 3)
     return out
 
 
@@ -191,7 +203,7 @@ class TextureStore:
     def __init__(self, face_light: np.ndarray) -> None:
         self.face_light = np.asarray(face_light, dtype=np.float64)
         self._slots: dict[tuple, int] = {}
-        self.textures = np.zeros((16, FACES, TEXELS, TEXELS, 3), dtype=np.uint8)
+        self.textures = np.zeros((16, FACES, MIP_TEXELS, 3), dtype=np.uint8)
         self.params = np.zeros((16, 2), dtype=np.float64)  # freq (periods per metre), phase
 
     def _add(self, key: tuple, m: Material) -> int:

@@ -250,20 +250,22 @@ def _flush(counts, bbox, b, c0, c1, r):
 
 
 @njit(**_JIT)
-def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots, textures, tparams,
-          far, rgb, depth, inst, counts, bbox):
+def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots, textures, texels,
+          mip_offsets, tparams, far, rgb, depth, inst, counts, bbox):
     """Fetch each pixel's texel from its hit, and gather per-id pixel stats.
 
     Ids index lo and slots (boxes first, then the room's four parts); slots[id] is a texture
-    slot and textures[slot, face, v, u] is baked (appearance.bake) for face codes as written by
-    the casts. Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit)
+    slot and textures[slot, face, texel] is baked (appearance.bake) for the face codes the casts
+    write, with mip level L (side texels >> L) from mip_offsets[L]. The level is chosen from a
+    pixel's footprint on the surface (distance and incidence), so far and grazing surfaces
+    fetch averages. Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit)
     and inst (N,) int32 (the id; remap() turns room ids into -1); adds to counts and widens bbox
     (x0, y0, x1, y1, with x1, y1 exclusive).
     """
-    texels = textures.shape[2]
     tmask = texels - 1
-    face_size = texels * texels * 3
+    face_size = textures.shape[2] * 3
     slot_size = textures.shape[1] * face_size
+    top = mip_offsets.shape[0] - 1
     flat = textures.reshape(-1)
     height = zbuf.shape[0] // width
     cmid = width * 0.5 - 0.5
@@ -284,6 +286,7 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
         start = 0
         base = 0
         freq = 0.0
+        foot = 0.0
         pha = 0.0
         phb = 0.0
         ox = 0.0
@@ -300,6 +303,7 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
                 sl = slots[b]
                 base = sl * slot_size
                 freq = tparams[sl, 0] * texels
+                foot = freq * inv_focal
                 pha = tparams[sl, 1] * texels
                 phb = 0.7 * pha
                 ox = origin[0] - lo[b, 0]
@@ -312,14 +316,26 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
             # Face coordinates: metres from the box's low corner, in the face's plane.
             axis = (f - 6 if f >= 6 else f) >> 1
             u = c - cmid
-            px = ox + t * (a0 + u * rx)
-            py = oy + t * (a1 + u * ry)
-            pz = oz + t * (a2 + u * rz)
+            dx = a0 + u * rx
+            dy = a1 + u * ry
+            dz = a2 + u * rz
+            px = ox + t * dx
+            py = oy + t * dy
+            pz = oz + t * dz
             ta = pz if axis == 0 else px
             tb = pz if axis == 1 else py
-            iu = int(ta * freq + pha) & tmask
-            iv = int(tb * freq + phb) & tmask
-            q = base + f * face_size + (iv * texels + iu) * 3
+            # Texels per pixel: t |d| / focal metres across the ray, / cos(incidence) along the
+            # face, times texels per metre.
+            dn = abs(dx if axis == 0 else (dy if axis == 1 else dz))
+            fp = t * (dx * dx + dy * dy + dz * dz) / (dn + 1e-12) * foot
+            level = 0
+            while fp > 1.5 and level < top:
+                fp *= 0.5
+                level += 1
+            side = texels >> level
+            iu = (int(ta * freq + pha) & tmask) >> level
+            iv = (int(tb * freq + phb) & tmask) >> level
+            q = base + f * face_size + (mip_offsets[level] + iv * side + iu) * 3
             rgb[k, 0] = flat[q]
             rgb[k, 1] = flat[q + 1]
             rgb[k, 2] = flat[q + 2]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stages.world.render import kernels
-from stages.world.render.appearance import TextureStore
+from stages.world.render.appearance import MIP_OFFSETS, TEXELS, TextureStore
 from stages.world.render.camera import Intrinsics, ViewRays, view_rays
 from stages.world.scene import AgentPose, Scene, WorldObject
 
@@ -105,6 +105,7 @@ class Renderer:
         # its normal is -sign(d) along the axis; a two-sided Lambert term keeps all six distinct.
         face_light = np.array([0.55 + 0.4 * s * light[a] for a in range(3) for s in (1.0, -1.0)])
         self._textures = TextureStore(face_light)
+        self._mip_offsets = np.array(MIP_OFFSETS, dtype=np.int64)
         self._zbuf: np.ndarray | None = None
         self._idbuf: np.ndarray | None = None
         self._face: np.ndarray | None = None
@@ -195,7 +196,8 @@ class Renderer:
         bbox[:, :2] = np.iinfo(np.int64).max
         bbox[:, 2:] = -1
         kernels.shade(w, focal, origin, rays.right, rays.up, rays.forward, zbuf, idbuf, face, lo_ids, slots,
-                      store.textures, store.params, self.far, rgb, depth, inst, counts, bbox)
+                      store.textures, TEXELS, self._mip_offsets, store.params, self.far, rgb, depth, inst,
+                      counts, bbox)
         seen = np.flatnonzero(counts[:n])
         lut = np.full(ids, -1, dtype=np.int32)
         lut[seen] = np.arange(len(seen), dtype=np.int32)
