@@ -56,8 +56,8 @@ report:
 
 detect:
   # Mask R-CNN + reachability head (stages/detect/params.py, model.py). The CPU recipe: the
-  # small ResNet-FPN trained from scratch with AdamW for at most 55 minutes of training
-  # (the cosine schedule anneals by the step budget or the time limit, whichever comes first).
+  # small ResNet-FPN trained from scratch with AdamW within a wall-clock budget (the cosine
+  # schedule anneals by the step budget or the time limit, whichever comes first).
   device: cpu
   seed: 0
   min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
@@ -69,15 +69,19 @@ detect:
     fpn_channels: 64
     min_size: 300           # = max_size = frame size: no rescaling
     max_size: 300
+    box_batch_size_per_image: 64
+    rpn_post_nms_top_n_train: 200
+    reach_samples_per_image: 32
   train:
-    steps: 6000
+    steps: 3000
     batch_size: 4
     optimizer: adamw
     lr: 0.002
-    warmup_steps: 200
-    time_limit_min: 55
-    checkpoint_every: 100
-    num_threads: 2
+    warmup_steps: 100
+    time_limit_min: 60
+    checkpoint_every: 50
+    log_every: 25
+    num_threads: 1
 
 world:
   # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.

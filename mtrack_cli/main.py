@@ -7,6 +7,7 @@ import typer
 from stages import __version__
 
 from . import prepare
+from . import detect
 from . import tag
 from . import report
 from . import world
@@ -38,6 +39,7 @@ def _root(
 
 
 prepare.register(app)
+detect.register(app)
 tag.register(app)
 report.register(app)
 world.register(app)

@@ -18,16 +18,38 @@ from stages.errors import MtrackError
 from stages.progress import track
 
 
-def warmup_cosine(optimizer: torch.optim.Optimizer, warmup: int, total: int, floor: float = 0.02):
-    """Linear warm-up for ``warmup`` steps, then cosine decay to ``floor`` x the base rate at ``total``."""
+class WarmupCosine:
+    """Linear warm-up, then cosine decay to ``floor`` x the base rate, driven by training progress.
 
-    def factor(step: int) -> float:
-        if step < warmup:
-            return (step + 1) / warmup
-        frac = min(1.0, (step - warmup) / max(1, total - warmup))
-        return floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * frac))
+    Progress is the larger of steps/total_steps and elapsed/time_limit (when a time limit is
+    set), so a run cut short by a wall-clock budget on a busy machine still ends annealed.
+    """
 
-    return torch.optim.lr_scheduler.LambdaLR(optimizer, factor)
+    def __init__(self, optimizer: torch.optim.Optimizer, warmup: int, total: int, time_limit_s: float = 0.0,
+                 floor: float = 0.02) -> None:
+        self.optimizer = optimizer
+        self.base = [g["lr"] for g in optimizer.param_groups]
+        self.warmup, self.total, self.time_limit_s, self.floor = warmup, total, time_limit_s, floor
+        self.factor = 0.0
+        self.update(0, 0.0)
+
+    def update(self, step: int, elapsed_s: float) -> float:
+        """Set the learning rate for the next step; returns the factor applied."""
+        if step < self.warmup:
+            f = (step + 1) / self.warmup
+        else:
+            frac = (step - self.warmup) / max(1, self.total - self.warmup)
+            if self.time_limit_s > 0:
+                frac = max(frac, elapsed_s / self.time_limit_s)
+            f = self.floor + (1 - self.floor) * 0.5 * (1 + math.cos(math.pi * min(1.0, frac)))
+        for g, b in zip(self.optimizer.param_groups, self.base, strict=True):
+            g["lr"] = b * f
+        self.factor = f
+        return f
+
+    @property
+    def lr(self) -> float:
+        return self.optimizer.param_groups[0]["lr"]
 
 
 def train_one_epoch(
@@ -35,14 +57,13 @@ def train_one_epoch(
     optimizer: torch.optim.Optimizer,
     batches: Iterable[tuple[list[Tensor], list[Target]]],
     device: torch.device,
-    scheduler: torch.optim.lr_scheduler.LRScheduler | None = None,
     grad_clip: float = 10.0,
     on_step: Callable[[dict[str, float]], bool] | None = None,
 ) -> dict[str, float]:
     """One pass over ``batches``; returns the mean of each loss term.
 
     ``on_step(losses)`` runs after every optimizer step; returning True stops the epoch early
-    (the caller uses it for checkpoints, step budgets and time limits).
+    (the caller uses it for learning-rate schedules, checkpoints, step budgets and time limits).
     """
     model.train()
     sums: dict[str, float] = {}
@@ -59,8 +80,6 @@ def train_one_epoch(
         if grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
         optimizer.step()
-        if scheduler is not None:
-            scheduler.step()
         values = {k: float(v.detach()) for k, v in loss_dict.items()}
         values["loss"] = float(loss.detach())
         for k, v in values.items():

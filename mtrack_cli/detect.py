@@ -1,0 +1,148 @@
+"""``mtrack detect``: train the Mask R-CNN + reachability detector, run it on frames, score it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from mtrack_cli._common import PARAMS_OPTION, console, err_console, handle_errors
+
+RENDER_ROOT = Path("data/world/render")
+MODEL_DIR = Path("data/detect/model")
+CHECKPOINT = MODEL_DIR / "checkpoint.pt"
+DETECTIONS = Path("data/detect/detections.parquet")
+
+FRAMES_HELP = "Directory holding the <split>/shard_*.npz frames of `mtrack world render`."
+CKPT_HELP = "Detector checkpoint written by `mtrack detect train`."
+
+app = typer.Typer(
+    help=(
+        "Object detection: Mask R-CNN with a reachability head, trained from scratch on rendered frames.\n\n"
+        "`mtrack detect --split S` writes the detections of split S's frames to "
+        "data/detect/detections.parquet; `train` and `score` are the subcommands below."
+    ),
+    no_args_is_help=False,
+)
+
+
+def _params(params_path: Path, overrides: dict[str, Any]):
+    from stages.detect.params import DetectParams
+    from stages.params import load_section
+
+    return load_section(DetectParams, "detect", params_path, overrides)
+
+
+def _frames(root: Path, split: str):
+    from stages.detect.shards import ShardFrames
+
+    return ShardFrames(root / split)
+
+
+@app.callback(invoke_without_command=True)
+@handle_errors
+def detect(
+    ctx: typer.Context,
+    split: str = typer.Option(None, "--split", help="Split whose rendered frames to run the detector on."),
+    frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),
+    checkpoint: Path = typer.Option(CHECKPOINT, "--checkpoint", help=CKPT_HELP),
+    out: Path = typer.Option(DETECTIONS, "--out", help="Where to write the detections (Parquet, detect.detections/v1)."),
+    features: bool = typer.Option(None, "--features/--no-features", help="Also write each detection's RoI feature vector."),
+    score_thresh: float = typer.Option(None, "--score-thresh", help="Keep detections scoring at least this."),
+    threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: params detect.train.num_threads)."),
+    params: Path = PARAMS_OPTION,
+) -> None:
+    """Run the detector on a split's frames: one row per detection (frame key, class, score, box,
+    mask as COCO RLE, reachable probability, optional feature)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if split is None:
+        console.print(ctx.get_help())
+        raise typer.Exit(0)
+    from stages.detect import stage
+
+    p = _params(params, {"features": features, "score_thresh": score_thresh, "train.num_threads": threads})
+    path = stage.detect(p, checkpoint, _frames(frames, split), out, source_name=str(frames / split))
+    import pyarrow.parquet as pq
+
+    n = pq.read_metadata(path).num_rows
+    console.print(f"wrote {n} detections of split {split} to {path}")
+
+
+@app.command()
+@handle_errors
+def train(
+    split: str = typer.Option("train", "--split", help="Split whose rendered frames to train on."),
+    frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),
+    out: Path = typer.Option(MODEL_DIR, "--out", help="Checkpoint directory (checkpoint.pt is written there)."),
+    fresh: bool = typer.Option(False, "--fresh", help="Start over instead of resuming the checkpoint in --out."),
+    steps: int = typer.Option(None, "--steps", help="Optimizer steps in all (params detect.train.steps)."),
+    time_limit: float = typer.Option(
+        None, "--time-limit", help="Minutes of training in all, resumed runs included (0 = none)."
+    ),
+    backbone: str = typer.Option(None, "--backbone", help="small_resnet (CPU default), resnet18, resnet50 (paper), mobilenet_v3."),
+    threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
+    device: str = typer.Option(None, "--device", help="Torch device (params detect.device, default cpu)."),
+    params: Path = PARAMS_OPTION,
+) -> None:
+    """Train the detector from scratch on rendered frames; resumes from --out unless --fresh.
+
+    Checkpoints (model, optimizer, step, resolved params, class list) are saved every
+    detect.train.checkpoint_every steps, so an interrupted run continues where it stopped.
+    """
+    from stages.detect import stage
+
+    p = _params(
+        params,
+        {
+            "train.steps": steps,
+            "train.time_limit_min": time_limit,
+            "model.backbone": backbone,
+            "train.num_threads": threads,
+            "device": device,
+        },
+    )
+    source = _frames(frames, split)
+    console.print(f"training on {len(source)} frames of {frames / split} ({p.model.backbone}, {p.train.steps} steps)")
+    path = stage.train(p, source, out, resume=not fresh, log=err_console.print, source_name=str(frames / split))
+    console.print(f"checkpoint: {path}")
+
+
+@app.command()
+@handle_errors
+def score(
+    split: str = typer.Option(..., "--split", help="Split whose rendered frames to score on (e.g. valid_unseen)."),
+    frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),
+    checkpoint: Path = typer.Option(CHECKPOINT, "--checkpoint", help=CKPT_HELP),
+    out: Path = typer.Option(None, "--out", help="Score JSON (default data/detect/score_<split>.json)."),
+    threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
+    params: Path = PARAMS_OPTION,
+) -> None:
+    """Box and mask AP@0.5 and mAP@0.5:0.95 (pycocotools), reachability accuracy and F1, per class."""
+    from rich.table import Table
+
+    from stages.detect import stage
+
+    p = _params(params, {"train.num_threads": threads})
+    out = out or Path(f"data/detect/score_{split}.json")
+    s = stage.score(p, checkpoint, _frames(frames, split), out, source_name=str(frames / split))
+    table = Table(title=f"detect score: {split} ({s['frames']} frames, {s['objects']} objects)")
+    for col in ("class", "objects", "box AP50", "box mAP", "mask AP50", "mask mAP", "reach acc", "reach F1"):
+        table.add_column(col, justify="left" if col == "class" else "right")
+
+    def row(name: str, n: int, d: dict) -> list[str]:
+        r = d["reachable"]
+        return [name, str(n)] + [f"{d[k]:.3f}" for k in ("box_ap50", "box_map", "mask_ap50", "mask_map")] + [
+            f"{r['accuracy']:.3f}", f"{r['f1']:.3f}"
+        ]
+
+    for name, d in sorted(s["per_class"].items()):
+        table.add_row(*row(name, d["n_truth"], d))
+    table.add_row(*row("ALL", s["objects"], s), style="bold")
+    console.print(table)
+    console.print(f"wrote {out}")
+
+
+def register(root: typer.Typer) -> None:
+    root.add_typer(app, name="detect")

@@ -1,0 +1,55 @@
+"""Typed parameters of the detect stage (params.yaml section ``detect``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from stages.detect.model import MaskRCNNConfig
+
+OPTIMIZERS = ("adamw", "sgd")
+
+
+@dataclass
+class TrainParams:
+    """The CPU training recipe: a step budget, optionally cut by a wall-clock limit."""
+
+    steps: int = 6000  # optimizer steps (batches)
+    batch_size: int = 4
+    optimizer: str = "adamw"
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    momentum: float = 0.9  # sgd only
+    warmup_steps: int = 200
+    grad_clip: float = 10.0
+    flip: float = 0.5  # horizontal flip probability
+    jitter: float = 0.2  # brightness/contrast jitter strength
+    checkpoint_every: int = 200  # steps between checkpoints (a killed run resumes from the last)
+    log_every: int = 50
+    time_limit_min: float = 0.0  # stop (and save) after this many minutes of training in all; 0 = none
+    num_threads: int = 0  # torch intra-op threads; 0 = torch's default
+
+    def __post_init__(self) -> None:
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"optimizer is {self.optimizer!r}, expected one of {', '.join(OPTIMIZERS)}")
+        if self.steps < 1 or self.batch_size < 1:
+            raise ValueError("steps and batch_size must be at least 1")
+
+
+@dataclass
+class DetectParams:
+    """Everything the detect stage reads: model, training, and inference thresholds."""
+
+    device: str = "cpu"
+    seed: int = 0
+    # Ground-truth objects with fewer pixels are ignored in training and scoring (a few pixels
+    # of a distant object carry no class evidence).
+    min_pixels: int = 16
+    # Object types to detect; empty = every type in the training frames (sorted).
+    classes: list[str] = field(default_factory=list)
+    model: MaskRCNNConfig = field(default_factory=MaskRCNNConfig)
+    train: TrainParams = field(default_factory=TrainParams)
+    score_thresh: float = 0.3  # detections kept by the predictor and in detections.parquet
+    eval_score_thresh: float = 0.05  # detections kept for AP (a low cut keeps the full P/R curve)
+    mask_thresh: float = 0.5  # mask probability -> binary mask
+    batch_size: int = 4  # frames per inference batch
+    features: bool = False  # write the RoI feature vector of each detection

@@ -1,0 +1,258 @@
+"""The detect stage: train (resumable), detect (frames -> detections.parquet) and score (-> JSON).
+
+Each takes its inputs as a frame source (render shards or any :class:`FrameSource`) so tests can
+run them on synthetic frames.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import torch
+
+from stages.artifacts import Schema, write_json, write_table
+from stages.detect.checkpoint import check_classes, load_model, read_checkpoint, save_checkpoint
+from stages.detect.data import DetectionDataset, FrameSource, class_list, collate
+from stages.detect.engine import evaluate, predict_source, train_one_epoch, WarmupCosine
+from stages.detect.metrics import encode_mask
+from stages.detect.model import build_model
+from stages.detect.params import DetectParams
+from stages.detect.predictor import MaskRCNNPredictor
+from stages.detect.transforms import train_transforms
+from stages.errors import MtrackError
+from stages.params import as_dict
+
+CHECKPOINT = "checkpoint.pt"
+
+DETECTIONS = Schema(
+    "detect.detections",
+    1,
+    {
+        "frame": pa.string(),  # the frame key of the render index
+        "label": pa.string(),
+        "class_id": pa.int32(),
+        "score": pa.float32(),
+        "x0": pa.float32(),
+        "y0": pa.float32(),
+        "x1": pa.float32(),
+        "y1": pa.float32(),
+        "mask_height": pa.int32(),
+        "mask_width": pa.int32(),
+        "mask_rle": pa.string(),  # COCO compressed RLE counts (pycocotools), column-major
+        "reachable": pa.float32(),  # probability that the object is within 1.5 m
+        "feature": pa.list_(pa.float32()),  # RoI feature vector; present when params.features
+    },
+    optional=frozenset({"feature"}),
+)
+
+
+def _source_types(source: FrameSource) -> set[str]:
+    return set(source.object_types())
+
+
+def _set_threads(n: int) -> None:
+    if n > 0:
+        torch.set_num_threads(n)
+
+
+def epoch_order(source: FrameSource, seed: int, epoch: int) -> np.ndarray:
+    """A shuffled frame order for one epoch, fixed by (seed, epoch).
+
+    Sources stored in shards (with ``blocks()`` and ``cache_shards``) are shuffled shard-group
+    by shard-group, so each shard is decoded once per epoch instead of once per frame.
+    """
+    rng = np.random.default_rng([seed, epoch])
+    blocks = source.blocks() if hasattr(source, "blocks") else None
+    if not blocks:
+        return rng.permutation(len(source))
+    group = max(1, int(getattr(source, "cache_shards", 1)))
+    shuffled = [blocks[i] for i in rng.permutation(len(blocks))]
+    parts = []
+    for g in range(0, len(shuffled), group):
+        idx = np.concatenate([np.arange(b.start, b.stop) for b in shuffled[g : g + group]])
+        parts.append(rng.permutation(idx))
+    return np.concatenate(parts)
+
+
+def _batches(
+    dataset: DetectionDataset, batch_size: int, seed: int, start_step: int, total: int
+) -> Iterator[tuple[list, list]]:
+    """Batches for steps start_step..total-1, each step's order and augmentation fixed by (seed, step).
+
+    A resumed run therefore sees exactly the batches an uninterrupted one would have.
+    """
+    n = len(dataset)
+    per_epoch = max(1, n // batch_size)
+    order, order_epoch = None, -1
+    for step in range(start_step, total):
+        epoch, k = divmod(step, per_epoch)
+        if epoch != order_epoch:
+            order, order_epoch = epoch_order(dataset.source, seed, epoch), epoch
+        idx = order[k * batch_size : (k + 1) * batch_size]
+        torch.manual_seed(seed * 1_000_003 + step)  # augmentation and RoI sampling of this step
+        yield collate([dataset[int(i)] for i in idx])
+
+
+def train(
+    params: DetectParams,
+    source: FrameSource,
+    out_dir: str | Path,
+    resume: bool = True,
+    log: Callable[[str], None] = print,
+    source_name: str = "frames",
+) -> Path:
+    """Train (or resume training) the detector on ``source``; returns the checkpoint path.
+
+    The checkpoint (model, optimizer, step, resolved params, class list, elapsed
+    time, loss history) is saved every ``train.checkpoint_every`` steps and at the end.
+    """
+    out_dir = Path(out_dir)
+    ckpt_path = out_dir / CHECKPOINT
+    tp = params.train
+    _set_threads(tp.num_threads)
+    device = torch.device(params.device)
+    if len(source) == 0:
+        raise MtrackError(f"{source_name}: no frames to train on")
+    types = _source_types(source)
+    classes = class_list(params.classes) if params.classes else class_list(types)
+    ckpt: dict[str, Any] | None = None
+    if resume and ckpt_path.exists():
+        ckpt = read_checkpoint(ckpt_path, params.device)
+        if list(ckpt["classes"]) != classes:
+            check_classes(ckpt_path, list(ckpt["classes"]), source_name, types)
+            classes = list(ckpt["classes"])
+        if ckpt["config"] != as_dict(params.model):
+            raise MtrackError(
+                f"{ckpt_path}: checkpoint field 'config' differs from params detect.model; "
+                "delete the checkpoint or pass --fresh to start over"
+            )
+    torch.manual_seed(params.seed)
+    model = build_model(params.model, len(classes)).to(device)
+    if tp.optimizer == "adamw":
+        opt: torch.optim.Optimizer = torch.optim.AdamW(model.parameters(), lr=tp.lr, weight_decay=tp.weight_decay)
+    else:
+        opt = torch.optim.SGD(model.parameters(), lr=tp.lr, momentum=tp.momentum, weight_decay=tp.weight_decay)
+    step, elapsed, cpu, history = 0, 0.0, 0.0, []
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        step, elapsed, history = int(ckpt["step"]), float(ckpt.get("elapsed_s", 0.0)), list(ckpt.get("history", []))
+        cpu = float(ckpt.get("cpu_s", 0.0))
+        log(f"resuming from {ckpt_path} at step {step} ({elapsed / 60:.1f} min trained)")
+    for g in opt.param_groups:  # the schedule scales the configured rate (a resumed state holds a scaled one)
+        g["lr"] = tp.lr
+    sched = WarmupCosine(opt, tp.warmup_steps, tp.steps, tp.time_limit_min * 60)
+    sched.update(step, elapsed)
+    if step >= tp.steps:
+        log(f"{ckpt_path}: already trained for {step} steps")
+        return ckpt_path
+    dataset = DetectionDataset(source, classes, params.min_pixels, train_transforms(tp.flip, tp.jitter))
+
+    def save() -> None:
+        save_checkpoint(
+            ckpt_path,
+            {
+                "model": model.state_dict(),
+                "optimizer": opt.state_dict(),
+                "config": as_dict(params.model),
+                "classes": classes,
+                "step": step,
+                "elapsed_s": elapsed,
+                "cpu_s": cpu,
+                "params": json.loads(json.dumps(as_dict(params))),
+                "history": history,
+                "frames": len(source),
+            },
+        )
+
+    t_start, c_start = time.perf_counter(), time.process_time()
+    base_elapsed, base_cpu = elapsed, cpu
+    window: dict[str, float] = {}
+
+    def on_step(losses: dict[str, float]) -> bool:
+        nonlocal step, elapsed, cpu
+        step += 1
+        elapsed = base_elapsed + time.perf_counter() - t_start
+        cpu = base_cpu + time.process_time() - c_start  # differs from elapsed on a shared machine
+        for k, v in losses.items():
+            window[k] = window.get(k, 0.0) + v
+        if step % tp.log_every == 0 or step == tp.steps:
+            n = tp.log_every if step % tp.log_every == 0 else step % tp.log_every
+            mean = {k: round(v / n, 4) for k, v in window.items()}
+            history.append({"step": step, "elapsed_s": round(elapsed, 1), "cpu_s": round(cpu, 1), **mean})
+            log(f"step {step}/{tp.steps} {elapsed / 60:.1f} min (cpu {cpu / 60:.1f} min) lr {sched.lr:.2e} "
+                + json.dumps(mean))
+            window.clear()
+        sched.update(step, elapsed)
+        out_of_time = tp.time_limit_min > 0 and elapsed >= tp.time_limit_min * 60
+        if step % tp.checkpoint_every == 0 or step >= tp.steps or out_of_time:
+            save()
+        if out_of_time:
+            log(f"time limit of {tp.time_limit_min} min reached at step {step}")
+        return out_of_time
+
+    train_one_epoch(
+        model, opt, _batches(dataset, tp.batch_size, params.seed, step, tp.steps), device, tp.grad_clip, on_step
+    )
+    save()
+    return ckpt_path
+
+
+def _predictor(params: DetectParams, checkpoint: str | Path, source: FrameSource, source_name: str, score: float):
+    model, classes, _ = load_model(checkpoint, params.device)
+    check_classes(checkpoint, classes, source_name, _source_types(source))
+    return MaskRCNNPredictor(
+        model, classes, params.device, score_thresh=score, mask_thresh=params.mask_thresh, with_features=params.features
+    )
+
+
+def detect(
+    params: DetectParams, checkpoint: str | Path, source: FrameSource, out_path: str | Path, source_name: str = "frames"
+) -> Path:
+    """Run the detector on every frame of ``source``; write ``detections.parquet`` (schema above)."""
+    _set_threads(params.train.num_threads)
+    predictor = _predictor(params, checkpoint, source, source_name, params.score_thresh)
+    dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
+    preds, _ = predict_source(predictor, dataset, params.batch_size)
+    index = {c: i for i, c in enumerate(predictor.classes)}
+    rows: dict[str, list] = {k: [] for k in DETECTIONS.columns}
+    for i, dets in enumerate(preds):
+        key = source[i].key
+        for d in dets:
+            rle = encode_mask(d.mask)
+            rows["frame"].append(key)
+            rows["label"].append(d.label)
+            rows["class_id"].append(index[d.label])
+            rows["score"].append(d.score)
+            for name, v in zip(("x0", "y0", "x1", "y1"), d.box, strict=True):
+                rows[name].append(v)
+            rows["mask_height"].append(rle["size"][0])
+            rows["mask_width"].append(rle["size"][1])
+            rows["mask_rle"].append(rle["counts"])
+            rows["reachable"].append(d.reachable)
+            rows["feature"].append(d.feature.tolist() if d.feature is not None else None)
+    if not params.features:
+        rows.pop("feature")
+    table = pa.table({k: pa.array(v, type=DETECTIONS.columns[k]) for k, v in rows.items()})
+    return write_table(table, out_path, DETECTIONS, params=params, inputs=[str(checkpoint), source_name])
+
+
+def score(
+    params: DetectParams, checkpoint: str | Path, source: FrameSource, out_path: str | Path, source_name: str = "frames"
+) -> dict[str, Any]:
+    """Box/mask AP and reachability scores of the checkpoint on ``source``; writes them as JSON."""
+    _set_threads(params.train.num_threads)
+    predictor = _predictor(params, checkpoint, source, source_name, params.eval_score_thresh)
+    dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
+    scores = evaluate(predictor, dataset, params.batch_size)
+    scores["checkpoint"] = str(checkpoint)
+    scores["frames_source"] = source_name
+    scores["min_pixels"] = params.min_pixels
+    write_json(scores, out_path, "detect.score")
+    return scores

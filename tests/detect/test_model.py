@@ -1,0 +1,98 @@
+"""The reachability RoI head inside torchvision's Mask R-CNN."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from stages.detect.model import MaskRCNNConfig, ReachRoIHeads, box_geometry, build_model
+from tests.detect.conftest import SIZE, tiny_model
+
+LOSSES = {"loss_classifier", "loss_box_reg", "loss_mask", "loss_reachable", "loss_objectness", "loss_rpn_box_reg"}
+
+
+def _target(reach: list[int]) -> dict[str, torch.Tensor]:
+    boxes = torch.tensor([[4.0, 6.0, 40.0, 50.0], [50.0, 40.0, 90.0, 90.0]])[: len(reach)]
+    masks = torch.zeros((len(reach), SIZE, SIZE), dtype=torch.uint8)
+    for k, (x0, y0, x1, y1) in enumerate(boxes.int().tolist()):
+        masks[k, y0:y1, x0:x1] = 1
+    return {"boxes": boxes, "labels": torch.tensor([1, 2])[: len(reach)], "masks": masks,
+            "reachable": torch.tensor(reach, dtype=torch.float32)}
+
+
+def test_training_returns_the_four_roi_losses_and_rpn_losses():
+    torch.manual_seed(0)
+    model = build_model(tiny_model(), 3).train()
+    losses = model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
+    assert set(losses) == LOSSES
+    total = sum(losses.values())
+    total.backward()
+    # The reachability loss reaches its own head and, through the shared RoI feature, the box head.
+    assert model.roi_heads.reach_head.fc1.weight.grad.abs().sum() > 0
+    assert isinstance(model.roi_heads, ReachRoIHeads)
+
+
+def test_reachability_targets_come_from_the_matched_ground_truth():
+    model = build_model(tiny_model(), 3).train()
+    heads = model.roi_heads
+    t = _target([1, 0])
+    # Proposals exactly on the two objects (plus far-off noise) must carry their own truth.
+    proposals = [torch.cat([t["boxes"], torch.tensor([[0.0, 80.0, 6.0, 95.0]])])]
+    boxes, labels, target = heads._reach_samples(proposals, [t])
+    got = {tuple(b.tolist()): (int(lab), float(r)) for b, lab, r in zip(boxes[0], labels[0], target[0], strict=True)}
+    assert got[(4.0, 6.0, 40.0, 50.0)] == (1, 1.0)
+    assert got[(50.0, 40.0, 90.0, 90.0)] == (2, 0.0)
+    assert (0.0, 80.0, 6.0, 95.0) not in got  # a background proposal gets no reachability target
+
+
+def test_missing_reachable_target_is_an_error():
+    model = build_model(tiny_model(), 3).train()
+    t = _target([1, 0])
+    del t["reachable"]
+    with pytest.raises(ValueError, match="reachable"):
+        model([torch.rand(3, SIZE, SIZE)], [t])
+
+
+def test_inference_adds_reachable_probability_and_features():
+    torch.manual_seed(0)
+    cfg = tiny_model()
+    cfg.box_score_thresh = 0.0  # an untrained model: keep every box so the heads run
+    model = build_model(cfg, 3).eval()
+    with torch.no_grad():
+        out = model([torch.rand(3, SIZE, SIZE), torch.rand(3, SIZE, SIZE)])
+    assert len(out) == 2
+    for o in out:
+        n = len(o["boxes"])
+        assert n > 0
+        assert o["reachable"].shape == (n,) and ((o["reachable"] >= 0) & (o["reachable"] <= 1)).all()
+        assert o["features"].shape == (n, cfg.representation_size)
+        assert o["masks"].shape == (n, 1, SIZE, SIZE)  # no rescaling: masks at frame size
+
+
+def test_reach_head_uses_the_detections_class():
+    model = build_model(tiny_model(), 3).eval()
+    head = model.roi_heads.reach_head
+    feats, geom = torch.rand(2, 32), torch.rand(2, 6)
+    a = head(feats, geom, torch.tensor([1, 1]))
+    b = head(feats, geom, torch.tensor([2, 2]))
+    assert not torch.allclose(a, b)
+
+
+def test_box_geometry_is_relative_to_the_frame():
+    g = box_geometry(torch.tensor([[0.0, 0.0, 150.0, 75.0]]), (300, 300))
+    assert torch.allclose(g[0, :4], torch.tensor([0.0, 0.0, 0.5, 0.25]))
+    assert torch.allclose(g[0, 4:], torch.log(torch.tensor([0.5, 0.25])))
+
+
+def test_config_rejects_unknown_backbone():
+    with pytest.raises(ValueError, match="backbone"):
+        MaskRCNNConfig(backbone="vgg")
+
+
+@pytest.mark.parametrize("backbone", ["resnet18", "mobilenet_v3"])
+def test_other_backbones_build_and_run(backbone):
+    cfg = tiny_model()
+    cfg.backbone = backbone
+    model = build_model(cfg, 3).train()
+    losses = model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
+    assert set(losses) == LOSSES and all(torch.isfinite(v) for v in losses.values())

@@ -1,0 +1,131 @@
+"""train (resumable, deterministic), detect (Parquet) and score (JSON) on synthetic shards."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from stages.artifacts import read_json, read_table
+from stages.detect import stage
+from stages.detect.checkpoint import load_model, read_checkpoint
+from stages.detect.metrics import decode_mask
+from stages.detect.shards import ShardFrames, write_shard
+from stages.detect.synthetic import SyntheticFrames
+from stages.errors import ArtifactError, MtrackError
+from tests.detect.conftest import SIZE, tiny_params
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> tuple[Path, Path]:
+    from tests.detect.conftest import write_split
+
+    root = tmp_path_factory.mktemp("render")
+    write_split(root, "train", 12, seed=0)
+    write_split(root, "valid_unseen", 4, seed=1)
+    out = root / "model"
+    stage.train(tiny_params(6), ShardFrames(root / "train"), out, log=lambda m: None)
+    return root, out / "checkpoint.pt"
+
+
+def test_checkpoint_holds_model_optimizer_step_params_and_classes(trained):
+    _, ckpt_path = trained
+    ckpt = read_checkpoint(ckpt_path)
+    assert ckpt["step"] == 6 and ckpt["classes"][0] == "__background__"
+    assert set(ckpt["classes"][1:]) <= SyntheticFrames(1).object_types()
+    assert "optimizer" in ckpt and ckpt["params"]["train"]["steps"] == 6
+    assert len(ckpt["history"]) == 2 and {"loss", "loss_reachable", "cpu_s"} <= set(ckpt["history"][0])
+
+
+def test_resumed_training_equals_an_uninterrupted_run(tmp_path: Path):
+    src = SyntheticFrames(8, seed=0, size=SIZE)
+    stage.train(tiny_params(4), src, tmp_path / "a", log=lambda m: None)
+    stage.train(tiny_params(2), src, tmp_path / "b", log=lambda m: None)
+    logs: list[str] = []
+    stage.train(tiny_params(4), src, tmp_path / "b", log=logs.append)
+    assert any("resuming" in m and "step 2" in m for m in logs)
+    a = read_checkpoint(tmp_path / "a" / "checkpoint.pt")["model"]
+    b = read_checkpoint(tmp_path / "b" / "checkpoint.pt")["model"]
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_time_limit_stops_and_saves(tmp_path: Path):
+    p = tiny_params(50)
+    p.train.time_limit_min = 1e-6
+    logs: list[str] = []
+    stage.train(p, SyntheticFrames(8, seed=0, size=SIZE), tmp_path, log=logs.append)
+    assert read_checkpoint(tmp_path / "checkpoint.pt")["step"] == 1
+    assert any("time limit" in m for m in logs)
+
+
+def test_changed_architecture_refuses_to_resume(trained, tmp_path: Path):
+    _, ckpt_path = trained
+    (tmp_path / "checkpoint.pt").write_bytes(ckpt_path.read_bytes())
+    p = tiny_params(8)
+    p.model.fpn_channels = 8
+    with pytest.raises(MtrackError, match="'config' differs"):
+        stage.train(p, SyntheticFrames(4, seed=0, size=SIZE), tmp_path, log=lambda m: None)
+
+
+def test_detect_writes_rle_masks_and_reachability(trained, tmp_path: Path):
+    root, ckpt = trained
+    p = tiny_params()
+    p.score_thresh = 0.0
+    p.model.box_score_thresh = 0.0
+    p.features = True
+    out = stage.detect(p, ckpt, ShardFrames(root / "valid_unseen"), tmp_path / "det.parquet")
+    df = read_table(out, stage.DETECTIONS)
+    assert len(df) > 0
+    assert set(df["frame"]) <= {f"synthetic/1/{i:06d}" for i in range(4)}
+    row = df.iloc[0]
+    mask = decode_mask({"size": [row.mask_height, row.mask_width], "counts": row.mask_rle})
+    assert mask.shape == (SIZE, SIZE)
+    assert ((df["reachable"] >= 0) & (df["reachable"] <= 1)).all()
+    assert (df["x1"] >= df["x0"]).all() and len(row.feature) == p.model.representation_size
+    _, classes, _ = load_model(ckpt)
+    assert all(classes[c] == lab for c, lab in zip(df["class_id"], df["label"], strict=True))
+
+
+def test_score_writes_ap_and_reachability(trained, tmp_path: Path):
+    root, ckpt = trained
+    s = stage.score(tiny_params(), ckpt, ShardFrames(root / "valid_unseen"), tmp_path / "score.json")
+    doc = read_json(tmp_path / "score.json", "detect.score")
+    for k in ("box_ap50", "box_map", "mask_ap50", "mask_map"):
+        assert 0.0 <= doc[k] <= 1.0 and doc[k] == s[k]
+    assert doc["frames"] == 4 and doc["objects"] > 0 and "accuracy" in doc["reachable"]
+
+
+def test_class_mismatch_names_checkpoint_and_data(trained, tmp_path: Path):
+    _, ckpt = trained
+    s = SyntheticFrames(1, seed=0, size=SIZE)[0]
+    s.object_types = ["Spaceship"] * len(s.object_types)
+    write_shard(tmp_path / "shard_00000.npz", [s])
+    with pytest.raises(MtrackError, match=r"checkpoint\.pt: class list .* does not match .*Spaceship"):
+        stage.detect(tiny_params(), ckpt, ShardFrames(tmp_path), tmp_path / "d.parquet", source_name=str(tmp_path))
+
+
+def test_corrupt_or_foreign_checkpoint(tmp_path: Path):
+    bad = tmp_path / "checkpoint.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ArtifactError, match="checkpoint.pt: not a readable detector checkpoint"):
+        read_checkpoint(bad)
+    torch.save({"format": "mtrack.detect.checkpoint/v1", "model": {}}, bad)
+    with pytest.raises(ArtifactError, match="field 'config' is missing"):
+        read_checkpoint(bad)
+    with pytest.raises(MtrackError, match="no such checkpoint"):
+        read_checkpoint(tmp_path / "none.pt")
+
+
+def test_tiny_recipe_learns(tmp_path: Path):
+    """The tiny recipe for tests: 40 steps on 96x96 synthetic frames cut the loss clearly."""
+    p = tiny_params(40)
+    p.train.log_every = 10
+    p.train.lr = 3e-3
+    p.train.checkpoint_every = 100
+    stage.train(p, SyntheticFrames(60, seed=7, size=SIZE), tmp_path, log=lambda m: None)
+    hist = read_checkpoint(tmp_path / "checkpoint.pt")["history"]
+    assert hist[-1]["loss"] < 0.75 * hist[0]["loss"]
+    assert hist[-1]["loss_reachable"] < hist[0]["loss_reachable"]
+    assert np.isfinite([h["loss"] for h in hist]).all()
