@@ -11,6 +11,7 @@ Simulator and a failing task is replaced by a fresh draw.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import random
@@ -86,9 +87,10 @@ def _trial_name(rng: random.Random) -> str:
             f"_{rng.randint(0, 999999):06d}")
 
 
-def draw_task(params: GenerateParams, split: str, index: int, attempt: int, fps: list[FloorPlan],
-              taken: set[str]) -> tuple[PlannedTask, FloorPlan, str, dict] | None:
-    """One task of ``split`` (None when this attempt's draw cannot be planned)."""
+def draw_task(params: GenerateParams, split: str, index: int, attempt: int,
+              fps: list[FloorPlan]) -> tuple[FloorPlan, str, dict] | None:
+    """One task of ``split``: (floor plan, task key, traj_data document), or None when this
+    attempt's draw cannot be planned. A pure function of (params, split, index, attempt)."""
     rng = random.Random(f"task:{params.seed}:{split}:{index}:{attempt}")
     types = list(TYPE_WEIGHTS)
     # The type is fixed per task index (so that types that are harder to plan keep their share);
@@ -104,13 +106,52 @@ def draw_task(params: GenerateParams, split: str, index: int, attempt: int, fps:
         task = plan_task(fp, spec, rng, params.objects_per_task)
     except PlanError:
         return None
-    task_dir = spec.dir_name(fp.scene_num)
     trial = _trial_name(rng)
-    key = f"{task_dir}/{trial}"
-    if key in taken:
-        return None
-    doc = trajectory_doc(task, fp, trial, rng, params.annotations)
-    return task, fp, key, doc
+    key = f"{spec.dir_name(fp.scene_num)}/{trial}"
+    return fp, key, trajectory_doc(task, fp, trial, rng, params.annotations)
+
+
+MAX_DRAWS = 200
+
+
+def draw_from(params: GenerateParams, split: str, index: int, attempt: int,
+              fps: list[FloorPlan]) -> tuple[int, str, str, dict]:
+    """The first plannable draw at or after ``attempt``: (attempt, floor plan name, key, doc)."""
+    for a in range(attempt, MAX_DRAWS):
+        got = draw_task(params, split, index, a, fps)
+        if got is not None:
+            fp, key, doc = got
+            return a, fp.name, key, doc
+    raise MtrackError(f"could not generate task {index} of {split} in {MAX_DRAWS} draws (seed {params.seed})")
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_floor_plans(params_key: tuple) -> dict[str, list[FloorPlan]]:
+    return floor_plans(GenerateParams(**dict(params_key)))
+
+
+def _draw_chunk(params_key: tuple, split: str, indices: list[int]) -> list[tuple[int, str, str, dict]]:
+    """Draw the tasks ``indices`` of ``split`` (in a worker process: floor plans rebuilt once)."""
+    params = GenerateParams(**dict(params_key))
+    fps = _cached_floor_plans(params_key)[split]
+    return [draw_from(params, split, i, 0, fps) for i in indices]
+
+
+def _draw_all(params: GenerateParams, split: str, n: int, fps: list[FloorPlan]) -> list[tuple[int, str, str, dict]]:
+    """First draws of tasks 0..n-1 of ``split``, in ``params.workers`` processes."""
+    if params.workers <= 1 or n < 40:
+        return [draw_from(params, split, i, 0, fps) for i in track(range(n), f"generate {split}")]
+    from concurrent.futures import ProcessPoolExecutor
+
+    key = tuple(sorted(asdict(params).items()))
+    step = max(10, n // (params.workers * 4))
+    chunks = [list(range(k, min(n, k + step))) for k in range(0, n, step)]
+    out: list[tuple[int, str, str, dict]] = []
+    with ProcessPoolExecutor(max_workers=params.workers) as ex:
+        for res in track(ex.map(_draw_chunk, [key] * len(chunks), [split] * len(chunks), chunks),
+                         f"generate {split}", total=len(chunks)):
+            out.extend(res)
+    return out
 
 
 def trajectory_doc(task: PlannedTask, fp: FloorPlan, trial: str, rng: random.Random, n_ann: int) -> dict:
@@ -213,28 +254,25 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
     taken: set[str] = set()
     seen_dirs: set[str] = set()
 
+    fp_by_name = {fp.name: fp for fps in fps_by_split.values() for fp in fps}
+
+    def accept(split: str, index: int, drawn: tuple[int, str, str, dict]) -> None:
+        """Take the first draw that is new (and, for valid_seen, a task dir train does not have)."""
+        a, fp_name, key, doc = drawn
+        while key in taken or (split == "valid_seen" and key.split("/")[0] in seen_dirs):
+            a, fp_name, key, doc = draw_from(params, split, index, a + 1, fps_by_split[split])
+        attempts[(split, index)] = a + 1
+        taken.add(key)
+        if split == "train":
+            seen_dirs.add(key.split("/")[0])
+        chosen[split][index] = (key, doc, fp_by_name[fp_name])
+
     def fill(split: str, index: int) -> None:
-        while True:
-            a = attempts.get((split, index), 0)
-            attempts[(split, index)] = a + 1
-            if a > 200:
-                raise MtrackError(f"could not generate task {index} of {split} (seed {params.seed})")
-            got = draw_task(params, split, index, a, fps_by_split[split], taken)
-            if got is None:
-                continue
-            task, fp, key, doc = got
-            task_dir = key.split("/")[0]
-            if split == "valid_seen" and task_dir in seen_dirs:
-                continue  # valid_seen: train floor plans, new tasks
-            taken.add(key)
-            if split == "train":
-                seen_dirs.add(task_dir)
-            chosen[split][index] = (key, doc, fp)
-            return
+        accept(split, index, draw_from(params, split, index, attempts[(split, index)], fps_by_split[split]))
 
     for split in SPLITS:
-        for i in track(range(counts[split]), f"generate {split}"):
-            fill(split, i)
+        for i, drawn in enumerate(_draw_all(params, split, counts[split], fps_by_split[split])):
+            accept(split, i, drawn)
 
     def write_all() -> None:
         movable: dict[str, set[str]] = {}

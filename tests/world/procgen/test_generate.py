@@ -115,3 +115,11 @@ def test_summary_reports_full_replay_success(generated):
     assert s["counts"] == {"train": 10, "valid_seen": 4, "valid_unseen": 4}
     assert s["replay_success"] == s["replayed"] == s["counts"]
     assert not set(s["floor_plans"]["valid_unseen"]) & set(s["floor_plans"]["train"])
+
+
+def test_parallel_drawing_gives_the_same_bytes(tmp_path):
+    kw = dict(n_train=44, n_valid=2, train_floor_plans=1, unseen_floor_plans=1, objects_per_task=6,
+              seed=11, validate="geometry")
+    generate(GenerateParams(workers=1, **kw), tmp_path / "one")
+    generate(GenerateParams(workers=2, **kw), tmp_path / "two")
+    assert _digest(tmp_path / "one") == _digest(tmp_path / "two")
