@@ -36,3 +36,35 @@ stages:
       - world
     outs:
       - data/world/render
+
+  tag_train:
+    # The milestone builder (BERT-CRF) trained on the generated world's step sentences; the
+    # labels come from the trajectories' metadata (stages/tag/labels.py).
+    cmd: mtrack tag train --root data/generated --out data/tag/model
+    deps:
+      - data/generated
+      - stages/tag
+    params:
+      - tag
+    outs:
+      - data/tag/model
+
+  tag:
+    # Milestones of both validation splits for the tracker, and the builder's entity F1.
+    cmd: mtrack tag --split valid_seen --split valid_unseen --root data/generated --model data/tag/model
+      --out data/tag && mtrack tag score --split valid_seen --root data/generated --model data/tag/model
+      --out data/tag && mtrack tag score --split valid_unseen --root data/generated --model data/tag/model
+      --out data/tag
+    deps:
+      - data/generated
+      - data/tag/model
+      - stages/tag
+    params:
+      - tag
+    outs:
+      - data/tag/milestones.parquet
+    metrics:
+      - data/tag/score_valid_seen.json:
+          cache: false
+      - data/tag/score_valid_unseen.json:
+          cache: false

@@ -41,24 +41,22 @@ def _root(params, root: Path | None) -> Path:
 @handle_errors
 def tag_split(
     ctx: typer.Context,
-    split: str = typer.Option(None, "--split", help="Split to tag, e.g. valid_seen or valid_unseen."),
+    split: list[str] = typer.Option(None, "--split", help="Split to tag, e.g. valid_seen; repeat for several."),
     root: Path = ROOT_OPTION,
     model: Path = MODEL_OPTION,
     out: Path = typer.Option(OUT_DIR, "--out", help="Directory for milestones.parquet."),
     device: str = DEVICE_OPTION,
     params_path: Path = PARAMS_OPTION,
 ) -> None:
-    """Tag every step sentence of --split and write OUT/milestones.parquet (schema tag.milestones/v1).
+    """Tag every step sentence of --split (repeatable) into OUT/milestones.parquet (tag.milestones/v1).
 
     A step whose sentence has no target is merged into the next one, as in the paper.
     """
     if ctx.invoked_subcommand is not None:
         return
-    if split is None:
+    if not split:
         console.print(ctx.get_help())
         fail("give --split SPLIT to tag a split, or a subcommand (train, score)")
-    import pandas as pd  # noqa: F401  (heavy imports stay inside the command)
-
     from stages.tag.stage import run_milestones
 
     p = _params(params_path, {"device": device})

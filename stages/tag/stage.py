@@ -77,17 +77,19 @@ def merge_steps(sentences: Sequence[str], tagged: Sequence[tuple[list[Milestone]
     return out
 
 
-def run_milestones(params: TagParams, root: str | Path, split: str, model_dir: str | Path, out_dir: str | Path,
-                   builder: MilestoneBuilder | None = None) -> Path:
-    """Tag every annotation of ``split`` and write ``out_dir/milestones.parquet``."""
+def run_milestones(params: TagParams, root: str | Path, split: str | Sequence[str], model_dir: str | Path,
+                   out_dir: str | Path, builder: MilestoneBuilder | None = None) -> Path:
+    """Tag every annotation of ``split`` (one or several) and write ``out_dir/milestones.parquet``."""
+    splits = [split] if isinstance(split, str) else list(split)
     mb = builder or MilestoneBuilder.load(model_dir, device=params.device, precision=params.precision)
-    trajs = list(track(iter_split(locate(root), split), f"reading {split}"))
+    alfred = locate(root)
     sentences: list[str] = []
-    keys: list[tuple[str, int, int]] = []  # (task, repeat_idx, n sentences)
-    for t in trajs:
-        for a in t.annotations:
-            keys.append((t.task, a.repeat_idx, len(a.high_descs)))
-            sentences.extend(a.high_descs)
+    keys: list[tuple[str, str, int, int]] = []  # (split, task, repeat_idx, n sentences)
+    for sp in splits:
+        for t in track(iter_split(alfred, sp), f"reading {sp}"):
+            for a in t.annotations:
+                keys.append((sp, t.task, a.repeat_idx, len(a.high_descs)))
+                sentences.extend(a.high_descs)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         tagged = mb.tag_with_reasons(sentences)
@@ -95,10 +97,10 @@ def run_milestones(params: TagParams, root: str | Path, split: str, model_dir: s
         warnings.warn(w.message, stacklevel=2)
     rows = []
     pos = 0
-    for task, rep, n in keys:
+    for sp, task, rep, n in keys:
         for k, st in enumerate(merge_steps(sentences[pos:pos + n], tagged[pos:pos + n])):
             rows.append({
-                "task": task, "split": split, "repeat_idx": rep, "step": k, "high_idxs": st.high_idxs,
+                "task": task, "split": sp, "repeat_idx": rep, "step": k, "high_idxs": st.high_idxs,
                 "sentence": st.sentence, "targets": [m.target for m in st.milestones],
                 "types": [m.type for m in st.milestones], "spans": [list(m.span) for m in st.milestones],
                 "scores": [m.score for m in st.milestones], "reason": st.reason,
@@ -131,6 +133,6 @@ def run_score(params: TagParams, root: str | Path, split: str, model_dir: str | 
     return doc
 
 
-def run(params: TagParams, root: str | Path, split: str, model_dir: str | Path, out_dir: str | Path) -> Path:
+def run(params: TagParams, root: str | Path, split: str | Sequence[str], model_dir: str | Path, out_dir: str | Path) -> Path:
     """The stage's entry point: the milestones table of ``split``."""
     return run_milestones(params, root, split, model_dir, out_dir)

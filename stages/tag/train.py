@@ -107,17 +107,40 @@ def _cache_key(params: TagParams, examples: Sequence[Example]) -> str:
     return h.hexdigest()[:16]
 
 
+CACHE_CHUNK = 8192  # sentences per cache file: an interrupted encoding resumes chunk by chunk
+
+
 def cached_features(encoder: WordEncoder, examples: Sequence[Example], params: TagParams, device: torch.device,
-                    cache_dir: Path, what: str) -> FeatureCache:
-    """Features from ``cache_dir`` when the same sentences were encoded before, else encode and save."""
-    path = cache_dir / f"{what}-{_cache_key(params, examples)}.pt"
-    if path.is_file():
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-        return FeatureCache(blob["feats"], blob["offsets"])
-    fc = encode_all(encoder, [e.words for e in examples], params, device, what)
-    with atomic_path(path, ".pt") as tmp:
-        torch.save({"feats": fc.feats, "offsets": fc.offsets}, tmp)
-    return fc
+                    cache_dir: Path, what: str, log=None) -> FeatureCache:
+    """Features from ``cache_dir`` where the same sentences were encoded before, else encode and save.
+
+    The sentences are cached in chunks of :data:`CACHE_CHUNK`, so a killed run loses one chunk at most.
+    """
+    parts = []
+    chunks = range(0, len(examples), CACHE_CHUNK)
+    for n, c in enumerate(chunks):
+        chunk = examples[c:c + CACHE_CHUNK]
+        path = cache_dir / f"{what}-{_cache_key(params, chunk)}.pt"
+        if path.is_file():
+            blob = torch.load(path, map_location="cpu", weights_only=True)
+            parts.append(FeatureCache(blob["feats"], blob["offsets"]))
+            continue
+        t0 = time.time()
+        fc = encode_all(encoder, [e.words for e in chunk], params, device, f"{what} {n + 1}/{len(chunks)}")
+        if log is not None:
+            log(f"encoded {what} chunk {n + 1}/{len(chunks)}: {len(chunk)} sentences in {time.time() - t0:.0f} s")
+        with atomic_path(path, ".pt") as tmp:
+            torch.save({"feats": fc.feats, "offsets": fc.offsets}, tmp)
+        parts.append(fc)
+    if len(parts) == 1:
+        return parts[0]
+    feats = torch.cat([p.feats for p in parts]) if parts else torch.zeros(0, encoder.hidden_size)
+    offsets = [torch.zeros(1, dtype=torch.long)]
+    base = 0
+    for p in parts:
+        offsets.append(p.offsets[1:] + base)
+        base += int(p.offsets[-1])
+    return FeatureCache(feats, torch.cat(offsets))
 
 
 def tag_ids(examples: Sequence[Example], labels: Sequence[str]) -> list[list[int]]:
@@ -216,8 +239,8 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     train_ids = tag_ids(train_ex, labels)
     if params.freeze_encoder:
         encoder.requires_grad_(False)
-        train_fc = cached_features(encoder, train_ex, params, device, out_dir / "cache", params.train_split)
-        valid_fc = cached_features(encoder, valid_ex, params, device, out_dir / "cache", params.valid_split)
+        train_fc = cached_features(encoder, train_ex, params, device, out_dir / "cache", params.train_split, log)
+        valid_fc = cached_features(encoder, valid_ex, params, device, out_dir / "cache", params.valid_split, log)
     t_feats = time.time() - t0
 
     for epoch in range(start_epoch, params.epochs):

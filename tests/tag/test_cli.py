@@ -108,3 +108,27 @@ def test_unknown_param_names_key(tiny_root: Path, tmp_path: Path):
     p.write_text("tag:\n  head: transformer\n")
     res = runner.invoke(app, ["tag", "train", "--params", str(p), "--root", str(tiny_root), "--out", str(tmp_path)])
     assert res.exit_code == 2 and "head" in res.output
+
+
+def test_finetune_path_saves_encoder_weights(tiny_root: Path, tmp_path: Path):
+    p = tmp_path / "params.yaml"
+    p.write_text(f"tag:\n  root: {tiny_root}\n  encoder_layers: 1\n  max_train_sentences: 32\n  max_valid_sentences: 16\n"
+                 "  epochs: 1\n  batch_size: 16\n  threads: 1\n  head: linear\n")
+    out = tmp_path / "ft"
+    res = runner.invoke(app, ["tag", "train", "--params", str(p), "--out", str(out), "--finetune-encoder"])
+    assert res.exit_code == 0, res.output
+    blob = torch.load(out / "model.pt", weights_only=False)
+    assert blob["encoder_state"] is not None and blob["config"]["encoder_layers"] == 1
+    fresh = MilestoneBuilder.load(out)
+    key = "encoder.layer.0.attention.self.query.weight"
+    assert torch.equal(fresh.encoder.bert.state_dict()[key], blob["encoder_state"][key])
+    assert len(fresh.encoder.bert.encoder.layer) == 1
+    assert not (out / "cache").exists()  # nothing cached when the encoder trains
+
+
+def test_tag_several_splits_in_one_table(tiny_params: Path, tiny_model: Path, tmp_path: Path):
+    res = runner.invoke(app, ["tag", "--split", "valid_seen", "--split", "train", "--params", str(tiny_params),
+                              "--model", str(tiny_model), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    df = read_table(tmp_path / "milestones.parquet", MILESTONES)
+    assert set(df["split"]) == {"valid_seen", "train"}
