@@ -195,6 +195,9 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
     t = type_of_id(oid)
     info = type_info(t)
     pos = id_position(oid)
+    if t in ("Sink", "SinkBasin") and pos[1] < 0.3:
+        # Pedestal sinks have their pivot on the floor; their rim is at a standard height.
+        pos = (pos[0], 0.85, pos[2])
     if t == "SinkBasin":
         # The basin's id carries its parent's position (the rim); the basin sits just below it.
         pos = (pos[0], pos[1] - 0.12, pos[2])
@@ -205,7 +208,7 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
         # their contents lie at 0.05-0.3 m.
         pos, anchor = (pos[0], 0.0, pos[2]), BOTTOM
         size = np.array([size[0], 0.5 if t == "BathtubBasin" else 0.55, size[2]])
-    if anchor == BOTTOM and t in SURFACE_TYPES and pos[1] > 0.3:
+    if anchor == BOTTOM and t in SURFACE_TYPES and t != "Bed" and pos[1] > 0.3:
         # Some floor plans' furniture ids carry the top of the object, not its foot.
         size = np.array([size[0], min(size[1], pos[1]), size[2]])
         anchor = TOP
