@@ -32,7 +32,7 @@ def main() -> None:
     from stages.world.replay import expert_mask
 
     root = locate(args.alfred)
-    trajs = [t for _, t in zip(range(args.n), iter_split(root, args.split))]
+    trajs = [t for _, t in zip(range(args.n), iter_split(root, args.split), strict=False)]
 
     t0 = time.perf_counter()
     scenes = [load_alfred_scene(t, root.root) for t in trajs]

@@ -28,7 +28,17 @@ import numpy as np
 from stages.alfred.reader import locate
 from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
-from stages.world.objects import BOTTOM, CENTER, TOP, TYPES, UnknownTypeWarning, id_position, object_id, type_info, type_of_id
+from stages.world.objects import (
+    BOTTOM,
+    CENTER,
+    TOP,
+    TYPES,
+    UnknownTypeWarning,
+    id_position,
+    object_id,
+    type_info,
+    type_of_id,
+)
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
 NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}

@@ -9,15 +9,22 @@ from gymnasium.utils.env_checker import check_env
 
 import stages.world  # noqa: F401  (registers mtrack/Alfred-v0)
 from stages.alfred import iter_split, locate
-from stages.world.env import (ENV_ID, AlfredEnv, DepthWrapper, DetectionsWrapper, InstructionWrapper,
-                              SegmentationWrapper, make_vec)
+from stages.world.env import (
+    ENV_ID,
+    AlfredEnv,
+    DepthWrapper,
+    DetectionsWrapper,
+    InstructionWrapper,
+    SegmentationWrapper,
+    make_vec,
+)
 from stages.world.sim import ACTIONS
 
 
 @pytest.fixture(scope="module")
 def trajs(alfred_root):
     root = locate(alfred_root)
-    return [t for _, t in zip(range(2), iter_split(root, "valid_seen"))]
+    return [t for _, t in zip(range(2), iter_split(root, "valid_seen"), strict=False)]
 
 
 def test_registered_env_passes_check_env(trajs, alfred_root):

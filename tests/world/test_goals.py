@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from stages.alfred.records import PddlParams
-from stages.world.goals import GOAL_COUNTS, EpisodeScore, episode_metrics, goal_conditions
+from stages.world.goals import EpisodeScore, episode_metrics, goal_conditions
 from stages.world.sim import Simulator
 from tests.world.kitchen import kitchen, obj
 
