@@ -256,11 +256,12 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
 
     Ids index lo and slots (boxes first, then the room's four parts); slots[id] is a texture
     slot and textures[slot, face, texel] is baked (appearance.bake) for the face codes the casts
-    write, with mip level L (side texels >> L) from mip_offsets[L]. The level is chosen from a
-    pixel's footprint on the surface (distance and incidence), so far and grazing surfaces
-    fetch averages. Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit)
-    and inst (N,) int32 (the id; remap() turns room ids into -1); adds to counts and widens bbox
-    (x0, y0, x1, y1, with x1, y1 exclusive).
+    write, with mip level L (side texels >> L) from mip_offsets[L]. The level follows the
+    footprint of a pixel on the surface (distance and incidence), so far and grazing surfaces
+    fetch averages instead of aliasing.
+    Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit) and inst
+    (N,) int32 (the id; remap() turns room ids into -1); adds to counts and widens bbox (x0, y0,
+    x1, y1, with x1, y1 exclusive).
     """
     tmask = texels - 1
     face_size = textures.shape[2] * 3
@@ -292,6 +293,10 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
         ox = 0.0
         oy = 0.0
         oz = 0.0
+        level = 0
+        side = texels
+        moff = 0
+        relevel = 0
         for c in range(width):
             k = r * width + c
             b = idbuf[k]
@@ -309,6 +314,7 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
                 ox = origin[0] - lo[b, 0]
                 oy = origin[1] - lo[b, 1]
                 oz = origin[2] - lo[b, 2]
+                relevel = c
             t = zbuf[k]
             f = face[k]
             depth[k] = t if t < far else far
@@ -324,18 +330,19 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
             pz = oz + t * dz
             ta = pz if axis == 0 else px
             tb = pz if axis == 1 else py
-            # Texels per pixel: t |d| / focal metres across the ray, / cos(incidence) along the
-            # face, times texels per metre.
-            dn = abs(dx if axis == 0 else (dy if axis == 1 else dz))
-            fp = t * (dx * dx + dy * dy + dz * dz) / (dn + 1e-12) * foot
-            level = 0
-            while fp > 1.5 and level < top:
-                fp *= 0.5
-                level += 1
-            side = texels >> level
+            if c >= relevel:
+                # Texels per pixel: t |d| / focal metres across the ray, / cos(incidence) along
+                # the face, times texels per metre. Footprints change slowly along a run, so the
+                # level is refreshed every 8 pixels, not per pixel (a third of this pass).
+                dn = abs(dx if axis == 0 else (dy if axis == 1 else dz))
+                fp = t * (dx * dx + dy * dy + dz * dz) * foot / (dn + 1e-12)
+                level = min(top, (fp > 1.5) + (fp > 3.0) + (fp > 6.0) + (fp > 12.0) + (fp > 24.0))
+                side = texels >> level
+                moff = mip_offsets[level]
+                relevel = c + 8
             iu = (int(ta * freq + pha) & tmask) >> level
             iv = (int(tb * freq + phb) & tmask) >> level
-            q = base + f * face_size + (mip_offsets[level] + iv * side + iu) * 3
+            q = base + f * face_size + (moff + iv * side + iu) * 3
             rgb[k, 0] = flat[q]
             rgb[k, 1] = flat[q + 1]
             rgb[k, 2] = flat[q + 2]
