@@ -4,7 +4,7 @@
    episodes per run; every table is built and written (md, csv, png) in-process and through the CLI
    (a fresh `mtrack report <table>` process: interpreter start and imports included). Bar: <= 10 s.
 2. Classifier: on perturbed-agent runs the injected failure that was fatal is known. For a failed
-   episode the fatal subtask K is the last step's ``subtask``; the truth is the last injected failure
+   episode the fatal subtask K is the last step's ``subtask``; the truth is the first injected failure
    recorded in K's segment (``kind@t:k`` with t in the segment and k <= K: the agent's own count can
    lag the real one), mapped to a category by params ``report.injected_aliases``; failed episodes
    with no such injection have no known truth ("(none)"): they are listed but left out of precision
@@ -80,13 +80,13 @@ def truth(episode, steps_of_episode, aliases) -> str:
         t_k = int(st["t"].to_numpy()[changed[-1] + 1]) if len(changed) else 0
         # The agent's own subtask count can lag the real one (it is still walking when the target
         # comes into reach), so an injection counts for K when it happened in K's segment at a
-        # subtask <= K; the last such one is the one that stuck.
+        # subtask <= K; the first such one is what the agent did first after failing.
         fatal = [e for e in injected if e[2] <= k and e[1] >= t_k]
     else:
         k, fatal = -1, injected
     if not fatal:
         return "(none)"
-    kind = fatal[-1][0]
+    kind = fatal[0][0]
     cat = injected_category(kind, aliases) or f"?{kind}"
     if cat == "next_subtask" and k == int(episode["subtasks_total"]) - 1:
         return "stopped early"

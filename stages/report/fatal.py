@@ -4,7 +4,9 @@ The definitions, over one episode's rows of steps.parquet ordered by ``t``:
 
 Fatal subtask k
     The ``subtask`` of the last step, i.e. the subtask still current when the episode ended. Its
-    segment is the longest run of final steps whose ``subtask`` is k.
+    segment is the longest run of final steps whose ``subtask`` is k. A row records the state
+    after its action (as stages/evaluate writes it), so the segment's first row is the action that
+    finished subtask k - 1; it is not counted among k's interactions.
 
 Failure type
     - *interaction failure*: somewhere in the segment the agent got within reach of k's target
@@ -21,16 +23,17 @@ What it did next
       loop (below) that contains a failed MoveAhead and no successful one. Onset: its first step.
     - *interaction with another object*: an interaction action that touched an object
       (``object_id`` set) that is not a target of subtask k. With the expert plan (prepare's
-      actions table) "not a target" means its type is not among the types the plan interacts with
-      in subtask k (a navigation subtask has none, so any interaction there is unneeded) nor in a
-      later subtask (that is moving on, below), a slice counting as its whole object; without the plan it means k's target was not
+      actions table) that means the plan does not do that action on an object of that type in
+      subtask k (a navigation subtask does none, so any interaction there is unneeded), nor only
+      in a later subtask (that is moving on, below); a slice counts as its whole object. Without the plan it means k's target was not
       reachable at that step, so it cannot have been touched.
     - *next subtask* (navigate to the next subtask's location): within ``approach_window`` steps
       ``next_target_distance`` falls by at least ``approach_m`` and by at least ``approach_margin``
       more than ``target_distance`` falls, while the current target never comes closer, ending
       outside any loop (onset: the first of those steps that brings
-      the next target closer); or, with the plan, an interaction with an object of a later
-      subtask's type only (onset: that step).
+      the next target closer); or, with the plan, an interaction only a later subtask does: on an
+      object of a type only later subtasks handle, or, in an interaction subtask, an action k
+      does not need but a later subtask does (onset: that step).
     - *wander endlessly*: a block of p <= ``wander_max_period`` actions repeated
       ``wander_repeats`` times in a row, each action with the same outcome and the same resulting
       pose (x, z, rotation, horizon) as the one p steps later (a loop; a run of successful
@@ -186,32 +189,57 @@ def _family(object_type: str) -> str:
     return object_type[: -len("Sliced")] if object_type.endswith("Sliced") else object_type
 
 
-def find_interactions(
-    ep: EpisodeSteps, w0: int, targets: frozenset[str] | None, later: frozenset[str]
-) -> tuple[int | None, int | None]:
-    """First interactions at or after w0 (other object, later subtask's object).
+@dataclass(frozen=True)
+class Needs:
+    """What the plan does in subtask k and after it: (action, object family) pairs."""
 
-    An interaction with an object of k's target types is not an error; one with an object only a
-    later subtask needs is moving on; any other one (or, without the plan, one while k's target
-    was out of reach) is an interaction with another object.
+    here: frozenset[tuple[str, str]]
+    later: frozenset[tuple[str, str]]
+
+    @classmethod
+    def of(cls, subs: dict[int, frozenset[tuple[str, str]]], k: int) -> Needs:
+        def fam(pairs):
+            return frozenset((a, _family(t)) for a, t in pairs)
+
+        return cls(fam(subs.get(k, frozenset())), fam(p for j, v in subs.items() if j > k for p in v))
+
+    def verdict(self, action: str, family: str) -> str:
+        """'ok' (k's own), 'ahead' (only a later subtask's) or 'other' for one interaction."""
+        if (action, family) in self.here:
+            return "ok"
+        here_types = {t for _, t in self.here}
+        here_actions = {a for a, _ in self.here}
+        if (action, family) in self.later or family in {t for _, t in self.later} - here_types:
+            return "ahead"
+        # An interaction subtask's agent doing an action only later subtasks do has moved on.
+        if self.here and action not in here_actions and action in {a for a, _ in self.later}:
+            return "ahead"
+        return "other"
+
+
+def find_interactions(ep: EpisodeSteps, w0: int, needs: Needs | None) -> tuple[int | None, int | None]:
+    """First interactions at or after w0 that are another object's, and a later subtask's.
+
+    With the plan (``needs``), an interaction is k's own when the plan does that action on an
+    object of that family in subtask k; it is moving on when only a later subtask does it (its
+    object, or an action k does not need); anything else is another object. Without the plan, an
+    interaction while k's target was out of reach is another object.
     """
-    other = ahead = None
+    ahead = None
     for i in range(w0, len(ep)):
         act, oid = ep.action[i], ep.object_id[i]
         if act in NAV_ACTIONS or act == STOP or not isinstance(oid, str) or not oid:
             continue
-        if targets is None:
+        if needs is None:
             if not ep.target_reachable[i]:
                 return i, ahead
             continue
-        typ = _family(object_type(oid))
-        if typ in targets:
-            continue
-        if typ in later:
-            ahead = i if ahead is None else ahead
-            continue
-        return i, ahead
-    return other, ahead
+        v = needs.verdict(str(act), _family(object_type(oid)))
+        if v == "other":
+            return i, ahead
+        if v == "ahead" and ahead is None:
+            ahead = i
+    return None, ahead
 
 
 def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, int, bool] | None) -> int | None:
@@ -276,8 +304,7 @@ def classify(
         failure, w0 = "navigation", s0
 
     subs = plan.get(task) if plan is not None else None
-    targets = frozenset(map(_family, subs.get(k, frozenset()))) if subs is not None else None
-    later = frozenset(_family(t) for j, v in subs.items() if j > k for t in v) - targets if subs else frozenset()
+    needs = Needs.of(subs, k) if subs is not None else None
     loop = find_loop(ep, w0, params)
     onsets: dict[str, int] = {}
     bump = find_collision_run(ep, w0, params)
@@ -285,7 +312,9 @@ def classify(
         bump = loop[0] if bump is None else min(bump, loop[0])
     if bump is not None:
         onsets["collision"] = bump
-    other, ahead = find_interactions(ep, w0, targets, later)
+    # Rows hold the state after their action, so the segment's first row is the action that
+    # finished subtask k - 1: it is not one of k's interactions.
+    other, ahead = find_interactions(ep, max(w0, s0 + 1) if s0 > 0 else w0, needs)
     if other is not None:
         onsets["other_object"] = other
     approach = find_approach(ep, w0, params, loop)

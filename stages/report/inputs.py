@@ -134,11 +134,12 @@ def object_type(object_id: str | None) -> str | None:
     return parts[-1].rsplit("_", 1)[0] if len(parts) > 4 else parts[0]
 
 
-Plan = dict[str, dict[int, frozenset[str]]]
+# task -> subtask (high_idx) -> (action, object type) pairs the expert plan does in it.
+Plan = dict[str, dict[int, frozenset[tuple[str, str]]]]
 
 
 def load_plan_targets(path: str | Path, tasks: Iterable[str] | None = None) -> Plan:
-    """task -> subtask (high_idx) -> the object types the expert plan interacts with in it.
+    """task -> subtask (high_idx) -> the (action, object type) pairs the expert plan does in it.
 
     ``path`` is prepare's actions.parquet (or a directory holding it). Navigation-only subtasks map
     to an empty set: any interaction there is one the subtask does not need. ``tasks`` keeps
@@ -147,15 +148,15 @@ def load_plan_targets(path: str | Path, tasks: Iterable[str] | None = None) -> P
     path = Path(path)
     if path.is_dir():
         path = path / "actions.parquet"
-    df = read_table(path, ACTIONS, columns=["task", "high_idx", "object_id", "receptacle_object_id"])
+    df = read_table(path, ACTIONS, columns=["task", "high_idx", "action", "object_id", "receptacle_object_id"])
     if tasks is not None:
         df = df[df["task"].isin(set(tasks))]
-    out: dict[str, dict[int, set[str]]] = {}
-    for task, high, obj, recep in df.itertuples(index=False):
-        types = out.setdefault(str(task), {}).setdefault(int(high), set())
-        for oid in (obj, recep):
+    out: dict[str, dict[int, set[tuple[str, str]]]] = {}
+    for task, high, action, obj, recep in df.itertuples(index=False):
+        pairs = out.setdefault(str(task), {}).setdefault(int(high), set())
+        for oid in (obj, recep):  # PutObject acts on the receptacle; keep the held object too
             if isinstance(oid, str) and oid:
-                types.add(object_type(oid))
+                pairs.add((str(action), object_type(oid)))
     return {task: {k: frozenset(v) for k, v in subs.items()} for task, subs in out.items()}
 
 

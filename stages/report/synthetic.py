@@ -95,13 +95,14 @@ class _Episode:
             if self.plan[k][0] != "GotoLocation" and object_id == self.plan[k][1]:
                 self.k += 1
         self._advance()
-        d = self._dist(k)
+        d = self._dist(self.k)
+        # Like stages/evaluate, a row holds the state after its action: the subtask now current.
         self.rows.append({
-            "t": len(self.rows), "subtask": k, "action": action, "object_id": object_id, "success": bool(ok),
+            "t": len(self.rows), "subtask": min(self.k, len(self.plan) - 1), "action": action, "object_id": object_id, "success": bool(ok),
             "error": "" if ok else "blocked", "rank": 0, "rejected": [], "milestone": "", "verdict": "",
             "agent_x": self.x, "agent_z": self.z, "rotation": self.rot, "horizon": self.hor,
             "target_distance": d, "target_reachable": bool(d <= 1.5 and action != "MoveAhead" or d <= 1.0),
-            "next_target_distance": self._dist(k + 1),
+            "next_target_distance": self._dist(self.k + 1),
         })
 
     def face(self, tx: float, tz: float) -> None:
@@ -182,7 +183,7 @@ def _episode(
         "subtasks_total": len(plan), "subtasks_completed": min(ep.k, len(plan)), "crashed": False, "error": "",
         "injected": [injected] if injected else [],
     }
-    targets = {k: frozenset() if a == "GotoLocation" else frozenset({o.split("|", 1)[0]})
+    targets = {k: frozenset() if a == "GotoLocation" else frozenset({(a, o.split("|", 1)[0])})
                for k, (a, o) in enumerate(plan)}
     return episode, rows, targets
 

@@ -107,26 +107,26 @@ def test_interaction_with_another_object_without_plan():
 def test_interaction_within_reach_needs_the_plan_to_be_called_wrong():
     w = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Pencil|1|2|3").act("Stop")
     assert fatal(w).next == "other"  # within reach, no plan: could have been the target
-    plan = {"t/1": {0: frozenset({"Pen"}), 1: frozenset(), 2: frozenset({"Desk"})}}
+    plan = {"t/1": {0: frozenset({("PickupObject", "Pen")}), 1: frozenset(), 2: frozenset({("PutObject", "Desk")})}}
     assert fatal(w, plan).next == "other_object"
     right = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Pen|0|0|0").act("Stop")
     assert fatal(right, plan).next == "other"
 
 
 def test_interacting_with_a_later_subtasks_object_is_moving_on():
-    plan = {"t/1": {0: frozenset({"Pen"}), 1: frozenset(), 2: frozenset({"Desk"})}}
+    plan = {"t/1": {0: frozenset({("PickupObject", "Pen")}), 1: frozenset(), 2: frozenset({("PutObject", "Desk")})}}
     w = Walk(next_target=(3.5, 0.0)).act("MoveAhead", n=7).act("PutObject", object_id="Desk|0|0|0").act("Stop")
     assert fatal(w, plan).next == "next_subtask"
 
 
 def test_plan_without_the_task_falls_back_to_reachability():
-    plan = {"other/task": {0: frozenset({"Pen"})}}
+    plan = {"other/task": {0: frozenset({("PickupObject", "Pen")})}}
     w = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Pencil|1|2|3").act("Stop")
     assert fatal(w, plan).next == "other"
 
 
 def test_interaction_in_a_navigation_subtask_is_unneeded():
-    plan = {"t/1": {0: frozenset(), 1: frozenset({"Pen"})}}
+    plan = {"t/1": {0: frozenset(), 1: frozenset({("ToggleObjectOn", "Pen")})}}
     w = Walk(rotation=0).act("MoveAhead").act("ToggleObjectOn", object_id="Pen|0|0|0")
     # Pen is subtask 1's object: touching it during subtask 0 is moving on, not another object.
     assert fatal(w, plan).next == "next_subtask"
@@ -172,7 +172,7 @@ def test_classify_run_lines_up_episodes_and_steps(missing):
 def test_approach_onset_is_when_the_agent_starts_closing_on_the_next_target():
     # Walks up to the current target (the next lies beyond it), stands, touches a wrong object,
     # then walks on to the next target: the wrong object came first.
-    plan = {"t/1": {0: frozenset({"Pen"}), 1: frozenset(), 2: frozenset({"Desk"})}}
+    plan = {"t/1": {0: frozenset({("PickupObject", "Pen")}), 1: frozenset(), 2: frozenset({("PutObject", "Desk")})}}
     w = Walk(target=(2.0, 0.0), next_target=(5.0, 0.0)).act("MoveAhead", n=8).act("LookDown")
     w.act("OpenObject", object_id="Drawer|0|0|0").act("MoveAhead", n=8)
     fe = fatal(w, plan)
@@ -184,6 +184,30 @@ def test_approach_onset_is_when_the_agent_starts_closing_on_the_next_target():
 
 
 def test_a_slice_counts_as_its_whole_object():
-    plan = {"t/1": {0: frozenset({"Knife"}), 1: frozenset(), 2: frozenset({"LettuceSliced"})}}
+    plan = {"t/1": {0: frozenset({("PickupObject", "Knife")}), 1: frozenset(),
+                   2: frozenset({("PickupObject", "LettuceSliced")})}}
     w = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Lettuce|1|1|1").act("Stop")
     assert fatal(w, plan).next == "next_subtask"
+
+
+def test_doing_only_a_later_subtasks_action_is_moving_on():
+    # Subtask 0 puts a knife into the cup; subtask 1 picks the cup up. Picking the cup up now
+    # skips the put; opening a drawer is neither.
+    plan = {"t/1": {0: frozenset({("PutObject", "Cup"), ("PutObject", "Knife")}),
+                    1: frozenset({("PickupObject", "Cup")})}}
+    w = Walk().act("MoveAhead", n=7).act("PickupObject", object_id="Cup|1|1|1").act("Stop")
+    assert fatal(w, plan).next == "next_subtask"
+    w = Walk().act("MoveAhead", n=7).act("PutObject", object_id="Cup|1|1|1").act("Stop")
+    assert fatal(w, plan).next == "other"  # k's own interaction (that did not finish it)
+    w = Walk().act("MoveAhead", n=7).act("OpenObject", object_id="Drawer|1|1|1").act("Stop")
+    assert fatal(w, plan).next == "other_object"
+
+
+def test_the_action_that_finished_the_previous_subtask_is_not_ks():
+    # Rows hold the state after their action: the pickup that finished subtask 0 is subtask 1's
+    # first row, and must not count as touching a later subtask's object.
+    plan = {"t/1": {0: frozenset({("PickupObject", "Bread")}), 1: frozenset(),
+                    2: frozenset({("PutObject", "Fridge"), ("PutObject", "Bread")})}}
+    w = Walk(target=(0.0, 9.0), rotation=0).act("LookDown").act("PickupObject", object_id="Bread|1|1|1", subtask=1)
+    w.act("MoveAhead", ok=False, n=4)
+    assert fatal(w, plan).next == "collision"

@@ -92,7 +92,8 @@ def test_plan_targets_from_the_prepare_actions_table(tmp_path):
                        for i, (t, h, a, o, r) in enumerate(rows)])
     write_table(df, tmp_path / "actions.parquet", ACTIONS)
     plan = load_plan_targets(tmp_path, tasks=["t/1"])
-    assert plan == {"t/1": {0: frozenset(), 1: frozenset({"Pen"}), 2: frozenset({"Pen", "Desk"})}}
+    assert plan == {"t/1": {0: frozenset(), 1: frozenset({("PickupObject", "Pen")}),
+                            2: frozenset({("PutObject", "Pen"), ("PutObject", "Desk")})}}
 
 
 def test_injected_labels():
@@ -110,6 +111,10 @@ def test_injected_labels():
     ({"goal": {"nav": {"f1": 0.5}, "inter": {"f1": 0.5}}, "step": {"nav": {"f1": 0.8}, "inter": {"f1": 0.9}}},
      (80.0, 90.0)),
     ({"entity": {"NAV": 0.9, "INTER": 1.0}}, (90.0, 100.0)),
+    # stages/tag's layout (run_score): percentages, every sentence under "all", then "fully_aligned"
+    ({"split": "valid_seen", "coverage": {"coverage": 0.97},
+      "all": {"sentences": 10, "micro": {"f1": 93.0}, "per_type": {"inter": {"f1": 97.5}, "nav": {"f1": 91.25}}},
+      "fully_aligned": {"per_type": {"inter": {"f1": 99.0}, "nav": {"f1": 98.0}}}}, (91.25, 97.5)),
 ])
 def test_builder_scores_are_read_defensively(tmp_path, doc, expect):
     p = tmp_path / "score_valid_seen.json"
