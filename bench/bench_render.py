@@ -69,15 +69,23 @@ def alfred_runs(split: str, n: int):
     return [(t, load_alfred_scene(t, ALFRED)) for t in picked]
 
 
-def bench_render_only(renderer, cases) -> tuple[float, float, int]:
-    """(frames/s over all frames, median frame ms, frames) rendering each case's poses."""
+def bench_render_only(renderer, cases) -> tuple[float, float, float, int]:
+    """(wall frames/s, CPU-time frames/s, median wall ms per frame, frames) over each case's poses."""
     times = []
+    cpu0 = time.process_time()
     for scene, poses in cases:
         for p in poses:
             t0 = time.perf_counter()
             renderer.render(scene, p)
             times.append(time.perf_counter() - t0)
-    return len(times) / sum(times), 1e3 * statistics.median(times), len(times)
+    cpu = time.process_time() - cpu0
+    return len(times) / sum(times), len(times) / cpu, 1e3 * statistics.median(times), len(times)
+
+
+def load_note() -> str:
+    """The 1-minute load average against the core count: figures under load are pessimistic."""
+    load = os.getloadavg()[0]
+    return f"load average {load:.1f} on {os.cpu_count()} cores" + (" (shared: wall figures pessimistic)" if load > 1.5 else "")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -93,10 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     warm, _ = synthetic_kitchen()
     renderer.render(warm, warm.start or next(iter(synthetic_kitchen()[1])))  # JIT warm-up
 
+    print(load_note())
     scene, poses = synthetic_kitchen()
-    fps, med, n = bench_render_only(renderer, [(scene, poses)])
-    print(f"render, synthetic kitchen ({len(scene.objects)} boxes): {fps:.0f} frames/s over {n} frames "
-          f"(median {med:.2f} ms), {fps / THOR_STEPS_PER_S:.0f}x AI2-THOR's 22/s")
+    fps, cpu_fps, med, n = bench_render_only(renderer, [(scene, poses)])
+    print(f"render, synthetic kitchen ({len(scene.objects)} boxes): {fps:.0f} frames/s wall, {cpu_fps:.0f} CPU-time, "
+          f"over {n} frames (median {med:.2f} ms), {fps / THOR_STEPS_PER_S:.0f}x AI2-THOR's 22/s")
 
     status = 0
     if (ALFRED / "json_2.1.0").is_dir():
@@ -113,23 +122,25 @@ def main(argv: list[str] | None = None) -> int:
                                   type(sim.pose)(sim.pose.x, sim.pose.z, sim.pose.rotation, sim.pose.horizon, sim.pose.y)))
             cases.append((sc, seen))
         n_obj = statistics.mean(len(sc.objects) for sc, _ in cases)
-        fps, med, n = bench_render_only(renderer, cases)
+        fps, cpu_fps, med, n = bench_render_only(renderer, cases)
         print(f"render, {len(cases)} ALFRED {args.split} scenes (mean {n_obj:.0f} objects) along expert "
-              f"trajectories: {fps:.0f} frames/s over {n} frames (median {med:.2f} ms), "
+              f"trajectories: {fps:.0f} frames/s wall, {cpu_fps:.0f} CPU-time, over {n} frames (median {med:.2f} ms), "
               f"{fps / THOR_STEPS_PER_S:.0f}x AI2-THOR's 22/s")
 
         # Env steps: the expert replay with a full frame rendered after every step.
         steps = 0
         t0 = time.perf_counter()
+        cpu0 = time.process_time()
         for traj, sc in runs:
             sim = Simulator(sc, renderer=renderer)
-            res = replay_trajectory(traj, ALFRED, sim=sim, on_step=lambda sim, t, a, r: sim.render())
-            steps += min(res.n_actions, sim.state.steps)
+            replay_trajectory(traj, ALFRED, sim=sim, on_step=lambda sim, t, a, r: sim.render())
+            steps += sim.state.steps
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - cpu0
         sps = steps / wall
         print(f"world env steps (expert replay, dynamics + 300x300 RGB/instance/depth every step): "
-              f"{sps:.0f} steps/s over {steps} steps (bar 300, goal 1000), "
-              f"{sps / THOR_STEPS_PER_S:.0f}x AI2-THOR's 22/s")
+              f"{sps:.0f} steps/s wall, {steps / cpu:.0f} CPU-time, over {steps} steps (bar 300, goal 1000), "
+              f"{sps / THOR_STEPS_PER_S:.0f}x AI2-THOR's 22/s; {load_note()}")
         status = 0 if sps >= 300 else 1
 
         if args.png is not None:
