@@ -23,7 +23,7 @@ class AgentParams:
     p_collide: float = 0.004
     collide_max: int = 12
     # Steps without progress on its own plan after which a scripted agent gives up (Stop).
-    patience: int = 80
+    patience: int = 40
     # How many ranked candidates an agent proposes (proactive checking walks the top N of them).
     n_candidates: int = 6
 

@@ -144,10 +144,15 @@ class ScriptedAgent:
         """Update memory with what the executed candidate (``obs.last_rank``) did."""
         if not self.last or obs.last_rank is None or obs.last_rank >= len(self.last):
             return
+        top = self.last[0]
+        if top.note and top.note[0] == "plan" and obs.last_rank != 0 and self.queue and \
+                self.queue[0].subtask < self.k:
+            # The tracker refused a leftover of the previous subtask: let the rest of it go.
+            self.queue = deque(a for a in self.queue if a.subtask >= self.k)
         c = self.last[obs.last_rank]
         kind = c.note[0] if c.note else "alt"
         if kind in ("plan", "wrong"):
-            if self.queue:
+            if self.queue and self.queue[0].idx == c.note[1]:
                 self.queue.popleft()
             self.since_progress = 0
             if kind == "wrong":
@@ -175,10 +180,9 @@ class ScriptedAgent:
         return range(start, self.n if end >= len(self.sentences) else min(end, self.n))
 
     def _switch(self, k: int) -> None:
-        """Start subtask ``k``; navigation still pending from the last one is carried over (it
-        walks toward k's object), unfinished interactions are dropped."""
-        carry = [a for a in self.queue if a.action in NAV_ACTIONS] if all(
-            a.action in NAV_ACTIONS for a in self.queue) else []
+        """Start subtask ``k``, first finishing what is left of the current one (walking on toward
+        k's object, closing the fridge it opened): an agent finishes the routine it is in."""
+        carry = [a for a in self.queue if a.subtask < k]
         self.k = k
         self.queue = deque(carry + self.plan[k])
         self.skipped = None
@@ -246,8 +250,8 @@ class ScriptedAgent:
 
     def _plan_candidate(self, a: PlanAction) -> Candidate:
         if a.action in NAV_ACTIONS or a.action == "Stop":
-            return Candidate(a.action, None, 0.9, ("plan",))
-        return Candidate(a.action, self._mask(a.target), 0.9, ("plan",))
+            return Candidate(a.action, None, 0.9, ("plan", a.idx))
+        return Candidate(a.action, self._mask(a.target), 0.9, ("plan", a.idx))
 
     def _propose(self, top: Candidate) -> list[Candidate]:
         """The top candidate, then alternatives down to n_candidates (navigation, low scores)."""
@@ -308,7 +312,7 @@ class ScriptedAgent:
             wrong = self._similar_wrong_object(a)
             if wrong is not None:
                 right = self._plan_candidate(a)
-                top = Candidate(a.action, self._mask(wrong), 0.6, ("wrong", wrong))
+                top = Candidate(a.action, self._mask(wrong), 0.6, ("wrong", a.idx, wrong))
                 right.score = 0.3
                 out = self._propose(top)
                 out.insert(1, right)

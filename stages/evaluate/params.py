@@ -7,15 +7,8 @@ from dataclasses import dataclass
 
 @dataclass
 class EvaluateParams:
-    """Episode limits, camera, parallelism and the bootstrap of the metrics."""
+    """Parallelism, the bootstrap of the metrics and the detector (camera and episode limits: ``world``)."""
 
-    # ALFRED's evaluation limits.
-    max_steps: int = 1000
-    max_fails: int = 10
-    # The camera (ALFRED: 300x300; 60 degrees, as later ALFRED systems use).
-    width: int = 300
-    height: int = 300
-    fov: float = 60.0
     # Worker processes, and episodes per unit of work (a finished unit survives an interrupt).
     workers: int = 2
     chunk: int = 8

@@ -17,7 +17,7 @@ import multiprocessing as mp
 import os
 import traceback
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from stages.track.checker import MilestoneChecker
 from stages.track.milestones import BuilderMilestones, plan_targets, segments
 from stages.track.params import TrackParams
 from stages.track.tracker import MODES, Tracker
+from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
 
@@ -55,6 +56,7 @@ class RunSpec:
     evaluate: EvaluateParams
     track: TrackParams
     agents: AgentParams
+    world: WorldParams = field(default_factory=WorldParams)
 
     def fingerprint(self) -> str:
         d = asdict(self)
@@ -117,7 +119,8 @@ class Worker:
 
     def perceive(self, sim) -> list:
         frame = sim.render()
-        return self.detector.predict([frame.rgb], [sim])[0]
+        truth = _ReachableView(sim) if self.spec.perception == "oracle" else sim
+        return self.detector.predict([frame.rgb], [truth])[0]
 
     def episode(self, task: str, repeat_idx: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         """Run one episode; exceptions become a crashed row (with the steps taken so far)."""
@@ -143,13 +146,13 @@ class Worker:
         from stages.world import Simulator, load_alfred_scene
         from stages.world.goals import EpisodeScore, goal_conditions
 
-        spec, p = self.spec, self.spec.evaluate
+        spec, p = self.spec, self.spec.world
         traj = load_trajectory(self.root.traj_path(spec.split, task), spec.split, task)
         ann = traj.annotation(repeat_idx)
         ep.update(task_type=traj.task_type, expert_length=traj.expert_length,
                   subtasks_total=len(traj.real_subgoals))
         sim = Simulator(load_alfred_scene(traj, self.root.root), width=p.width, height=p.height, fov=p.fov,
-                        max_steps=p.max_steps, max_fails=p.max_fails)
+                        max_steps=p.max_steps, max_fails=p.max_fails, visibility_distance=p.visibility_distance)
         n_steps = len(ann.high_descs)
         if spec.tracker == "gt":
             types = sorted({o.object_type for o in sim.scene.objects.values()})
@@ -202,6 +205,20 @@ class Worker:
                   failed_actions=int(sim.state.failures), plw_sr=float(score.plw_sr), plw_gc=float(score.plw_gc),
                   subtasks_completed=int(monitor.completed if not score.success else monitor.n),
                   injected=list(getattr(agent, "injected", [])))
+
+
+class _ReachableView:
+    """The simulator as the oracle sees it, limited to objects within reach: the checker grounds
+    only reachable detections, so the oracle need not cut masks for the rest (most of a frame)."""
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    def visible_objects(self):
+        return [v for v in self._sim.visible_objects() if v.reachable]
+
+    def object_mask(self, object_id: str):
+        return self._sim.object_mask(object_id)
 
 
 def make_perception(spec: RunSpec):

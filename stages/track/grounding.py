@@ -52,12 +52,18 @@ LEXICON: dict[str, tuple[str, ...]] = {
     "Television": ("television", "tv"),
     "Fridge": ("fridge",),
     "ArmChair": ("armchair",),
+    # Read off misses on the *training* split's step sentences ("turn on the water").
+    "Faucet": ("faucet", "water"),
+    "Cup": ("cup", "glass"),
+    "Cabinet": ("cabinet", "cupboard"),
+    "Microwave": ("microwave", "oven"),
+    "GarbageCan": ("garbage_can", "wastebasket"),
 }
 
 _CAMEL = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 _STOP = {"the", "a", "an", "of", "to", "on", "in", "and", "with", "from", "that", "this", "its", "it"}
 # Head nouns naming a part of the thing ("apple slice", "half of the bread"): the thing decides.
-_PARTITIVE = {"slice", "slices", "piece", "pieces", "half", "halves", "wedge", "chunk", "bit", "part", "side"}
+_PARTITIVE = {"slice", "slices", "sliced", "piece", "pieces", "half", "halves", "wedge", "wedges", "chunk", "chunks", "bit", "part"}
 
 
 def split_label(label: str) -> list[str]:
@@ -148,6 +154,11 @@ class Grounder:
 
     # --- similarity -------------------------------------------------------------------
     def _similarity_uncached(self, target: str, label: str) -> float:
+        words = self._words(target)
+        lwords = split_label(label)
+        n = len(lwords)
+        if lwords and any(words[i : i + n] == lwords for i in range(len(words) - n + 1)):
+            return 1.0  # the phrase names the label outright ("coffee machine", "toilet paper roll")
         tforms = self.target_forms(target)
         lforms = self.label_forms(label)
         if not tforms or not lforms:
@@ -155,7 +166,6 @@ class Grounder:
         # The phrase's most specific known form decides: "desk lamp" is judged as a lamp only
         # when WordNet has no "desk_lamp"; modifiers are a last resort (discounted).
         best = 0.0
-        words = self._words(target)
         head = words[-1] if words else ""
         for tf in tforms:
             discount = 1.0 if (tf.endswith(head) or "_" in tf) else 0.9
@@ -178,20 +188,31 @@ class Grounder:
         """WUP similarity in [0, 1] between a target phrase and a class label."""
         return self._sim(target.strip().lower(), label)
 
-    def _overlap(self, target: str, label: str) -> tuple[int, float]:
-        """Words the phrase shares with the label, then their share: breaks ties (DeskLamp over Lamp)."""
-        tw = set(re.findall(r"[a-z]+", target.lower()))
+    def _overlap(self, target: str, label: str) -> tuple[int, int, int, int]:
+        """Tie-breaks among equally similar labels: a piece of something ("slice of bread") is the
+        Sliced class and a whole thing is not; then a label the phrase names outright ("cabinet
+        door" is a Cabinet); then more shared words; then the more specific
+        (longer) class name, so "sink" is the SinkBasin one puts things in rather than the Sink."""
+        all_words = re.findall(r"[a-z]+", target.lower())
+        tw = set(all_words)
         lw = split_label(label)
         if not lw:
-            return (0, 0.0)
+            return (0, 0, 0)
+        piece = any(w in _PARTITIVE or w.startswith("slice") for w in all_words)
+        sliced_ok = int(piece == label.endswith("Sliced"))
+        base = label[: -len("Sliced")] if label.endswith("Sliced") else label
+        names = {"_".join(lw), "".join(lw), *LEXICON.get(base, ())}
+        grams = {sep.join(all_words[i:j]) for sep in ("_", "") for i in range(len(all_words))
+                 for j in range(i + 1, len(all_words) + 1)}
+        named = int(bool(names & grams))
         shared = sum(w in tw for w in lw) + (len(lw) if len(lw) > 1 and "".join(lw) in tw else 0)
-        return (shared, shared / len(lw))
+        return (sliced_ok, named, shared, len(lw))
 
     def rank(self, target: str, labels: Iterable[str]) -> list[tuple[str, float]]:
         """Labels by similarity to ``target``, best first (ties broken by shared words, then name)."""
         uniq = sorted(set(labels))
         scored = [(lab, self.similarity(target, lab), self._overlap(target, lab)) for lab in uniq]
-        scored.sort(key=lambda x: (-x[1], -x[2][0], -x[2][1], x[0]))
+        scored.sort(key=lambda x: (-x[1], *(-v for v in x[2]), x[0]))
         return [(lab, s) for lab, s, _ in scored]
 
     def ground(self, target: str, labels: Sequence[str] | Iterable[str]) -> Grounding:

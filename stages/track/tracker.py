@@ -98,7 +98,7 @@ class Tracker:
         """Check the milestone after an action; returns the verdict (advanced / pending / done / '')."""
         if not self.tracking or self.checker is None or self.segment is None:
             return ""
-        if self.index >= len(self.segments):
+        if self.completed >= len(self.segments):
             return "done"
         reached = self.checker.update(candidate.action, candidate.mask, success, before, after,
                                       is_interaction(candidate.action))

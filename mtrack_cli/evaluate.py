@@ -1,0 +1,82 @@
+"""``mtrack evaluate``: run an agent under a tracker mode over a split, with SR / GC / PLW scores."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from ._common import PARAMS_OPTION, console, err_console, handle_errors
+
+
+def register(app: typer.Typer) -> None:
+    app.command("evaluate")(evaluate)
+
+
+@handle_errors
+def evaluate(
+    split: str = typer.Option(..., "--split", help="Split to evaluate, e.g. valid_unseen."),
+    agent: str = typer.Option("expert", "--agent", help="Agent: expert or perturbed (scripted; params: agents)."),
+    tracker: str = typer.Option("none", "--tracker",
+                                help="none (whole instruction), passive, proactive (builder milestones) or gt "
+                                     "(proactive with the plan's milestones)."),
+    perception: str = typer.Option("oracle", "--perception",
+                                   help="What the checker sees: oracle (renderer ground truth) or detector."),
+    alfred: Path = typer.Option(Path("data/generated"), "--alfred",
+                                help="ALFRED root to evaluate on (the generated world by default)."),
+    milestones: Path = typer.Option(Path("data/tag/milestones.parquet"), "--milestones",
+                                    help="The builder's milestones for --split (passive and proactive)."),
+    checkpoint: Path = typer.Option(None, "--checkpoint",
+                                    help="Detector checkpoint for --perception detector (params evaluate.detector_checkpoint)."),
+    workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
+    limit: int = typer.Option(None, "--limit", help="Evaluate only the first K episodes of the split."),
+    run: str = typer.Option(None, "--run", help="Run name (default <split>-<agent>-<tracker>-<perception>)."),
+    out: Path = typer.Option(Path("data/evaluate"), "--out", help="Parent directory of the run folder."),
+    fresh: bool = typer.Option(False, "--fresh", help="Discard the run folder's earlier results instead of resuming."),
+    params_path: Path = PARAMS_OPTION,
+) -> None:
+    """Evaluate an agent with M-Track (or without it) and write the run's artifacts.
+
+    Writes <out>/<run>/episodes.parquet (per episode: success, goal conditions, PLW scores, steps,
+    failed actions, subtasks, crashes, injected failures), steps.parquet (per step: action, rank of
+    the candidate taken, rejected candidates, milestone, checker verdict, distances to the current and
+    next subtask's targets) and metrics.json (SR, GC, PLWSR, PLWGC with seeded 95% bootstrap
+    intervals). An interrupted run resumes where it stopped; --fresh starts over.
+    """
+    from stages.agents.params import AgentParams
+    from stages.evaluate import EvaluateParams, RunSpec, run_name
+    from stages.evaluate import run as run_eval
+    from stages.evaluate.runner import validate
+    from stages.params import load_section
+    from stages.track.params import TrackParams
+    from stages.world.params import WorldParams
+
+    validate(agent, tracker, perception)
+    eparams = load_section(EvaluateParams, "evaluate", params_path,
+                           {"workers": workers, "detector_checkpoint": str(checkpoint) if checkpoint else None})
+    spec = RunSpec(
+        run=run or run_name(split, agent, tracker, perception),
+        split=split, agent=agent, tracker=tracker, perception=perception, alfred=str(alfred),
+        milestones=str(milestones) if tracker in ("passive", "proactive") else None,
+        evaluate=eparams,
+        track=load_section(TrackParams, "track", params_path),
+        agents=load_section(AgentParams, "agents", params_path),
+        world=load_section(WorldParams, "world", params_path),
+    )
+    out_dir = out / spec.run
+    if fresh and out_dir.exists():
+        shutil.rmtree(out_dir)
+    res = run_eval(spec, out_dir, limit=limit)
+    if res.resumed:
+        err_console.print(f"resumed: {res.resumed} episodes were already done")
+    m = res.metrics
+    table = Table(title=f"mtrack evaluate {spec.run}: {m['n']} episodes ({m['crashed']} crashed)")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_column(f"{int(eparams.confidence * 100)}% interval", justify="right")
+    for k in ("SR", "GC", "PLWSR", "PLWGC"):
+        table.add_row(k, f"{100 * m[k]['value']:.2f}", f"[{100 * m[k]['lo']:.2f}, {100 * m[k]['hi']:.2f}]")
+    console.print(table)
+    console.print(f"wrote {out_dir}/episodes.parquet, steps.parquet, metrics.json")

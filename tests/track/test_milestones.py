@@ -1,0 +1,48 @@
+"""Milestones from the builder's table and from the plan."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from stages.alfred.reader import iter_split, locate
+from stages.artifacts import write_table
+from stages.errors import MtrackError
+from stages.track.milestones import INTERACTION, MILESTONES_SCHEMA, NAVIGATION, BuilderMilestones, plan_targets
+
+
+def write_milestones(path, split="valid_unseen", task="t/1"):
+    df = pd.DataFrame({
+        "task": [task, task], "split": [split, split], "repeat_idx": [0, 0], "step": [0, 1],
+        "targets": [["counter"], ["fork", "drawer"]], "types": [["nav"], ["inter", "INTERACTION"]],
+    })
+    write_table(df, path, MILESTONES_SCHEMA, params={"split": split})
+    return path
+
+
+def test_builder_milestones(tmp_path):
+    m = BuilderMilestones(write_milestones(tmp_path / "m.parquet"), "valid_unseen")
+    steps = m.get("t/1", 0, 3)
+    assert [[(t.type, t.phrase) for t in s] for s in steps] == [
+        [(NAVIGATION, "counter")], [(INTERACTION, "fork"), (INTERACTION, "drawer")], []]
+    with pytest.raises(MtrackError, match="no milestones for task t/2"):
+        m.get("t/2", 0, 3)
+
+
+def test_milestones_from_another_split(tmp_path):
+    p = write_milestones(tmp_path / "m.parquet", split="valid_seen")
+    with pytest.raises(MtrackError, match="field 'split' is valid_seen.*valid_unseen"):
+        BuilderMilestones(p, "valid_unseen")
+
+
+def test_plan_targets(alfred_root):
+    traj = next(iter_split(locate(alfred_root), "valid_unseen"))
+    steps = plan_targets(traj, ["Desk", "AlarmClock", "DeskLamp", "CellPhone", "Dresser", "FloorLamp"])
+    assert len(steps) == len(traj.real_subgoals)
+    for sg, targets in zip(traj.real_subgoals, steps, strict=True):
+        assert targets, sg
+        if sg.action == "GotoLocation":
+            assert [t.type for t in targets] == [NAVIGATION]
+            assert targets[0].label.lower() == sg.args[0]
+        else:
+            assert all(t.type == INTERACTION and t.label for t in targets)
