@@ -97,3 +97,36 @@ world:
   max_trajectories: 0       # per split; 0 = all
   seed: 0
   show_frames: 8            # frames in a `mtrack world show` strip
+
+track:
+  # M-Track's milestone checker and tracker (stages/track/params.py).
+  wup_threshold: 0.85       # WordNet Wu-Palmer similarity a detected class needs to ground a target
+  reachable_threshold: 0.5  # a detection is within reach when its reachability score is at least this
+  min_score: 0.3            # detections below this confidence are ignored
+  iou_threshold: 0.5        # interaction mask vs grounded instance (the paper: 0.5)
+  top_n: 5                  # proactive checking walks the agent's top-N candidates (the paper: 5)
+  nav_require: any          # navigation milestone with several targets: any or all grounded
+
+agents:
+  # Scripted agents (stages/agents/params.py): the perturbed agent's seeded failure rates.
+  seed: 0
+  p_move_on: 0.12           # per interaction subtask: moves on before finishing it
+  p_wrong_object: 0.08      # per interaction: picks a similar wrong object in view
+  p_wander: 0.004           # per navigation action: loops 3..wander_max times ...
+  wander_max: 6
+  p_wander_endless: 0.3     # ... or for good
+  p_collide: 0.004          # per navigation action: 1..collide_max moves into an obstacle
+  collide_max: 12
+  patience: 40              # steps without progress on its plan before it gives up (Stop)
+  n_candidates: 6           # ranked candidates per step
+
+evaluate:
+  # Tracked evaluation (stages/evaluate/params.py); camera and episode limits come from `world`.
+  workers: 2
+  chunk: 8                  # episodes per unit of work (finished units survive an interrupt)
+  bootstrap: 1000           # resamples for the 95% intervals
+  confidence: 0.95
+  seed: 0
+  detector_checkpoint: data/detect/model/checkpoint.pt
+  device: cpu
+  detector_score: 0.3

@@ -11,6 +11,7 @@ from . import detect
 from . import tag
 from . import report
 from . import world
+from . import evaluate
 
 app = typer.Typer(
     name="mtrack",
@@ -43,6 +44,7 @@ detect.register(app)
 tag.register(app)
 report.register(app)
 world.register(app)
+evaluate.register(app)
 
 
 
