@@ -68,3 +68,64 @@ stages:
           cache: false
       - data/tag/score_valid_unseen.json:
           cache: false
+
+  report:
+    # The paper's tables from every run under data/evaluate (`make demo` then prints results and
+    # errors); the generated world's plan tells the current subtask's objects from others.
+    cmd: mtrack report results && mtrack report errors --plan data/generated/actions.parquet &&
+      mtrack report ablation && mtrack report tasks
+    deps:
+      - data/evaluate
+      - data/generated/actions.parquet
+      - stages/report
+      - mtrack_cli/report.py
+    params:
+      - report
+    outs:
+      - data/report/results.md
+      - data/report/results.png
+      - data/report/errors.md
+      - data/report/errors.png
+      - data/report/ablation.md
+      - data/report/ablation.png
+      - data/report/tasks.md
+      - data/report/tasks.png
+    plots:
+      - data/report/results.csv:
+          cache: false
+          x: model
+          y: unseen_SR
+          template: bar_horizontal
+      - data/report/ablation.csv:
+          cache: false
+          x: tracker
+          y: unseen_SR
+          template: bar_horizontal
+      - data/report/errors.csv:
+          cache: false
+          x: row
+          template: bar_horizontal
+      - data/report/tasks.csv:
+          cache: false
+          x: name
+          template: bar_horizontal
+
+  report_builder:
+    # The milestone builder's F1 beside the paper's (Table 2).
+    cmd: mtrack report builder data/tag/score_valid_seen.json data/tag/score_valid_unseen.json
+    deps:
+      - data/tag/score_valid_seen.json
+      - data/tag/score_valid_unseen.json
+      - stages/report
+      - mtrack_cli/report.py
+    params:
+      - report
+    outs:
+      - data/report/builder.md
+      - data/report/builder.png
+    plots:
+      - data/report/builder.csv:
+          cache: false
+          x: target_type
+          y: valid_unseen_ours
+          template: bar_horizontal

@@ -323,8 +323,14 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
     crashed = [int((classified[r]["failure"] == "crashed").sum()) for r in names]
     if any(crashed):
         rows.append(("Crashed (not classified)", "", crashed))
+    # "row" names each line on its own ("Interaction failure: Collision"): the x axis of `dvc plots`.
+    full, full_err = [], ""
+    for err, nxt, _ in rows:
+        full.append(f"{full_err}: {nxt}" if not err else err)
+        if err:
+            full_err = err.split()[0]
     data = pd.DataFrame(
-        {"error_type": [r[0] for r in rows], "next_action": [r[1] for r in rows],
+        {"row": full, "error_type": [r[0] for r in rows], "next_action": [r[1] for r in rows],
          **{name: [r[2][i] for r in rows] for i, name in enumerate(names)}}
     )
     # One stacked bar per run: no error, then interaction and navigation failures by what came next.
@@ -352,7 +358,7 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
         ["error_type", "next_action"],
         PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
                  "episodes", panels, horizontal=True, stacked=True, colors=colors),
-        notes, headers=short_names(names),
+        notes, hidden=["row"], headers=short_names(names),
     )
 
 

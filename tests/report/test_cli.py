@@ -39,9 +39,10 @@ def test_each_table_writes_md_csv_png(runs, tmp_path, table):
     md = (tmp_path / f"{table}.md").read_text()
     assert md.startswith("# ")
     if table == "errors":
-        assert csv.columns[:2].tolist() == ["error_type", "next_action"]
+        assert csv.columns[:3].tolist() == ["row", "error_type", "next_action"]
+        assert "Navigation: Wander endlessly" in csv["row"].tolist()
         # one column per run, and every episode lands in exactly one top-level row
-        eps = {c: 12 for c in csv.columns[2:]}
+        eps = {c: 12 for c in csv.columns[3:]}
         top = csv[csv["next_action"].isna()]
         assert top[list(eps)].sum().tolist() == [12, 12, 12]
         assert "No error" in res.output
@@ -54,7 +55,7 @@ def test_runs_can_be_named_and_the_plan_given(runs, tmp_path):
                  "--evaluate-dir", runs, "--out", tmp_path, "--plan", "auto")
     assert res.exit_code == 0, res.output
     csv = pd.read_csv(tmp_path / "errors.csv")
-    assert csv.columns[2:].tolist() == ["valid_unseen-perturbed-none-oracle", "valid_seen-perturbed-none-oracle"]
+    assert csv.columns[3:].tolist() == ["valid_unseen-perturbed-none-oracle", "valid_seen-perturbed-none-oracle"]
 
 
 def test_unknown_run_is_one_line_exit_2(runs, tmp_path):
