@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
             import matplotlib.image as mpimg
 
             args.png.mkdir(parents=True, exist_ok=True)
-            for i, (sc, seen) in enumerate(cases[:6]):
+            for sc, seen in cases[:6]:
                 for j in (0, len(seen) // 2, len(seen) - 1):
                     f = renderer.render(sc, seen[j])
                     d = (np.clip(f.depth / 5.0, 0, 1)[..., None].repeat(3, 2) * 255).astype(np.uint8)

@@ -197,11 +197,13 @@ class TextureStore:
     """Baked textures of every material seen so far, in one array the kernel indexes by slot.
 
     Keys are what a look depends on (type, appearance seed, visible state), so instances and
-    frames share slots; the array grows by doubling.
+    frames share slots; the array grows by doubling up to max_slots, then starts over (baking
+    is deterministic, so that changes no pixel).
     """
 
-    def __init__(self, face_light: np.ndarray) -> None:
+    def __init__(self, face_light: np.ndarray, max_slots: int = 4096) -> None:
         self.face_light = np.asarray(face_light, dtype=np.float64)
+        self.max_slots = max_slots
         self._slots: dict[tuple, int] = {}
         self.textures = np.zeros((16, FACES, MIP_TEXELS, 3), dtype=np.uint8)
         self.params = np.zeros((16, 2), dtype=np.float64)  # freq (periods per metre), phase
@@ -215,6 +217,11 @@ class TextureStore:
         self.params[slot] = (m.freq, m.phase)
         self._slots[key] = slot
         return slot
+
+    def reserve(self, n: int) -> None:
+        """Make room for n new slots in the coming frame (slots stay valid within a frame)."""
+        if len(self._slots) + n > self.max_slots:
+            self._slots.clear()
 
     def object_slot(self, obj: WorldObject) -> int:
         key = (obj.object_type, obj.appearance, obj.is_on, obj.is_dirty, obj.is_filled)

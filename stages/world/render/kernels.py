@@ -73,6 +73,7 @@ def cast_room(inv, origin, rlo, rhi, room_id, zbuf, idbuf, face):
     hx = np.float32(rhi[0] - origin[0])
     hy = np.float32(rhi[1] - origin[1])
     hz = np.float32(rhi[2] - origin[2])
+    inf = np.float32(math.inf)
     for k in range(zbuf.shape[0]):
         ix = inv[0, k]
         iy = inv[1, k]
@@ -82,18 +83,16 @@ def cast_room(inv, origin, rlo, rhi, room_id, zbuf, idbuf, face):
         az = max(lz * iz, hz * iz)
         t = min(ax, ay, az)
         inside = t > 0.0
-        zbuf[k] = t if inside else np.float32(math.inf)
-        if not inside:
-            part = 3
-            f = 0
-        elif t == ay:
-            part = 2 if iy > 0 else 0
-            f = 3 if iy > 0 else 2
-        else:
-            part = 1
-            f = (1 if ix > 0 else 0) if t == ax else (5 if iz > 0 else 4)
+        zbuf[k] = t if inside else inf
+        # Selects, not branches: the three walls' codes are all computed and one is kept.
+        isy = t == ay
+        isx = t == ax
+        part = 3 if not inside else ((np.int32(2) if iy > 0 else np.int32(0)) if isy else np.int32(1))
+        fx = np.int8(1) if ix > 0 else np.int8(0)
+        fy = np.int8(3) if iy > 0 else np.int8(2)
+        fz = np.int8(5) if iz > 0 else np.int8(4)
         idbuf[k] = room_id + part
-        face[k] = f
+        face[k] = fy if isy else (fx if isx else fz)
 
 
 @njit(**_JIT)

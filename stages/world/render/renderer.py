@@ -149,6 +149,7 @@ class Renderer:
         rays = self.view(pose.rotation, pose.horizon)
         origin = self.camera(pose)
         store = self._textures
+        store.reserve(len(scene.objects) + kernels.ROOM_PARTS)
         objs: list[WorldObject] = []
         corners: list[np.ndarray] = []
         back: list[bool] = []

@@ -268,3 +268,13 @@ def test_bad_sizes_are_errors():
         Renderer(width=0)
     with pytest.raises(ValueError, match="fov"):
         Renderer(fov=180.0)
+
+
+def test_texture_store_starting_over_changes_no_pixel():
+    s = scene_of(*(box(f"Apple|{i}", (-1.0 + 0.3 * i, 1.4, 2.0), (0.2, 0.2, 0.2), appearance=i) for i in range(6)))
+    roomy = Renderer(width=W, height=H).render(s, POSE)
+    tight = Renderer(width=W, height=H)
+    tight._textures.max_slots = 12  # fewer than two frames' worth: it starts over between them
+    tight.render(scene_of(*(box(f"Bread|{i}", (0.0, 1.4, 2.0), (0.2, 0.2, 0.2), appearance=i) for i in range(4))), POSE)
+    again = tight.render(s, POSE)
+    assert again.rgb.tobytes() == roomy.rgb.tobytes()
