@@ -2,7 +2,7 @@
 
 The agent only ever faces 0/90/180/270 degrees and pitches in 15 degree steps, so the ray
 directions of every pixel depend on (rotation, horizon) alone; they are computed once per view
-and reused for every frame, which is most of what makes the renderer cheap.
+(about 1 MB at 300x300) and reused for every frame.
 """
 
 from __future__ import annotations
@@ -59,17 +59,18 @@ class Intrinsics:
 
 @dataclass(frozen=True)
 class ViewRays:
-    """Per-pixel ray directions of one (rotation, horizon), scaled so that d . forward = 1.
+    """The camera basis of one (rotation, horizon) and its pixels' inverse ray directions.
 
-    With that scaling the ray parameter t of a hit is its z-depth (distance along the optical
-    axis), AI2-THOR's depth convention.
+    A pixel's ray is d = forward + u * right - v * up (u, v its offsets from the image centre
+    over the focal length), so d . forward = 1 and the ray parameter t of a hit is its z-depth
+    (distance along the optical axis), AI2-THOR's depth convention. The slab tests need 1 / d;
+    the shading recomputes d from u and v instead of storing it.
     """
 
     right: np.ndarray  # (3,)
     up: np.ndarray  # (3,)
     forward: np.ndarray  # (3,)
-    dirs: np.ndarray  # (3, H*W) float32, one row per axis (SoA), pixels row-major, row 0 = top
-    inv: np.ndarray  # (3, H*W) float32, 1 / dirs with zeros replaced by a tiny value
+    inv: np.ndarray  # (3, H*W) float32, 1 / d per axis (SoA), pixels row-major, row 0 = top; zeros -> tiny
 
 
 def view_rays(intr: Intrinsics, rotation: float, horizon: float) -> ViewRays:
@@ -85,5 +86,4 @@ def view_rays(intr: Intrinsics, rotation: float, horizon: float) -> ViewRays:
     ).reshape(-1, 3)  # (H*W, 3)
     safe = np.where(np.abs(dirs) < _TINY, _TINY, dirs)
     # float32: the frame loop is bound by memory traffic, and 1e-7 relative error is a micrometre.
-    return ViewRays(right, up, forward, np.ascontiguousarray(dirs.T, dtype=np.float32),
-                    np.ascontiguousarray((1.0 / safe).T, dtype=np.float32))
+    return ViewRays(right, up, forward, np.ascontiguousarray((1.0 / safe).T, dtype=np.float32))

@@ -1,8 +1,10 @@
 """The Renderer: a Scene and an AgentPose in, a Frame (RGB, instances, depth, per-object stats) out.
 
-Objects are axis-aligned boxes; the renderer ray-casts them with the kernels in kernels.py,
-using a ray table per (rotation, horizon) and each box's projected screen rectangle. Depth is
+Objects are axis-aligned boxes; the renderer ray-casts them with the kernels in kernels.py:
+a ray table per (rotation, horizon), exact per-row pixel spans per box, nearest boxes first,
+then one texel fetch per pixel from textures baked per material (appearance.py). Depth is
 z-depth (metres along the optical axis, AI2-THOR's convention), not the distance along the ray.
+A Renderer keeps scratch buffers and caches: use one per thread.
 """
 
 from __future__ import annotations
@@ -19,11 +21,9 @@ from stages.world.scene import AgentPose, Scene, WorldObject
 # Receptacles whose contents sit inside their box: drawn by their far faces so the contents are
 # in front of them (an open openable is drawn the same way; a closed one hides its contents).
 BASINS = frozenset(
-    {
-        "SinkBasin", "BathtubBasin", "Sink", "Bathtub", "Bowl", "Pot", "Pan", "Plate", "Cup",
-        "Mug", "GarbageCan", "Box", "LaundryHamper", "Toilet", "Cart", "Tray",
-    }
-)  # fmt: skip
+    "SinkBasin BathtubBasin Sink Bathtub Bowl Pot Pan Plate Cup Mug GarbageCan Box LaundryHamper "
+    "Toilet Cart Tray".split()
+)
 
 # The direction towards the light (normalised below): from above, to the right, from behind, so
 # each of a box's six faces gets its own brightness.
