@@ -403,6 +403,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
             if type_info(o.object_type, warn=False).dirtyable:
                 o.is_dirty = True
     infer_containment(objects)
+    separate_overlaps(objects)
 
     init = traj.scene.init_action
     start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
@@ -435,6 +436,30 @@ def _trajectory_ids(traj: Trajectory) -> list[str]:
             if oid:
                 out.setdefault(oid, None)
     return list(out)
+
+
+def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4) -> None:
+    """Shrink movable objects whose boxes interpenetrate until they only touch.
+
+    AI2-THOR's physics never lets two objects overlap, so an overlap means our typical extents
+    are too big for where the poses put them (a knife beside a lettuce); shrinking along the axis
+    of least penetration keeps every position and lets each be seen."""
+    mov = [o for o in objects.values() if not o.static]
+    for i, a in enumerate(mov):
+        for b in mov[i + 1:]:
+            if a.parent == b.object_id or b.parent == a.object_id:
+                continue  # an apple in a bowl is meant to be inside it
+            if np.any(np.minimum(a.hi, b.hi) <= np.maximum(a.lo, b.lo)):
+                continue
+            # Shrink along the horizontal axis on which the centres are furthest apart
+            # (relative to the sizes), just enough for the boxes to touch.
+            d = np.abs(a.center - b.center)
+            half_sum = (a.size + b.size) / 2
+            axis = 0 if d[0] / half_sum[0] >= d[2] / half_sum[2] else 2
+            scale = max(d[axis] / half_sum[axis], min_scale)
+            for o in (a, b):
+                o.size = o.size.copy()
+                o.size[axis] *= scale
 
 
 def infer_containment(objects: dict[str, WorldObject]) -> None:
