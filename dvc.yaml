@@ -69,6 +69,35 @@ stages:
       - data/tag/score_valid_unseen.json:
           cache: false
 
+  detect_train:
+    # The detector (Mask R-CNN + reachability head) on the generated world's rendered frames.
+    # The demo caps training at 3 minutes; the full CPU recipe is params detect.train (60 min).
+    cmd: mtrack detect train --frames data/world/render --split train --out data/detect/model --time-limit 3
+    deps:
+      - data/world/render
+      - stages/detect
+    params:
+      - detect
+    outs:
+      - data/detect/model
+
+  detect:
+    # Detections of the valid_seen frames for the tracker and agents, and the detector's scores.
+    cmd: mtrack detect --split valid_seen --frames data/world/render --checkpoint data/detect/model/checkpoint.pt
+      --out data/detect/detections.parquet && mtrack detect score --split valid_seen --frames data/world/render
+      --checkpoint data/detect/model/checkpoint.pt --max-frames 200 --out data/detect/score_valid_seen.json
+    deps:
+      - data/world/render
+      - data/detect/model
+      - stages/detect
+    params:
+      - detect
+    outs:
+      - data/detect/detections.parquet
+    metrics:
+      - data/detect/score_valid_seen.json:
+          cache: false
+
   report:
     # The paper's tables from every run under data/evaluate (`make demo` then prints results and
     # errors); the generated world's plan tells the current subtask's objects from others.

@@ -34,10 +34,15 @@ def _params(params_path: Path, overrides: dict[str, Any]):
     return load_section(DetectParams, "detect", params_path, overrides)
 
 
-def _frames(root: Path, split: str):
+def _frames(root: Path, split: str, max_frames: int = 0):
+    from stages.detect.data import EvenSubset
     from stages.detect.shards import ShardFrames
 
-    return ShardFrames(root / split)
+    frames = ShardFrames(root / split)
+    return EvenSubset(frames, max_frames) if max_frames > 0 else frames
+
+
+MAX_FRAMES_HELP = "Use at most N frames, evenly spaced over the split (0 = all)."
 
 
 @app.callback(invoke_without_command=True)
@@ -51,6 +56,7 @@ def detect(
     features: bool = typer.Option(None, "--features/--no-features", help="Also write each detection's RoI feature vector."),
     score_thresh: float = typer.Option(None, "--score-thresh", help="Keep detections scoring at least this."),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: params detect.train.num_threads)."),
+    max_frames: int = typer.Option(0, "--max-frames", help=MAX_FRAMES_HELP),
     params: Path = PARAMS_OPTION,
 ) -> None:
     """Run the detector on a split's frames: one row per detection (frame key, class, score, box,
@@ -63,7 +69,7 @@ def detect(
     from stages.detect import stage
 
     p = _params(params, {"features": features, "score_thresh": score_thresh, "train.num_threads": threads})
-    path = stage.detect(p, checkpoint, _frames(frames, split), out, source_name=str(frames / split))
+    path = stage.detect(p, checkpoint, _frames(frames, split, max_frames), out, source_name=str(frames / split))
     import pyarrow.parquet as pq
 
     n = pq.read_metadata(path).num_rows
@@ -88,8 +94,7 @@ def train(
 ) -> None:
     """Train the detector from scratch on rendered frames; resumes from --out unless --fresh.
 
-    Checkpoints (model, optimizer, step, resolved params, class list) are saved every
-    detect.train.checkpoint_every steps, so an interrupted run continues where it stopped.
+    Checkpoints (model, optimizer, step, resolved params, class list) are saved every detect.train.checkpoint_every steps, so an interrupted run continues where it stopped.
     """
     from stages.detect import stage
 
@@ -116,6 +121,7 @@ def score(
     frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),
     checkpoint: Path = typer.Option(CHECKPOINT, "--checkpoint", help=CKPT_HELP),
     out: Path = typer.Option(None, "--out", help="Score JSON (default data/detect/score_<split>.json)."),
+    max_frames: int = typer.Option(0, "--max-frames", help=MAX_FRAMES_HELP),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
     params: Path = PARAMS_OPTION,
 ) -> None:
@@ -126,7 +132,7 @@ def score(
 
     p = _params(params, {"train.num_threads": threads})
     out = out or Path(f"data/detect/score_{split}.json")
-    s = stage.score(p, checkpoint, _frames(frames, split), out, source_name=str(frames / split))
+    s = stage.score(p, checkpoint, _frames(frames, split, max_frames), out, source_name=str(frames / split))
     table = Table(title=f"detect score: {split} ({s['frames']} frames, {s['objects']} objects)")
     for col in ("class", "objects", "box AP50", "box mAP", "mask AP50", "mask mAP", "reach acc", "reach F1"):
         table.add_column(col, justify="left" if col == "class" else "right")

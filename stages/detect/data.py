@@ -124,3 +124,21 @@ def collate(batch: list[tuple[Tensor, Target]]) -> tuple[list[Tensor], list[Targ
 def class_list(types: set[str] | Sequence[str]) -> list[str]:
     """Background first, then the object types in sorted order (stable across runs)."""
     return ["__background__", *sorted(set(types))]
+
+
+class EvenSubset:
+    """Every k-th frame of a source so that at most ``n`` remain: a quick score that still spans all scenes."""
+
+    def __init__(self, source: FrameSource, n: int) -> None:
+        self.source = source
+        total = len(source)
+        self.indices = list(range(total)) if n <= 0 or n >= total else list(np.linspace(0, total - 1, n).astype(int))
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, i: int) -> FrameSample:
+        return self.source[self.indices[i]]
+
+    def object_types(self) -> set[str]:
+        return self.source.object_types()
