@@ -47,12 +47,10 @@ def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float
             d, _ = make_run(root / f"{split}-perturbed-{tracker}-oracle", SyntheticConfig(episodes=episodes),
                             seed=100 + i, split=split, tracker=tracker)
             dirs.append(d)
-        for name, fn in (("errors", lambda: errors_report(params, dirs, work / "out")),
-                         ("results", lambda: results_report(params, dirs, work / "out")),
-                         ("ablation", lambda: ablation_report(params, dirs, work / "out")),
-                         ("tasks", lambda: tasks_report(params, dirs, work / "out"))):
+        for name, fn in (("errors", errors_report), ("results", results_report),
+                         ("ablation", ablation_report), ("tasks", tasks_report)):
             t0 = time.perf_counter()
-            fn()
+            fn(params, dirs, work / "out")
             inproc = time.perf_counter() - t0
             cmd = [sys.executable, "-m", "mtrack_cli.main", "report", name, "--evaluate-dir", str(root),
                    "--out", str(work / "cli")]

@@ -257,3 +257,13 @@ def read_builder_scores(path: str | Path) -> dict[str, float]:
     # One scale for the file: fractions when every F1 is at most 1.
     scale = 100.0 if all(v <= 1.0 for v, _ in found.values()) else 1.0
     return {kind: value * scale for kind, (value, _) in found.items()}
+
+
+def score_root(path: str | Path) -> str | None:
+    """The data the tagger scored (its ``root`` field), to say beside the paper's ALFRED figures."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    root = doc.get("root") if isinstance(doc, dict) else None
+    return str(root) if isinstance(root, str) and root else None

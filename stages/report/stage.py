@@ -14,7 +14,7 @@ import pandas as pd
 from stages.errors import MtrackError
 from stages.report import tables
 from stages.report.fatal import classify_run
-from stages.report.inputs import Run, load_plan_targets, load_run, load_steps, read_builder_scores
+from stages.report.inputs import Run, load_plan_targets, load_run, load_steps, read_builder_scores, score_root
 from stages.report.params import ReportParams
 from stages.report.render import write_all
 from stages.report.tables import Table
@@ -82,4 +82,9 @@ def builder_report(
     if not score_files:
         raise MtrackError("no tagger score files given (expected data/tag/score_<split>.json)")
     scores = {tables.score_split(Path(p)): read_builder_scores(p) for p in score_files}
-    return _finish(tables.builder_table(scores), params, out_dir)
+    table = tables.builder_table(scores)
+    for p in score_files:
+        root = score_root(p)
+        if root:
+            table.notes.append(f"{tables.score_split(Path(p))}: scored on {root} ({p})")
+    return _finish(table, params, out_dir)

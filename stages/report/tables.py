@@ -303,10 +303,11 @@ def builder_table(scores: dict[str, dict[str, float]]) -> Table:
         if split in paper.BUILDER_F1:
             series["paper"] = list(data[f"{split}_paper"])
         panels.append(Panel(split, list(data["target_type"]), series))
-    notes = ["Entity-level F1 (%); the paper's figures exist for valid_seen and valid_unseen only."]
+    notes = ["Entity-level F1 (%). The paper's figures are on ALFRED's valid_seen / valid_unseen: compare like with "
+             "like only when ours were scored on ALFRED too (the root each file was scored on is below)."]
     return Table(
         "builder", "Milestone builder F1 (like the paper's Table 2)", data, ["target_type"],
-        PlotSpec("Milestone builder entity F1: ours vs the paper", "F1 (%)", panels), notes, percent,
+        PlotSpec("Milestone builder entity F1: ours vs the paper", "F1 (%)", panels, decimals=2), notes, percent,
     )
 
 
