@@ -85,7 +85,7 @@ def plural(word: str) -> str:
     if " of " in word:
         head, tail = word.split(" of ", 1)
         return f"{plural(head)} of {tail}"
-    return word + ("es" if word.endswith(("s", "sh", "ch")) else "s")
+    return word + ("es" if word.endswith(("s", "sh", "ch", "x")) else "s")
 
 
 class Annotator:

@@ -297,8 +297,10 @@ class PlannedTask:
     roles: dict[str, Any]
 
 
-def _pose_for_movable(fp: FloorPlan, m: Movable) -> Pose:
+def _pose_for_movable(fp: FloorPlan, m: Movable, others: list[Movable]) -> Pose:
+    """Where to stand to pick ``m`` up: furniture and the other objects must not hide it."""
     blockers = [s.box for s in fp.statics if s is not m.parent and s.object_type not in ("StoveBurner",)]
+    blockers += [o.box for o in others if o is not m and o.box is not m.parent.box]
     p = best_pose(m.box, fp.cells, blockers, m.parent.facing)
     if p is None:
         raise PlanError(f"{m.object_type} on {m.parent.object_type} cannot be seen from any cell")
@@ -314,6 +316,12 @@ def sample_spec(fp: FloorPlan, task_type: str, rng: random.Random, sliced: bool)
     kind = fp.kind
     have = {s.object_type for s in fp.statics if s.pose is not None and not s.role}
     parents = [p for p in V.PARENTS[kind] if p in have]
+
+    def fits(obj: str) -> list[str]:
+        """Parents that take ``obj`` (holders only take their own kind, small containers no big things)."""
+        return [p for p in parents if (p not in V.PARENT_ONLY or obj in V.PARENT_ONLY[p])
+                and obj not in V.NOT_INSIDE.get(p, ())]
+
     if task_type == "look_at_obj_in_light":
         lamps = [t for t in V.LAMPS if t in have]
         if not lamps or kind not in V.LOOKABLE:
@@ -326,16 +334,22 @@ def sample_spec(fp: FloorPlan, task_type: str, rng: random.Random, sliced: bool)
         if sliced:
             pool = tuple(t for t in pool if t in V.SLICEABLE)
         src = "Microwave" if "heat" in task_type else "Fridge"
-        return TaskSpec(task_type, rng.choice(pool), rng.choice([p for p in parents if p != src]),
-                        object_sliced=sliced)
+        obj = rng.choice(pool)
+        ok = [p for p in fits(obj) if p != src]
+        if not ok:
+            raise PlanError(f"nowhere to put a {obj}")
+        return TaskSpec(task_type, obj, rng.choice(ok), object_sliced=sliced)
     if task_type == "pick_clean_then_place_in_recep":
         if kind not in V.CLEANABLE:
             raise PlanError("no sink")
         pool = V.CLEANABLE[kind]
         if sliced:
             pool = tuple(t for t in pool if t in V.SLICEABLE)
-        return TaskSpec(task_type, rng.choice(pool), rng.choice([p for p in parents if p != "SinkBasin"]),
-                        object_sliced=sliced)
+        obj = rng.choice(pool)
+        ok = [p for p in fits(obj) if p != "SinkBasin"]
+        if not ok:
+            raise PlanError(f"nowhere to put a {obj}")
+        return TaskSpec(task_type, obj, rng.choice(ok), object_sliced=sliced)
     if task_type == "pick_and_place_with_movable_recep":
         if kind not in V.MRECEPS:
             raise PlanError("no movable receptacles here")
@@ -353,7 +367,7 @@ def sample_spec(fp: FloorPlan, task_type: str, rng: random.Random, sliced: bool)
     if sliced:
         pool = list(V.SLICEABLE)
     obj = rng.choice(pool)
-    ok = [p for p in parents if (p not in V.PARENT_ONLY or obj in V.PARENT_ONLY[p]) and obj not in V.NOT_INSIDE.get(p, ())]
+    ok = fits(obj)
     if not ok:
         raise PlanError(f"nowhere to put a {obj}")
     return TaskSpec(task_type, obj, rng.choice(ok), object_sliced=sliced)
@@ -400,7 +414,7 @@ def plan_task(fp: FloorPlan, spec: TaskSpec, rng: random.Random, n_extra: int) -
         note(kind="goto", target=s.object_type, static=s)
 
     def goto_movable(m: Movable, arg: str) -> None:
-        plan.goto(_pose_for_movable(fp, m), arg, m.object_type, m.parent.object_type)
+        plan.goto(_pose_for_movable(fp, m, objs), arg, m.object_type, m.parent.object_type)
         note(kind="goto", target=arg, static=m.parent, movable=m)
 
     def open_if(s: Static) -> bool:
