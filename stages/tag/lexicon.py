@@ -2,9 +2,10 @@
 
 The lexicon of a class is the union of: its name split at case changes ("CounterTop" -> "counter
 top") and joined ("countertop"), curated synonyms seen in ALFRED's human instructions
-("refrigerator" for Fridge, "trash can" for GarbageCan), and the lemmas of the first WordNet noun
-synset of the name and of its head word ("icebox" for Fridge). Sliced pieces ("AppleSliced") use
-their parent's phrases plus "slice"/"piece" forms. Matching is on lower-case words, with plurals
+("refrigerator" for Fridge, "trash can" for GarbageCan), and the lemmas of the first WordNet
+noun synset that names an artifact, food or plant, for the class name and for each one-word
+synonym ("icebox" for Fridge). Sliced pieces ("AppleSliced") use their parent's phrases plus
+"slice"/"piece" forms. Matching is on lower-case words, with plurals
 folded and one typo tolerated in long words, so "refridgerators" still finds Fridge.
 """
 
@@ -45,7 +46,7 @@ CLASSES = (
     "DeskLamp", "DiningTable", "DishSponge", "Drawer", "Dresser", "Egg", "Faucet", "FloorLamp", "Fork",
     "Fridge", "GarbageCan", "Glassbottle", "HandTowel", "HandTowelHolder", "Kettle", "KeyChain", "Knife",
     "Ladle", "Laptop", "Lettuce", "LettuceSliced", "Microwave", "Mug", "Newspaper", "Ottoman", "Pan", "Pen",
-    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "Pot", "Potato", "PotatoSliced", "RemoteControl",
+    "Pencil", "PepperShaker", "Pillow", "Plate", "Plunger", "PaperTowelRoll", "Pot", "Potato", "PotatoSliced", "RemoteControl",
     "Safe", "SaltShaker", "Shelf", "SideTable", "Sink", "SinkBasin", "SoapBar", "SoapBottle", "Sofa",
     "Spatula", "Spoon", "SprayBottle", "Statue", "StoveBurner", "TVStand", "TennisRacket", "TissueBox",
     "Toilet", "ToiletPaper", "ToiletPaperHanger", "Tomato", "TomatoSliced", "Towel", "TowelHolder", "Vase",
@@ -60,16 +61,16 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "BasketBall": ("basketball", "basket ball", "ball"),
     "Bathtub": ("tub", "bathtub", "bath tub", "bath"),
     "BathtubBasin": ("tub", "bathtub", "bath tub", "bath", "basin"),
-    "Bed": ("bed",),
+    "Bed": ("bed", "mattress"),
     "Book": ("book",),
     "Bowl": ("bowl",),
-    "Box": ("box", "cardboard box"),
+    "Box": ("box", "cardboard box", "carton"),
     "Bread": ("bread", "loaf", "loaf of bread"),
     "ButterKnife": ("knife", "butter knife"),
     "CD": ("cd", "disc", "disk", "compact disc"),
     "Cabinet": ("cabinet", "cupboard", "drawer", "cabinet door"),
     "Candle": ("candle",),
-    "Cart": ("cart",),
+    "Cart": ("cart", "trolley"),
     "CellPhone": ("phone", "cell phone", "cellphone", "mobile phone", "smartphone", "smart phone", "cell"),
     "Cloth": ("cloth", "rag", "washcloth", "wash cloth", "towel"),
     "CoffeeMachine": ("coffee machine", "coffee maker", "coffeemaker", "coffee pot", "espresso machine"),
@@ -88,7 +89,7 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Faucet": ("faucet", "tap", "water"),
     "FloorLamp": ("lamp", "floor lamp", "light"),
     "Fork": ("fork",),
-    "Fridge": ("fridge", "refrigerator", "refridgerator", "frig", "freezer"),
+    "Fridge": ("fridge", "refrigerator", "refridgerator", "frig", "freezer", "icebox"),
     "GarbageCan": ("garbage can", "trash can", "trashcan", "garbage", "trash", "bin", "trash bin",
                    "garbage bin", "waste basket", "wastebasket", "recycling bin"),
     "Glassbottle": ("glass bottle", "bottle", "vase"),
@@ -98,13 +99,14 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "KeyChain": ("keys", "key", "key chain", "keychain", "key ring"),
     "Knife": ("knife", "butcher knife", "kitchen knife"),
     "Ladle": ("ladle", "spoon", "scoop"),
-    "Laptop": ("laptop", "computer", "lap top", "notebook"),
+    "Laptop": ("laptop", "computer", "lap top", "notebook", "notebook computer"),
     "Lettuce": ("lettuce", "head of lettuce", "salad", "cabbage"),
     "Microwave": ("microwave", "microwave oven", "oven"),
     "Mug": ("mug", "cup", "coffee mug", "coffee cup"),
     "Newspaper": ("newspaper", "paper", "news paper"),
     "Ottoman": ("ottoman", "foot stool", "footstool", "stool", "foot rest"),
     "Pan": ("pan", "frying pan", "skillet", "fry pan", "pot"),
+    "PaperTowelRoll": ("paper towel roll", "paper towels", "roll of paper towels", "paper towel", "towels", "roll"),
     "Pen": ("pen",),
     "Pencil": ("pencil",),
     "PepperShaker": ("pepper shaker", "pepper", "shaker", "pepper grinder"),
@@ -116,19 +118,19 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "RemoteControl": ("remote", "remote control", "controller", "control", "tv remote"),
     "Safe": ("safe",),
     "SaltShaker": ("salt shaker", "salt", "shaker"),
-    "Shelf": ("shelf", "shelving", "bookshelf", "book shelf", "shelves"),
+    "Shelf": ("shelf", "shelving", "bookshelf", "book shelf", "shelves", "wall shelf", "ledge"),
     "SideTable": ("side table", "table", "end table", "night stand", "nightstand", "stand"),
     "Sink": ("sink", "basin"),
     "SinkBasin": ("sink", "basin", "sink basin", "wash basin"),
     "SoapBar": ("soap", "bar of soap", "soap bar"),
     "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser"),
-    "Sofa": ("sofa", "couch"),
-    "Spatula": ("spatula",),
+    "Sofa": ("sofa", "couch", "settee"),
+    "Spatula": ("spatula", "turner"),
     "Spoon": ("spoon",),
     "SprayBottle": ("spray bottle", "bottle", "spray"),
     "Statue": ("statue", "figurine", "sculpture", "statuette"),
     "StoveBurner": ("stove", "burner", "stove top", "stovetop", "range", "oven"),
-    "TVStand": ("tv stand", "television stand", "stand", "tv table"),
+    "TVStand": ("tv stand", "television stand", "stand", "tv table", "media console", "console"),
     "TennisRacket": ("racket", "tennis racket", "racquet", "tennis racquet"),
     "TissueBox": ("tissue box", "tissues", "box of tissues", "tissue", "box"),
     "Toilet": ("toilet", "commode"),
@@ -203,15 +205,20 @@ def _wordnet():
         return None
 
 
+# WordNet senses that can name a household object; others ("range" as scope, "tap" as a sound)
+# would put milestones on words like "reach" or "pat".
+OBJECT_LEXNAMES = ("noun.artifact", "noun.food", "noun.plant")
+
+
 def wordnet_lemmas(phrase: str) -> list[str]:
-    """Lemmas of the first noun synset of ``phrase`` (spaces as WordNet's underscores)."""
+    """Lemmas of the first noun synset of ``phrase`` that names a physical object or food."""
     wn = _wordnet()
     if wn is None:
         return []
-    synsets = wn.synsets(phrase.replace(" ", "_"), pos="n")
-    if not synsets:
-        return []
-    return [lem.name().replace("_", " ").lower() for lem in synsets[0].lemmas()]
+    for syn in wn.synsets(phrase.replace(" ", "_"), pos="n"):
+        if syn.lexname() in OBJECT_LEXNAMES:
+            return [lem.name().replace("_", " ").lower() for lem in syn.lemmas()]
+    return []
 
 
 @dataclass(frozen=True)
@@ -279,9 +286,13 @@ def _phrases_for(cls: str, use_wordnet: bool) -> tuple[tuple[str, ...], ...]:
     split = split_camel(cls)
     raw = [" ".join(split), "".join(split), *SYNONYMS.get(cls, ())]
     if use_wordnet:
+        # Lemmas of the name's first noun synset, then of each one-word synonym's (lowest priority).
         raw += wordnet_lemmas("".join(split))
         if len(split) > 1:
             raw += wordnet_lemmas(" ".join(split))
+        for syn in SYNONYMS.get(cls, ()):
+            if " " not in syn:
+                raw += wordnet_lemmas(syn)
     return _ordered(tuple(fold(w) for w in p.split()) for p in raw if p.strip())
 
 

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 
 import pyarrow as pa
-import pytest
 import pyarrow.parquet as pq
+import pytest
 import torch
 from typer.testing import CliRunner
 
