@@ -206,6 +206,14 @@ def subgoal_sentence(an: Annotator, sg: dict, carrying: str | None) -> str:
             return an.finish(an.pick(f"open the {r}, take out the {o} and close the {r}",
                                      f"take the {o} out of the {r}", f"open the {r} and pick up the {o}, then close it",
                                      f"grab the {o} from inside the {r}"))
+        near = sg.get("near")
+        if near and an.rng.random() < 0.2 + 0.4 * an.verbose:
+            n = an.name(near[0])
+            rel = {"left": an.pick(f"to the left of the {n}", f"left of the {n}"),
+                   "right": an.pick(f"to the right of the {n}", f"right of the {n}"),
+                   "next": an.pick(f"next to the {n}", f"beside the {n}", f"by the {n}")}[near[1]]
+            return an.finish(an.pick(f"pick up the {o} {rel}", f"take the {o} {rel} on the {r}",
+                                     f"grab the {o} that is {rel}"))
         return an.finish(an.pick(f"pick up the {o} from the {r}", f"take the {o} off the {r}",
                                  f"grab the {o} {prep(sg['recep'])} the {r}", f"pick up the {o}",
                                  f"pick the {o} up from the {r}", f"take the {o} that is {prep(sg['recep'])} the {r}"))

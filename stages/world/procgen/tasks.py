@@ -437,7 +437,8 @@ def plan_task(fp: FloorPlan, spec: TaskSpec, rng: random.Random, n_extra: int) -
                      {"action": "PickupObject", "coordinateObjectId": coord(m.object_type, m.box),
                       "coordinateReceptacleObjectId": coord(rec.object_type, rec.box), "forceVisible": True,
                       "objectId": oid})
-        note(kind="pickup", obj=m.object_type, recep=rec.object_type, sliced="Sliced_" in oid)
+        note(kind="pickup", obj=m.object_type, recep=rec.object_type, sliced="Sliced_" in oid,
+             near=_neighbour(m, objs, plan.pose))
 
     def put(m: Movable, oid: str, s: Static | Movable, s_box: Box, s_id: str, s_type: str) -> None:
         opened = isinstance(s, Static) and open_if(s)
@@ -570,6 +571,25 @@ def plan_task(fp: FloorPlan, spec: TaskSpec, rng: random.Random, n_extra: int) -
     plan.end()
     roles["target"] = target
     return PlannedTask(st, plan, objs, start, toggles, roles)
+
+
+def _neighbour(m: Movable, objs: list[Movable], pose: Pose) -> tuple[str, str] | None:
+    """The nearest other object on the same receptacle and where it is as the agent sees it
+    ("left", "right" or "next"), for sentences like "the knife to the left of the salt shaker"."""
+    best = None
+    for o in objs:
+        if o is m or o.parent is not m.parent or o.object_type == m.object_type:
+            continue
+        d = ((o.box.cx - m.box.cx) ** 2 + (o.box.cz - m.box.cz) ** 2) ** 0.5
+        if d < 0.6 and (best is None or d < best[0]):
+            best = (d, o)
+    if best is None:
+        return None
+    o = best[1]
+    rx, rz = {0: (1, 0), 90: (0, -1), 180: (-1, 0), 270: (0, 1)}[pose.rotation]  # the camera's right
+    side = (m.box.cx - o.box.cx) * rx + (m.box.cz - o.box.cz) * rz
+    where = "next" if abs(side) < 0.08 else ("right" if side > 0 else "left")
+    return o.object_type, where
 
 
 def _slice_box(m: Movable, n: int) -> Box:
