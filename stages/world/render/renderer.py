@@ -32,6 +32,7 @@ LIGHT = (0.36, 0.8, -0.48)
 # Texture origin of the room's surfaces: world coordinates shifted positive, so the texel
 # wrap-around is seamless.
 _ROOM_ORIGIN = -64.0
+_ROOM_MARGIN = 1e-3  # metres
 
 
 @dataclass
@@ -178,8 +179,11 @@ class Renderer:
         npx = w * h
         zbuf, idbuf, face = self._buffers()
         xmin, xmax, zmin, zmax = scene.bounds
-        kernels.cast_room(rays.inv, origin, np.array([xmin, 0.0, zmin]), np.array([xmax, scene.ceiling, zmax]),
-                          n, zbuf, idbuf, face)
+        # The room is a millimetre larger than its bounds, so a box face lying on the floor or a
+        # wall (the inside bottom of an open fridge) is in front of it instead of tying with it.
+        e = _ROOM_MARGIN
+        kernels.cast_room(rays.inv, origin, np.array([xmin - e, -e, zmin - e]),
+                          np.array([xmax + e, scene.ceiling + e, zmax + e]), n, zbuf, idbuf, face)
         rows = np.empty((n, 2), dtype=np.int64)
         focal = self.intrinsics.focal
         kernels.box_rows(lo, hi, origin, rays.up, rays.forward, focal, h, self.near, rows)

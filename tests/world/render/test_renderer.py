@@ -105,11 +105,12 @@ def test_room_is_minus_one_with_wall_floor_and_ceiling_depths(r):
     s = scene_of(bounds=(-2.0, 2.0, -2.0, 3.0))
     f = r.render(s, POSE)
     assert (f.instance == -1).all() and f.object_ids == []
-    assert f.depth[H // 2, W // 2] == pytest.approx(3.0, abs=1e-5)  # the wall at z = 3
+    # (The room is drawn 1 mm outside its bounds, so that boxes lying on it win ties.)
+    assert f.depth[H // 2, W // 2] == pytest.approx(3.0, abs=2e-3)  # the wall at z = 3
     down = r.render(s, AgentPose(0.0, 0.0, 0, 90, y=0.75))
-    assert down.depth[H // 2, W // 2] == pytest.approx(1.5, abs=1e-5)  # the floor, 1.5 m below
+    assert down.depth[H // 2, W // 2] == pytest.approx(1.5, abs=2e-3)  # the floor, 1.5 m below
     up = r.render(s, AgentPose(0.0, 0.0, 0, -90, y=0.75))
-    assert up.depth[H // 2, W // 2] == pytest.approx(1.5, abs=1e-5)  # the ceiling at 3.0
+    assert up.depth[H // 2, W // 2] == pytest.approx(1.5, abs=2e-3)  # the ceiling at 3.0
     # Floor, wall and ceiling have their own colours.
     assert not np.array_equal(f.rgb[H // 2, W // 2], down.rgb[H // 2, W // 2])
     assert not np.array_equal(up.rgb[H // 2, W // 2], down.rgb[H // 2, W // 2])
@@ -162,6 +163,17 @@ def test_frame_stats_match_the_instance_image(r):
         ("Apple|a", "Apple", f.pixels[0]), ("Bread|b", "Bread", f.pixels[1])]
     d = r.distances(s, POSE)
     assert set(d) == {"Apple|a", "Bread|b", "Hidden|h"} and d["Hidden|h"] == pytest.approx(2.85)
+
+
+def test_open_receptacle_on_the_floor_shows_its_own_inside_bottom(r):
+    fridge = box("Fridge|f", (0.0, 0.9, 2.5), (0.8, 1.8, 0.8), openable=True, is_open=True)
+    f = r.render(scene_of(fridge), AgentPose(0.0, 0.0, 0, 45, y=0.75))
+    # Every ray through the open fridge shows the fridge: also those leaving through its bottom,
+    # which lies on the floor (they must not show the floor instead).
+    ids, _, _ = reference(scene_of(fridge), *thor_basis(0, 45), EYE)
+    through = ids == 0
+    assert through.sum() > 200
+    assert (f.instance[through] == f.index("Fridge|f")).mean() > 0.99
 
 
 def test_held_and_removed_objects_are_not_drawn(r):
