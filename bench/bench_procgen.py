@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import collections
+import os
+import resource
 import statistics
 import tempfile
 import time
@@ -20,6 +22,12 @@ from pathlib import Path
 from stages.alfred.reader import iter_split, locate
 from stages.alfred.records import TASK_TYPES
 from stages.world.procgen import GenerateParams, generate
+
+
+def _cpu() -> float:
+    """User + system CPU seconds of this process and its finished children (the workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def stats(root: Path, splits: tuple[str, ...], limit: int | None = None) -> dict:
@@ -57,16 +65,19 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--validate", default="world", choices=("world", "geometry"))
     ap.add_argument("--alfred", default=str(Path(__file__).resolve().parents[1].parent / "shared" / "alfred"))
+    ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--alfred-limit", type=int, default=2000, help="real train trajectories read (speed)")
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     n_valid = max(1, args.n // 10)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        info = generate(GenerateParams(n_train=args.n - 2 * n_valid, n_valid=n_valid, validate=args.validate), tmp)
-        dt = time.perf_counter() - t0
-        print(f"generated {args.n} tasks in {dt:.1f} s (validate={args.validate}; bar: <= 60 s) "
-              f"-> {args.n / dt:.1f} tasks/s")
+        t0, c0 = time.perf_counter(), _cpu()
+        info = generate(GenerateParams(n_train=args.n - 2 * n_valid, n_valid=n_valid, validate=args.validate,
+                                       workers=args.workers), tmp)
+        dt, cpu = time.perf_counter() - t0, _cpu() - c0
+        print(f"generated {args.n} tasks in {dt:.1f} s wall (validate={args.validate}, {args.workers} workers; "
+              f"bar: <= 60 s) -> {args.n / dt:.1f} tasks/s; CPU {cpu:.1f} s (this process + workers), "
+              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         if info.replayed:
             for s in info.replayed:
                 print(f"  replay {s}: {info.replay_success[s]}/{info.replayed[s]} succeed "
