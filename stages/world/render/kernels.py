@@ -250,7 +250,7 @@ def _flush(counts, bbox, b, c0, c1, r):
 
 @njit(**_JIT)
 def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots, textures, texels,
-          mip_offsets, tparams, far, rgb, depth, inst, counts, bbox):
+          mip_offsets, tparams, rgb, counts, bbox):
     """Fetch each pixel's texel from its hit, and gather per-id pixel stats.
 
     Ids index lo and slots (boxes first, then the room's four parts); slots[id] is a texture
@@ -258,9 +258,8 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
     write, with mip level L (side texels >> L) from mip_offsets[L]. The level follows the
     footprint of a pixel on the surface (distance and incidence), so far and grazing surfaces
     fetch averages instead of aliasing.
-    Writes rgb (N,3) uint8, depth (N,) float32 (z-depth; far where nothing was hit) and inst
-    (N,) int32 (the id; remap() turns room ids into -1); adds to counts and widens bbox (x0, y0,
-    x1, y1, with x1, y1 exclusive).
+    Writes rgb (N,3) uint8; adds to counts and widens bbox (x0, y0, x1, y1, with x1, y1
+    exclusive). Depth and instances are left to vectorised passes (remap, np.minimum).
     """
     tmask = texels - 1
     face_size = textures.shape[2] * 3
@@ -316,8 +315,6 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
                 relevel = c
             t = zbuf[k]
             f = face[k]
-            depth[k] = t if t < far else far
-            inst[k] = b
             # Face coordinates: metres from the box's low corner, in the face's plane.
             axis = (f - 6 if f >= 6 else f) >> 1
             u = c - cmid
@@ -349,7 +346,7 @@ def shade(width, focal, origin, right, up, forward, zbuf, idbuf, face, lo, slots
 
 
 @njit(**_JIT)
-def remap(inst, lut):
-    """Replace ids by compact visible indices, inst[k] = lut[inst[k]] (-1 for the room)."""
+def remap(idbuf, lut, inst):
+    """Instances from ids: inst[k] = lut[idbuf[k]] (compact visible indices, -1 for the room)."""
     for k in range(inst.shape[0]):
-        inst[k] = lut[inst[k]]
+        inst[k] = lut[idbuf[k]]

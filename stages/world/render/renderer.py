@@ -47,7 +47,7 @@ class Frame:
 
     rgb: np.ndarray  # (H, W, 3) uint8
     instance: np.ndarray  # (H, W) int32
-    depth: np.ndarray  # (H, W) float32, z-depth in metres; Renderer.far where nothing was hit
+    depth: np.ndarray  # (H, W) float32, z-depth in metres, at most Renderer.far (also where nothing was hit)
     object_ids: list[str]
     pixels: np.ndarray  # (n,) int32
     boxes: np.ndarray  # (n, 4) int32
@@ -88,7 +88,7 @@ class Renderer:
         height: int = 300,
         fov: float = 60.0,
         camera_height: float = 0.75,
-        far: float = 10.0,
+        far: float = 20.0,
         basins: frozenset[str] | set[str] = BASINS,
     ) -> None:
         if width <= 0 or height <= 0:
@@ -194,19 +194,18 @@ class Renderer:
                            np.array(back, dtype=np.uint8), rows, order, self.near, zbuf, idbuf, face)
 
         rgb = np.empty((npx, 3), dtype=np.uint8)
-        depth = np.empty(npx, dtype=np.float32)
-        inst = np.empty(npx, dtype=np.int32)
         counts = np.zeros(ids, dtype=np.int64)
         bbox = np.empty((ids, 4), dtype=np.int64)
         bbox[:, :2] = np.iinfo(np.int64).max
         bbox[:, 2:] = -1
         kernels.shade(w, focal, origin, rays.right, rays.up, rays.forward, zbuf, idbuf, face, lo_ids, slots,
-                      store.textures, TEXELS, self._mip_offsets, store.params, self.far, rgb, depth, inst,
-                      counts, bbox)
+                      store.textures, TEXELS, self._mip_offsets, store.params, rgb, counts, bbox)
+        depth = np.minimum(zbuf, np.float32(self.far))  # nothing hit (inf) reads as far
         seen = np.flatnonzero(counts[:n])
         lut = np.full(ids, -1, dtype=np.int32)
         lut[seen] = np.arange(len(seen), dtype=np.int32)
-        kernels.remap(inst, lut)
+        inst = np.empty(npx, dtype=np.int32)
+        kernels.remap(idbuf, lut, inst)
 
         return Frame(
             rgb=rgb.reshape(h, w, 3),
