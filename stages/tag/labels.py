@@ -8,7 +8,8 @@ The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
 2. ``GotoLocation`` gives one navigation target: its destination, ``discrete_action.args[0]``.
    When the destination is a small object the sentence often names the furniture it stands on, so
    if the destination is not named the alignment tries, in order, the receptacle and then the object
-   of the next subgoal's planner action (where the agent really goes), and tags the first found.
+   of the next subgoal's planner action (where the agent really goes), then the receptacles that
+   object (or the destination object) stands in elsewhere in the plan, and tags the first found.
 3. Every other subgoal gives interaction targets: the objects the agent *newly* interacts with in
    that subgoal's low actions (api ``objectId``; for ``PutObject`` the ``receptacleObjectId``), in
    order, without the object it already holds when the subgoal starts. Hence picking a potato from
@@ -118,16 +119,27 @@ def _after(action: str, object_id: str | None, held: str | None) -> str | None:
 
 
 def nav_fallbacks(traj: Trajectory, subgoal: Subgoal) -> list[str]:
-    """Rule 2's fallbacks: the classes of the next subgoal's receptacle and object, in that order."""
-    nxt = [s for s in traj.real_subgoals if s.high_idx == subgoal.high_idx + 1]
-    if not nxt:
-        return []
-    pa = nxt[0].planner_action
-    out = []
-    for key in ("coordinateReceptacleObjectId", "coordinateObjectId"):
-        v = pa.get(key)
+    """Rule 2's fallbacks: the next subgoal's receptacle and object, then the receptacle that object
+    (or the destination object) stands in elsewhere in the plan, nearest subgoal first."""
+    subgoals = traj.real_subgoals
+    nxt = [s for s in subgoals if s.high_idx == subgoal.high_idx + 1]
+    out: list[str] = []
+    objects = {a.lower() for a in subgoal.args if a}
+    if nxt:
+        pa = nxt[0].planner_action
+        for key in ("coordinateReceptacleObjectId", "coordinateObjectId"):
+            v = pa.get(key)
+            if isinstance(v, list) and v and isinstance(v[0], str):
+                out.append(v[0])
+        v = pa.get("coordinateObjectId")
         if isinstance(v, list) and v and isinstance(v[0], str):
-            out.append(v[0])
+            objects.add(v[0].lower())
+    for sg in sorted(subgoals, key=lambda s: (abs(s.high_idx - subgoal.high_idx), s.high_idx)):
+        obj = sg.planner_action.get("coordinateObjectId")
+        rec = sg.planner_action.get("coordinateReceptacleObjectId")
+        if (isinstance(obj, list) and obj and isinstance(obj[0], str) and obj[0].lower() in objects
+                and isinstance(rec, list) and rec and isinstance(rec[0], str)):
+            out.append(rec[0])
     return list(dict.fromkeys(out))
 
 

@@ -187,7 +187,8 @@ def evaluate_builder(mb: MilestoneBuilder, examples: Sequence[Example]) -> Entit
     return sc
 
 
-def _set_threads(params: TagParams) -> None:
+def set_threads(params: TagParams) -> None:
+    """torch intra-op threads from params (1 is fastest on a crowded machine, 2 on a quiet one)."""
     if params.threads > 0:
         torch.set_num_threads(params.threads)
 
@@ -196,7 +197,7 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     """Train (or resume) the milestone builder; returns the training summary (also in train.json)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    _set_threads(params)
+    set_threads(params)
     torch.manual_seed(params.seed)
     device = torch.device(params.device)
     t0 = time.time()

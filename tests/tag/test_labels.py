@@ -116,3 +116,13 @@ def test_nav_falls_back_to_next_receptacle_and_skips_mismatched_annotations():
     stats = LabelStats()
     assert list(trajectory_examples(bad, build_lexicon(use_wordnet=False), stats)) == []
     assert stats.skipped_annotations == 1
+
+
+def test_nav_falls_back_to_where_the_object_stands_elsewhere_in_the_plan():
+    plan = [("PutObject", ["potato", "countertop"]), ("GotoLocation", ["potato"]), ("SliceObject", ["potato"])]
+    lows = [_low(0, "PutObject", POTATO, COUNTER), _low(1, "MoveAhead"), _low(2, "SliceObject", POTATO)]
+    rec = {0: {"coordinateObjectId": ["Potato", [0] * 6], "coordinateReceptacleObjectId": ["CounterTop", [0] * 6]},
+           2: {"coordinateObjectId": ["Potato", [0] * 6]}}
+    t = _traj(plan, lows, ["Put it down.", "Go back to the counter.", "Slice the potato."], rec)
+    ex = list(trajectory_examples(t, build_lexicon(use_wordnet=False)))
+    assert [(e.type, e.cls, e.start) for e in ex[1].entities] == [("nav", "CounterTop", 4)]
