@@ -61,7 +61,7 @@ def thor_basis(rotation: int, horizon: int):
     return right, up, fwd
 
 
-@pytest.mark.parametrize(("rotation", "horizon"), [(0, 0), (0, 30), (90, -30), (180, 60), (270, 15)])
+@pytest.mark.parametrize(("rotation", "horizon"), [(0, 0), (0, 30), (90, -30), (180, 60), (270, 15), (45, 30)])
 def test_instances_and_depth_match_brute_force(r, rotation, horizon):
     s = scene_of(
         box("Apple|a", (0.1, 1.4, 1.5), (0.2, 0.2, 0.2)),
