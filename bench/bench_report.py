@@ -6,7 +6,9 @@
 2. Classifier: on perturbed-agent runs the injected failure that was fatal is known. For a failed
    episode the fatal subtask K is the last step's ``subtask``; the truth is the first injected failure
    recorded in K's segment (``kind@t:k`` with t in the segment and k <= K: the agent's own count can
-   lag the real one), mapped to a category by params ``report.injected_aliases``; failed episodes
+   lag the real one), mapped to a category by params ``report.injected_aliases``; a collision the agent
+   backed out of after fewer than ``collision_run`` bumps (and did not end the episode in) is skipped,
+   as the paper's collision is being stuck; failed episodes
    with no such injection have no known truth ("(none)"): they are listed but left out of precision
    and recall (a second precision counts them as false positives). A ``moved_on_early`` at the last subtask is the agent
    stopping early (there is no next subtask to walk to): it is expected as "other" and shown apart.
@@ -26,6 +28,8 @@ import tempfile
 import time
 from collections import Counter
 from pathlib import Path
+
+import numpy as np
 
 CATEGORIES = ("collision", "other_object", "wander", "next_subtask")
 
@@ -63,7 +67,7 @@ def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float
     return out
 
 
-def truth(episode, steps_of_episode, aliases) -> str:
+def truth(episode, steps_of_episode, aliases, collision_run: int = 3) -> str:
     """The category of the fatal injected failure (see the module docstring)."""
     from stages.report.inputs import injected_category, parse_injected
 
@@ -80,8 +84,22 @@ def truth(episode, steps_of_episode, aliases) -> str:
         # comes into reach), so an injection counts for K when it happened in K's segment at a
         # subtask <= K; the first such one is what the agent did first after failing.
         fatal = [e for e in injected if e[2] <= k and e[1] >= t_k]
-    else:
-        k, fatal = -1, injected
+        # A collision the agent backed out of after a bump or two is no error (the paper's "stuck,
+        # can not get out"): it counts when it made collision_run failed MoveAhead in a row, or
+        # the episode ended in it.
+        bumps = ((st["action"] == "MoveAhead") & ~st["success"]).to_numpy()
+        ts = st["t"].to_numpy()
+
+        def stuck(t: int) -> bool:
+            i = int(np.searchsorted(ts, t))
+            run, j = 0, i
+            while j < len(bumps) and j < i + 3 and not bumps[j]:  # the routine may turn first
+                j += 1
+            while j < len(bumps) and bumps[j]:
+                run, j = run + 1, j + 1
+            return run >= collision_run or (run > 0 and j == len(bumps))
+
+        fatal = [e for e in fatal if e[0] != "collision" or stuck(e[1])]
     if not fatal:
         return "(none)"
     kind = fatal[0][0]
@@ -110,7 +128,9 @@ def classifier_scores(run_dirs: list[Path], plans) -> tuple[Counter, list[str]]:
             if ep["success"] or ep["crashed"]:
                 continue
             n += 1
-            conf[(truth(ep, groups.get((ep["task"], ep["repeat_idx"])), params.injected_aliases), p["next"])] += 1
+            truth_cat = truth(ep, groups.get((ep["task"], ep["repeat_idx"])), params.injected_aliases,
+                              params.errors.collision_run)
+            conf[(truth_cat, p["next"])] += 1
         lines.append(f"  {run.name}: {len(run.episodes)} episodes, {n} failed and classified")
     return conf, lines
 

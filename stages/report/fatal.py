@@ -19,7 +19,8 @@ What it did next
     Four patterns are searched from the failure point to the end of the episode; the one that
     starts first wins (ties go collision, other object, next subtask, wander):
 
-    - *collision* (stuck against obstacles): ``collision_run`` consecutive failed MoveAhead, or a
+    - *collision* (stuck against obstacles): ``collision_run`` consecutive failed MoveAhead, two
+      or more that end the episode (ALFRED's limit of failed actions stopped it mid-bump), or a
       loop (below) that contains a failed MoveAhead and no successful one. Onset: its first step.
     - *interaction with another object*: an interaction action that touched an object
       (``object_id`` set) that is not a target of subtask k. With the expert plan (prepare's
@@ -178,10 +179,14 @@ def find_loop(ep: EpisodeSteps, w0: int, p: ErrorParams) -> tuple[int, int, bool
 
 
 def find_collision_run(ep: EpisodeSteps, w0: int, p: ErrorParams) -> int | None:
-    """Index of the first of collision_run consecutive failed MoveAhead at or after w0."""
+    """Index of the first of collision_run consecutive failed MoveAhead at or after w0, or of a
+    run of at least two that the episode ends on (ALFRED's failure limit stopped it mid-bump)."""
     bumps = (ep.action[w0:] == "MoveAhead") & ~ep.success[w0:]
     starts = _run_starts(bumps, p.collision_run)
-    return w0 + int(starts[0]) if len(starts) else None
+    if len(starts):
+        return w0 + int(starts[0])
+    tail = len(bumps) - (np.flatnonzero(~bumps)[-1] + 1 if (~bumps).any() else 0)
+    return w0 + len(bumps) - tail if tail >= 2 else None
 
 
 def _family(object_type: str) -> str:
@@ -247,8 +252,9 @@ def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, in
 
     An approach over steps i..j: the next target's distance falls by approach_m, by approach_margin
     more than the current target's, and the current target never gets closer than it was at i (so
-    walking past the current target toward the next one is not moving on). Its onset is the first
-    step after i that actually brings the next target closer.
+    walking past the current target toward the next one is not moving on). Of the approaches that
+    complete first, the one starting latest is taken; its onset is its first step that actually
+    brings the next target closer.
     """
     nd = ep.next_distance[w0:]
     cd = np.nan_to_num(ep.target_distance[w0:], nan=0.0)
@@ -258,23 +264,25 @@ def find_approach(ep: EpisodeSteps, w0: int, p: ErrorParams, loop: tuple[int, in
     in_loop = np.zeros(m, dtype=bool)
     if loop is not None:
         in_loop[max(loop[0] - w0, 0) : max(loop[1] - w0, 0)] = True
-    first = m
     low = cd.copy()  # low[i] = min(cd[i..i+lag]) as lag grows
+    oks = []
     with np.errstate(invalid="ignore"):
         for lag in range(1, min(p.approach_window, m - 1) + 1):
             low = np.minimum(low[:-1], cd[lag:])
             dn = nd[:-lag] - nd[lag:]
             dc = cd[:-lag] - cd[lag:]
             ok = (dn >= p.approach_m) & (dn - dc >= p.approach_margin) & ~in_loop[lag:]
-            ok &= low >= cd[:-lag] - _CLOSER_TOL
-            hits = np.flatnonzero(ok[:first])
-            if len(hits):
-                first = int(hits[0])
-    if first >= m:
+            oks.append(ok & (low >= cd[:-lag] - _CLOSER_TOL))
+    # The first step j at which some approach i..j is complete, and of those the latest start i:
+    # the last leg of the approach, not an earlier drift that happens to qualify.
+    ends = [int(np.flatnonzero(ok)[0]) + lag for lag, ok in enumerate(oks, start=1) if ok.any()]
+    if not ends:
         return None
+    j = min(ends)
+    start = next(j - lag for lag, ok in enumerate(oks, start=1) if 0 <= j - lag < len(ok) and ok[j - lag])
     with np.errstate(invalid="ignore"):
-        closer = np.flatnonzero(nd[first + 1 :] < nd[first : -1] - 1e-6)
-    return w0 + first + 1 + int(closer[0]) if len(closer) else w0 + first
+        closer = np.flatnonzero(nd[start + 1 : j + 1] < nd[start:j] - 1e-6)
+    return w0 + start + 1 + int(closer[0]) if len(closer) else w0 + start
 
 
 def classify(

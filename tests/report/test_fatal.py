@@ -30,9 +30,15 @@ def test_navigation_failure_then_collision():
     assert fe.t_next == 2  # the first failed MoveAhead
 
 
-def test_two_failed_moves_are_not_yet_a_collision():
+def test_two_failed_moves_are_not_yet_a_collision_unless_they_end_the_episode():
     w = Walk(rotation=0).act("MoveAhead", n=2).act("MoveAhead", ok=False, n=2).act("Stop")
     assert fatal(w).next == "other"
+    w = Walk(rotation=0).act("MoveAhead", n=2).act("MoveAhead", ok=False, n=2).act("RotateLeft", n=1)
+    assert fatal(w).next == "other"
+    # The failure limit ended the episode while it pressed into the wall.
+    w = Walk(rotation=0).act("MoveAhead", n=2).act("MoveAhead", ok=False, n=2)
+    fe = fatal(w)
+    assert (fe.next, fe.t_next) == ("collision", 2)
 
 
 def test_interaction_failure_when_the_agent_got_within_reach():
