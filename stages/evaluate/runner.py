@@ -99,16 +99,10 @@ class Worker:
     def __init__(self, spec: RunSpec):
         self.spec = spec
         self.root = locate(spec.alfred)
-        needs_grounder = spec.tracker in ("passive", "proactive") or spec.agent == "perturbed"
-        self.grounder = None
-        if needs_grounder:
-            from stages.track.grounding import Grounder, split_label
-
-            self.grounder = Grounder(spec.track.wup_threshold)
-            g = self.grounder
-            self._similarity = lambda a, b: g.similarity(" ".join(split_label(a)), b)
-        else:
-            self._similarity = None
+        self._grounder = None
+        # The checker grounds builder targets; the perturbed agent asks which wrong object is
+        # most alike (WordNet too). Either loads WordNet on first use only.
+        self.grounder = self._get_grounder() if spec.tracker in ("passive", "proactive") else None
         self.milestones = None
         if spec.tracker in ("passive", "proactive"):
             if spec.milestones is None:
@@ -116,6 +110,18 @@ class Worker:
             self.milestones = BuilderMilestones(spec.milestones, spec.split)
         self.detector = make_perception(spec)
         self.agent = make_agent(spec.agent, spec.agents, self._similarity)
+
+    def _get_grounder(self):
+        if self._grounder is None:
+            from stages.track.grounding import Grounder
+
+            self._grounder = Grounder(self.spec.track.wup_threshold)
+        return self._grounder
+
+    def _similarity(self, a: str, b: str) -> float:
+        from stages.track.grounding import split_label
+
+        return self._get_grounder().similarity(" ".join(split_label(a)), b)
 
     def perceive(self, sim) -> list:
         frame = sim.render()
@@ -237,6 +243,10 @@ def make_perception(spec: RunSpec):
                                                  score_thresh=spec.evaluate.detector_score)
     except ValueError as exc:
         raise MtrackError(f"{path}: checkpoint does not match the detector ({exc})") from exc
+    except MtrackError as exc:
+        # torch's load errors run over several lines: the CLI's error is one line.
+        text = " ".join(str(exc).split())
+        raise MtrackError(text if len(text) <= 300 else text[:297] + "...") from exc
     _check_detector_classes(path, pred.classes, spec)
     return pred
 

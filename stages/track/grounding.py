@@ -81,18 +81,36 @@ class Grounding:
     score: float
 
 
+@functools.lru_cache(maxsize=1)
+def english_wordnet():
+    """WordNet 3.0 from NLTK_DATA, English only: nltk's stock reader also maps every sense key for
+    the multilingual OMW (reading index.sense twice), which costs seconds per process and is unused."""
+    import warnings
+
+    import nltk.data
+    from nltk.corpus.reader.wordnet import WordNetCorpusReader
+
+    class _EnglishWordNet(WordNetCorpusReader):
+        def map_wn(self, version="wordnet"):
+            return None
+
+    try:
+        root = nltk.data.find("corpora/wordnet")
+    except LookupError as exc:  # nltk's message lists the directories it searched
+        raise RuntimeError(f"WordNet 3.0 is not installed for nltk (set NLTK_DATA): {exc}") from exc
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "multilingual functions are not available": as intended
+        return _EnglishWordNet(root, None)
+
+
 class Grounder:
     """WUP grounding of target phrases to class labels, cached per (phrase, label)."""
 
     def __init__(self, threshold: float = 0.85):
-        from nltk.corpus import wordnet as wn  # noqa: PLC0415 - needs NLTK_DATA, loaded on first use
-
         self.threshold = threshold
+        wn = english_wordnet()
         self._wn = wn
-        try:
-            self._physical = wn.synset("physical_entity.n.01")
-        except LookupError as exc:  # nltk's error names the search path
-            raise RuntimeError(f"WordNet 3.0 is not installed for nltk (set NLTK_DATA): {exc}") from exc
+        self._physical = wn.synset("physical_entity.n.01")
         self._sim = functools.lru_cache(maxsize=None)(self._similarity_uncached)
         self._synsets = functools.lru_cache(maxsize=None)(self._synsets_uncached)
         self._form_similarity = functools.lru_cache(maxsize=None)(self._form_similarity_uncached)
