@@ -24,29 +24,42 @@ _JIT = dict(cache=True, nogil=True, boundscheck=False)
 
 
 @njit(**_JIT)
-def box_rows(lo, hi, origin, up, forward, focal, height, near, rows):
+def box_rows(lo, hi, origin, right, up, forward, focal, width, height, near, rows):
     """Fill rows (B,2) = (row0, row1), half-open, with the image rows each box can touch.
 
-    Uses the 8 corners' vertical projection; a box with corners behind the near plane gets all
+    A box wholly outside one side of the view frustum gets no rows. Otherwise the rows come
+    from its corners' vertical projection; a box with corners behind the near plane gets all
     rows (its per-row spans in cast_boxes are still exact).
     """
     cy = height * 0.5
+    tx = (width * 0.5 + 1.0) / focal  # tangent of the half field of view, a pixel of slack
+    ty = (height * 0.5 + 1.0) / focal
     for b in range(lo.shape[0]):
         vmin = 1e30
         vmax = -1e30
         behind = 0
+        out_l = 0
+        out_r = 0
+        out_t = 0
+        out_b = 0
         for k in range(8):
             px = (hi[b, 0] if k & 1 else lo[b, 0]) - origin[0]
             py = (hi[b, 1] if k & 2 else lo[b, 1]) - origin[1]
             pz = (hi[b, 2] if k & 4 else lo[b, 2]) - origin[2]
             zc = px * forward[0] + py * forward[1] + pz * forward[2]
+            xc = px * right[0] + py * right[1] + pz * right[2]
+            yc = px * up[0] + py * up[1] + pz * up[2]
+            out_r += xc > zc * tx
+            out_l += -xc > zc * tx
+            out_t += yc > zc * ty
+            out_b += -yc > zc * ty
             if zc <= near:
                 behind += 1
                 continue
-            v = cy - focal * (px * up[0] + py * up[1] + pz * up[2]) / zc
+            v = cy - focal * yc / zc
             vmin = min(vmin, v)
             vmax = max(vmax, v)
-        if behind == 8:
+        if behind == 8 or out_r == 8 or out_l == 8 or out_t == 8 or out_b == 8:
             rows[b, 0] = 0
             rows[b, 1] = 0
         elif behind > 0:

@@ -186,7 +186,7 @@ class Renderer:
                           np.array([xmax + e, scene.ceiling + e, zmax + e]), n, zbuf, idbuf, face)
         rows = np.empty((n, 2), dtype=np.int64)
         focal = self.intrinsics.focal
-        kernels.box_rows(lo, hi, origin, rays.up, rays.forward, focal, h, self.near, rows)
+        kernels.box_rows(lo, hi, origin, rays.right, rays.up, rays.forward, focal, w, h, self.near, rows)
         # Nearest first, so nearer boxes let the farther ones skip pixels; the stable sort keeps
         # ties in scene order (the result does not depend on it, only the speed does).
         order = np.argsort(dist, kind="stable")
