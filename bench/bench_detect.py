@@ -13,6 +13,7 @@ wall time is pessimistic, and threads / CPU-s per frame estimates the rate on de
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
@@ -27,6 +28,9 @@ def main() -> None:
     ap.add_argument("--score-thresh", type=float, default=0.3)
     ap.add_argument("--train-steps", type=int, default=5, help="training steps to time (0 = skip)")
     args = ap.parse_args()
+    # Idle OpenMP threads sleep instead of spinning: on a shared machine spinning threads burn the
+    # CPU share the working ones need (measured: 10x the CPU time per frame with 2 spinning threads).
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
     import numpy as np
     import torch

@@ -2,6 +2,17 @@
 
 ``Detection``, ``Predictor``, ``OracleDetector`` and ``FrameTruth`` import without torch;
 ``MaskRCNNPredictor`` (and the rest of the learned model) loads torch on first use.
+
+    p = MaskRCNNPredictor.from_checkpoint("data/detect/model/checkpoint.pt", score_thresh=0.3)
+    dets = p.predict([rgb])[0]            # list[Detection] for one (H,W,3) uint8 frame
+    oracle = OracleDetector()
+    dets = oracle.predict([rgb], [sim])[0]  # sim: the Simulator showing rgb, or a FrameTruth
+
+CPU training recipe (params.yaml ``detect``): frames from ``mtrack world render --split train``,
+then ``mtrack detect train``: the small ResNet-FPN (widths 24/48/96/160, FPN 64), AdamW 2e-3,
+batch 4, 3000 steps or 60 minutes, whichever comes first (the cosine schedule anneals by
+either); ``mtrack detect score --split valid_unseen`` scores it. The tiny recipe of the tests
+(tests/detect/conftest.py: 96x96 synthetic frames, widths 8/16/16/32) trains in seconds.
 """
 
 from __future__ import annotations
