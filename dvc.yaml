@@ -98,6 +98,34 @@ stages:
       - data/detect/score_valid_seen.json:
           cache: false
 
+  evaluate:
+    # M-Track on the generated world's valid_unseen, oracle perception: the expert (its SR is the
+    # replay success rate) and the perturbed agent under each tracker mode (the ablation table).
+    foreach:
+      - {agent: expert, tracker: none}
+      - {agent: perturbed, tracker: none}
+      - {agent: perturbed, tracker: passive}
+      - {agent: perturbed, tracker: proactive}
+      - {agent: perturbed, tracker: gt}
+    do:
+      cmd: mtrack evaluate --split valid_unseen --agent ${item.agent} --tracker ${item.tracker}
+        --perception oracle --alfred data/generated --milestones data/tag/milestones.parquet --fresh
+      deps:
+        - data/generated
+        - data/tag/milestones.parquet
+        - stages/track
+        - stages/agents
+        - stages/evaluate
+        - stages/world
+        - mtrack_cli/evaluate.py
+      params:
+        - track
+        - agents
+        - evaluate
+        - world
+      outs:
+        - data/evaluate/valid_unseen-${item.agent}-${item.tracker}-oracle
+
   report:
     # The paper's tables from every run under data/evaluate (`make demo` then prints results and
     # errors); the generated world's plan tells the current subtask's objects from others.

@@ -1,0 +1,165 @@
+"""Evaluation bars: expert SR vs the split's replay success, tracker ordering, and run time.
+
+    python bench/bench_evaluate.py replay --run data/evaluate/valid_unseen-expert-none-oracle
+        expert SR of that run vs the replay success rate of the same episodes (world replay)
+    python bench/bench_evaluate.py compare data/evaluate/valid_unseen-perturbed-{none,passive,proactive,gt}-oracle
+        SR with intervals per run, the ordering bar, injected "moved on early" failures that happened
+    python bench/bench_evaluate.py time --tracker proactive --perception oracle [--limit K]
+        wall-clock time of a full run (821 valid_unseen episodes: bar 10 min oracle, 60 min detector)
+    python bench/bench_evaluate.py aligned-milestones --split valid_unseen --out /tmp/aligned.parquet
+        builder-format milestones from the plan-aligned spans (a perfect builder), for when the
+        tagger's milestones are not there yet
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+os.environ.setdefault("NLTK_DATA", str(REPO / ".nltk_data"))
+os.environ.setdefault("MTRACK_PROGRESS", "0")
+ALFRED = REPO.parent / "shared" / "alfred"
+
+
+def cmd_replay(args) -> None:
+    import pandas as pd
+
+    from stages.alfred.reader import load_trajectory, locate
+    from stages.artifacts import read_table
+    from stages.evaluate.schemas import EPISODES
+    from stages.world import replay_trajectory
+
+    eps = read_table(Path(args.run) / "episodes.parquet", EPISODES)
+    root = locate(args.alfred)
+    split = eps["split"].iloc[0]
+    t0 = time.time()
+    rep = {}
+    for task in dict.fromkeys(eps["task"]):
+        traj = load_trajectory(root.traj_path(split, task), split, task)
+        rep[task] = replay_trajectory(traj, root.root).success
+    eps["replay"] = eps["task"].map(rep)
+    n = len(eps)
+    sr, rr = eps["success"].mean(), eps["replay"].mean()
+    mism = eps[eps["success"] != eps["replay"]]
+    print(f"{args.run}: {n} episodes ({len(rep)} trajectories), replayed in {time.time() - t0:.0f} s")
+    print(f"expert SR {100 * sr:.2f}%   replay success rate {100 * rr:.2f}%   "
+          f"(bar: equal) -> {'EQUAL' if sr == rr else 'DIFFERENT'}; {len(mism)} episodes disagree")
+    if len(mism):
+        print(pd.DataFrame({"task": mism["task"], "expert": mism["success"], "replay": mism["replay"],
+                            "failed_actions": mism["failed_actions"]}).head(10).to_string(index=False))
+
+
+def cmd_compare(args) -> None:
+    from stages.artifacts import read_json, read_table
+    from stages.evaluate.schemas import EPISODES, METRICS
+
+    rows = []
+    for run in args.runs:
+        m = read_json(Path(run) / "metrics.json", METRICS)
+        eps = read_table(Path(run) / "episodes.parquet", EPISODES)
+        inj = eps["injected"].explode().dropna().str.split("@").str[0].value_counts().to_dict()
+        moved = int(eps["injected"].apply(lambda v: any(str(x).startswith("moved_on_early") for x in v)).sum())
+        rows.append((eps["tracker"].iloc[0], m, inj, moved, len(eps)))
+    print(f"{'tracker':10s} {'n':>4s} {'SR %':>7s} {'95% interval':>17s} {'GC %':>7s} {'PLWSR %':>8s}  "
+          f"moved-on-early episodes  injected failures that happened")
+    for tr, m, inj, moved, n in rows:
+        print(f"{tr:10s} {n:4d} {100 * m['SR']['value']:7.2f} [{100 * m['SR']['lo']:6.2f}, {100 * m['SR']['hi']:6.2f}] "
+              f"{100 * m['GC']['value']:7.2f} {100 * m['PLWSR']['value']:8.2f}  {moved:23d}  {inj}")
+    sr = {tr: m["SR"]["value"] for tr, m, *_ in rows}
+    if all(k in sr for k in ("none", "passive", "proactive", "gt")):
+        order = sr["proactive"] > sr["passive"] > sr["none"]
+        print(f"proactive > passive > none: {order}   gt >= proactive: {sr['gt'] >= sr['proactive']}")
+
+
+def cmd_time(args) -> None:
+    from stages.agents.params import AgentParams
+    from stages.evaluate import EvaluateParams, RunSpec, run
+    from stages.params import load_section
+    from stages.track.params import TrackParams
+    from stages.world.params import WorldParams
+
+    ep = load_section(EvaluateParams, "evaluate", REPO / "params.yaml", {"workers": args.workers})
+    spec = RunSpec(run=f"bench-{args.agent}-{args.tracker}-{args.perception}", split=args.split, agent=args.agent,
+                   tracker=args.tracker, perception=args.perception, alfred=str(args.alfred),
+                   milestones=args.milestones if args.tracker in ("passive", "proactive") else None,
+                   evaluate=ep, track=load_section(TrackParams, "track", REPO / "params.yaml"),
+                   agents=load_section(AgentParams, "agents", REPO / "params.yaml"),
+                   world=load_section(WorldParams, "world", REPO / "params.yaml"))
+    out = Path(args.out) / spec.run
+    shutil.rmtree(out, ignore_errors=True)
+    load0 = os.getloadavg()[0]
+    t0, c0 = time.time(), os.times()
+    res = run(spec, out, limit=args.limit)
+    wall, c1 = time.time() - t0, os.times()
+    cpu = (c1.user + c1.children_user + c1.system + c1.children_system) - (c0.user + c0.children_user + c0.system + c0.children_system)
+    n = res.metrics["n"]
+    steps = int(res.episodes["steps"].sum())
+    bar = 10 if args.perception == "oracle" else 60
+    est = wall * 821 / max(n, 1)
+    print(f"{spec.run}: {n} episodes, {steps} steps, {ep.workers} workers: {wall:.0f} s wall, {cpu:.0f} s CPU "
+          f"(load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    print(f"  {1000 * wall / max(steps, 1):.1f} ms per step wall; 821 episodes ~ {est / 60:.1f} min "
+          f"(bar {bar} min) -> {'met' if est <= bar * 60 else 'NOT met'}; SR {100 * res.metrics['SR']['value']:.2f}%")
+
+
+def cmd_aligned(args) -> None:
+    import pandas as pd
+
+    from stages.alfred.reader import iter_split, locate
+    from stages.artifacts import write_table
+    from stages.tag.labels import trajectory_examples
+    from stages.tag.lexicon import build_lexicon
+    from stages.track.milestones import MILESTONES_SCHEMA
+
+    root = locate(args.alfred)
+    classes = set()
+    for f in (root.layouts_dir or Path("/nonexistent")).glob("*-objects.json"):
+        classes |= set(json.loads(f.read_text()))
+    lex = build_lexicon(classes)
+    rows = []
+    for traj in iter_split(root, args.split):
+        for ex in trajectory_examples(traj, lex):
+            ents = sorted(ex.entities, key=lambda e: e.start)
+            rows.append({"task": traj.task, "split": args.split, "repeat_idx": ex.repeat_idx, "step": ex.high_idx,
+                         "targets": [" ".join(ex.words[e.start:e.end]) for e in ents],
+                         "types": [e.type for e in ents]})
+    df = pd.DataFrame(rows)
+    df["repeat_idx"] = df["repeat_idx"].astype("int32")
+    df["step"] = df["step"].astype("int32")
+    write_table(df, args.out, MILESTONES_SCHEMA, params={"split": args.split, "source": "plan-aligned spans"})
+    print(f"wrote {args.out}: {len(df)} step rows, {df['targets'].apply(len).sum()} targets")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("replay")
+    p.add_argument("--run", required=True)
+    p.add_argument("--alfred", default=str(ALFRED))
+    p = sub.add_parser("compare")
+    p.add_argument("runs", nargs="+")
+    p = sub.add_parser("time")
+    p.add_argument("--split", default="valid_unseen")
+    p.add_argument("--agent", default="perturbed")
+    p.add_argument("--tracker", default="proactive")
+    p.add_argument("--perception", default="oracle")
+    p.add_argument("--milestones", default="data/tag/milestones.parquet")
+    p.add_argument("--alfred", default=str(ALFRED))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--limit", type=int, default=None)
+    p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
+    p = sub.add_parser("aligned-milestones")
+    p.add_argument("--split", default="valid_unseen")
+    p.add_argument("--alfred", default=str(ALFRED))
+    p.add_argument("--out", required=True)
+    args = ap.parse_args()
+    {"replay": cmd_replay, "compare": cmd_compare, "time": cmd_time, "aligned-milestones": cmd_aligned}[args.cmd](args)
+
+
+if __name__ == "__main__":
+    main()
