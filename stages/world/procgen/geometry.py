@@ -166,7 +166,7 @@ _SAMPLES = [(0.0, 0.0, 0.0)] + [(a * 0.3, b * 0.3, c * 0.3) for a in (-1, 1) for
 
 
 def best_pose(box: Box, cells: set[tuple[int, int]], blockers: list[Box], facing: int | None = None,
-              rotations: tuple[int, ...] = (0, 90, 180, 270)) -> Pose | None:
+              rotations: tuple[int, ...] = (0, 90, 180, 270), max_gap: float | None = None) -> Pose | None:
     """The best pose to interact with ``box``: in view, in reach, unoccluded, face-on (``facing`` preferred)."""
     ci, cj = round(box.cx / GRID), round(box.cz / GRID)
     best: tuple[float, Pose] | None = None
@@ -175,6 +175,12 @@ def best_pose(box: Box, cells: set[tuple[int, int]], blockers: list[Box], facing
             cell = (ci + di, cj + dj)
             if cell not in cells:
                 continue
+            if max_gap is not None:
+                x, z = cell[0] * GRID, cell[1] * GRID
+                gx = max(box.lo[0] - x, 0.0, x - box.hi[0])
+                gz = max(box.lo[2] - z, 0.0, z - box.hi[2])
+                if math.hypot(gx, gz) > max_gap:
+                    continue
             for rot in rotations:
                 v = view_of(box, cell[0], cell[1], rot)
                 if v is None:

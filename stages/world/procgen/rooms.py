@@ -17,6 +17,7 @@ import numpy as np
 from stages.world.objects import BOTTOM, CENTER, TOP, object_id, type_info
 from stages.world.procgen.geometry import GRID, Box, Pose, best_pose
 from stages.world.procgen.vocab import BATHROOM, BEDROOM, KITCHEN, LIVING, SCENE_BASE
+from stages.world.reconstruct import LONG_SURFACES
 
 AGENT_CLEARANCE = 0.25  # a grid point is navigable when this far from walls and furniture footprints
 
@@ -137,6 +138,8 @@ _REQUIRED = {
     BEDROOM: ["bed", "desk_lamp", "dresser"],
     BATHROOM: ["bathcounter", "sink", "toilet", "towelholder"],
 }
+_DECOR = {KITCHEN: ["window", "painting", "houseplant"], LIVING: ["painting", "window", "houseplant"],
+          BEDROOM: ["painting", "window", "houseplant"], BATHROOM: ["painting", "window"]}
 _CENTER = {KITCHEN: ["DiningTable"], LIVING: ["CoffeeTable", "Ottoman"], BEDROOM: [], BATHROOM: []}
 _SIZE = {KITCHEN: ((5.0, 7.5), (4.5, 7.0)), LIVING: ((4.5, 7.0), (4.0, 6.5)),
          BEDROOM: ((4.0, 6.0), (4.0, 6.0)), BATHROOM: ((3.5, 5.0), (3.25, 4.5))}
@@ -242,6 +245,12 @@ def _module(name: str, along: float, wall: str, bounds, rng: random.Random) -> l
         out.append(place("HandTowelHolder", base=1.1, surface=True, blocks_floor=False))
     elif name == "cart":
         out.append(place("Cart", surface=True))
+    elif name == "painting":
+        out.append(place("Painting", base=1.35, blocks_floor=False))
+    elif name == "window":
+        out.append(place("Window", base=1.0, blocks_floor=False))
+    elif name == "houseplant":
+        out.append(place("HousePlant", depth_off=0.05))
     else:  # pragma: no cover - recipe typo
         raise ValueError(f"unknown module {name}")
     return out
@@ -334,6 +343,10 @@ def generate_floor_plan(kind: str, index: int, seed: int) -> FloorPlan:
                 _try_place(rng.choice(_NS_ITEMS[kind]), ["N", "S"], fp, rng, tries=10)
             else:
                 _try_place(rng.choice(_EW_ITEMS[kind]), ["E", "W"], fp, rng, tries=10)
+        # decoration the tasks never use but a detector sees: pictures, windows, plants
+        for _ in range(rng.randint(1, 3)):
+            name = rng.choice(_DECOR[kind])
+            _try_place(name, ["N", "S", "E", "W"], fp, rng, tries=10)
         for ctype in _CENTER[kind]:
             if rng.random() < 0.85:
                 cx = ox + w / 2 + rng.uniform(-0.5, 0.5)
@@ -348,8 +361,10 @@ def generate_floor_plan(kind: str, index: int, seed: int) -> FloorPlan:
         kept = []
         for s in fp.statics:
             axis = (90, 270) if s.facing in (90, 270) else (0, 180)
+            # the world grows a long surface towards any pose more than 1 m from it: stay closer
+            gap = 0.95 if s.object_type in LONG_SURFACES else None
             s.pose = best_pose(s.box, fp.cells, [b for b in blockers if b is not s.box and not _contains(b, s.box)],
-                               s.facing, axis)
+                               s.facing, axis, gap)
             kept.append(s)
         needed = _needed_types(kind)
         have = {s.object_type for s in kept if s.pose is not None}
