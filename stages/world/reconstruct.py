@@ -237,14 +237,58 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
                       sliceable=info.sliceable, static=True)
     if t in SURFACE_TYPES and anchor == BOTTOM:
         top = _surface_top(obj, pts)
-        if top is not None and top > 0.15:
+        if top is not None and top > pos[1] + 0.15:
             obj.size = np.array([size[0], top - pos[1], size[2]])
             obj.center = np.array([pos[0], pos[1] + obj.size[1] / 2, pos[2]])
     return obj
 
 
+LONG_SURFACES = frozenset({"CounterTop", "DiningTable", "Desk", "Dresser", "TVStand"})
+
+
+def _reach_from_interactions(objs: dict[str, WorldObject], poses: dict[str, list[tuple[float, float, int, int]]]) -> None:
+    """Long surfaces (an L-shaped counter is one object) reach every spot an expert of this floor
+    plan interacted with them from: grow the footprint to the point 0.55 m ahead of each such
+    agent pose when our box is more than 1 m from it."""
+    for oid, o in objs.items():
+        if o.object_type not in LONG_SURFACES:
+            continue
+        for x, z, rot, _ in poses.get(oid, []):
+            lo, hi = o.lo, o.hi
+            dx = max(lo[0] - x, x - hi[0], 0.0)
+            dz = max(lo[2] - z, z - hi[2], 0.0)
+            if math.hypot(dx, dz) <= 1.0:
+                continue
+            px = x + 0.55 * round(math.sin(math.radians(rot)))
+            pz = z + 0.55 * round(math.cos(math.radians(rot)))
+            nlo = np.array([min(lo[0], px), lo[1], min(lo[2], pz)])
+            nhi = np.array([max(hi[0], px), hi[1], max(hi[2], pz)])
+            o.center, o.size = (nlo + nhi) / 2, nhi - nlo
+
+
+def _merge_duplicates(objs: dict[str, WorldObject], uses: dict[str, int]) -> dict[str, str]:
+    """Ids of one type within 1 cm of each other are one object (files disagree in the last digit,
+    e.g. ``Ottoman|-00.58|+00.01|+01.05`` and ``...|+00.00|...``): keep the most used, alias the rest."""
+    aliases: dict[str, str] = {}
+    by_type: dict[str, list[str]] = {}
+    for oid, o in objs.items():
+        by_type.setdefault(o.object_type, []).append(oid)
+    for ids in by_type.values():
+        ids.sort(key=lambda k: (-uses.get(k, 0), k))
+        for i, a in enumerate(ids):
+            if a in aliases:
+                continue
+            pa = np.array(id_position(a))
+            for b in ids[i + 1:]:
+                if b not in aliases and np.abs(np.array(id_position(b)) - pa).max() <= 0.011:
+                    aliases[b] = a
+    for b in aliases:
+        del objs[b]
+    return aliases
+
+
 @functools.lru_cache(maxsize=64)
-def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> tuple[dict[str, WorldObject], tuple[str, ...]]:
+def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
     idx = floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num)
     objs: dict[str, WorldObject] = {}
     problems: list[str] = []
@@ -263,11 +307,15 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
                 if root not in objs:
                     objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
     problems += [str(w.message) for w in caught if issubclass(w.category, UnknownTypeWarning)]
+    aliases = _merge_duplicates(objs, {k: len(v) for k, v in idx.static_ids.items()})
+    _reach_from_interactions(objs, idx.static_ids)
     _cut_sinks_out_of_counters(objs)
     _open_up_furniture(objs)
+    for o in objs.values():
+        o.size = np.maximum(o.size, 0.01)  # never an inverted box
     for i, oid in enumerate(sorted(objs)):
         objs[oid].appearance = i
-    return objs, tuple(problems)
+    return objs, tuple(problems), aliases
 
 
 FURNITURE_WITH_DRAWERS = frozenset({"Dresser", "Desk", "SideTable", "TVStand", "CoffeeTable", "Cart", "DiningTable",
@@ -335,7 +383,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     json_dir, layouts_dir = _resolve_root(alfred_root, traj)
     fp = traj.scene.floor_plan
     idx = floor_plan_index(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
-    statics, problems = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
+    statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
     objects = {k: _copy_obj(v) for k, v in statics.items()}
     scene_warnings = list(problems)
 
@@ -361,7 +409,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     # Every objectId the trajectory uses must be in the scene: match small rounding differences
     # by type and position; anything else is placed at its id position with a warning.
     for oid in _trajectory_ids(traj):
-        if oid in objects:
+        if oid in objects or oid in aliases:
             continue
         t = type_of_id(oid)
         if "Sliced_" in oid:
@@ -417,7 +465,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
         bounds = [min(bounds[0], lo[0] - 0.05), max(bounds[1], hi[0] + 0.05),
                   min(bounds[2], lo[2] - 0.05), max(bounds[3], hi[2] + 0.05)]
     return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=tuple(bounds), start=start,
-                 warnings=scene_warnings)
+                 warnings=scene_warnings, aliases=dict(aliases))
 
 
 def _copy_obj(o: WorldObject) -> WorldObject:
@@ -498,7 +546,7 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
             o.parent = best[1].object_id
             r = best[1]
             info = TYPES.get(r.object_type)
-            if not (info is not None and info.contained) and o.lo[1] < r.hi[1]:
+            if not (info is not None and info.contained) and r.hi[1] - 0.06 <= o.lo[1] < r.hi[1]:
                 # Rest it on the surface: pose heights are a few cm off our box tops, and an object
-                # sunk into its support would be hidden by it.
+                # sunk into its support would be hidden by it (deeper means our top is wrong).
                 o.center = o.center + np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])

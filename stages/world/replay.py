@@ -43,6 +43,7 @@ def expert_mask(sim: Simulator, action: LowAction) -> tuple[np.ndarray | None, s
     target = action.receptacle_object_id if action.action == "PutObject" else action.object_id
     if not target:
         return None, f"{action.action} has no objectId"
+    target = sim.scene.resolve(target)
     if target not in sim.scene.objects:
         return None, f"'{target}' is not in the scene"
     m = sim.object_mask(target)
@@ -78,7 +79,7 @@ def replay_trajectory(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                 res, res_err = None, err
             else:
                 res = sim.step(a.action, mask=mask)
-                intended = a.receptacle_object_id if a.action == "PutObject" else a.object_id
+                intended = sim.scene.resolve(a.receptacle_object_id if a.action == "PutObject" else a.object_id)
                 res_err = res.error
                 if res.success and res.object_id != intended:
                     res_err = f"mask resolved to '{res.object_id}', not '{intended}'"

@@ -77,6 +77,12 @@ class Scene:
     ceiling: float = 2.6
     start: AgentPose | None = None
     warnings: list[str] = field(default_factory=list)
+    # objectIds that name the same object as another (AI2-THOR's ids of one object can differ in
+    # the last digit between files); they resolve to the key in ``objects``.
+    aliases: dict[str, str] = field(default_factory=dict)
+
+    def resolve(self, object_id: str) -> str:
+        return self.aliases.get(object_id, object_id)
 
     def copy(self) -> Scene:
         return copy.deepcopy(self)

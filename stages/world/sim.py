@@ -154,11 +154,11 @@ class Simulator:
 
     def object_mask(self, object_id: str) -> np.ndarray:
         """(H, W) bool: the object's pixels in the current view."""
-        return self.render().mask(object_id)
+        return self.render().mask(self.scene.resolve(object_id))
 
     def distance(self, object_id: str) -> float:
         """AI2-THOR's visibility distance of any object, visible or not."""
-        o = self.scene.objects[object_id]
+        o = self.scene.objects[self.scene.resolve(object_id)]
         return float(capsule_distance(self.pose, o.lo[None], o.hi[None])[0])
 
     def resolve_mask(self, mask: np.ndarray) -> str | None:
@@ -235,7 +235,7 @@ class Simulator:
             if oid is None:
                 return None, "the mask covers no object"
         elif object_id is not None:
-            oid = object_id
+            oid = self.scene.resolve(object_id)
             if oid not in self.scene.objects:
                 return None, f"no object '{oid}' in the scene"
         else:
