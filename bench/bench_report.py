@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -34,8 +35,11 @@ import numpy as np
 CATEGORIES = ("collision", "other_object", "wander", "next_subtask")
 
 
-def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float]]:
-    """(table, n episodes, in-process seconds, CLI seconds) for one and for four runs."""
+def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float, float, float]]:
+    """(table, episodes, in-process wall and CPU s, CLI wall and CPU s) for one and four runs.
+
+    CPU seconds (user + system) are what the table costs regardless of how many other jobs share
+    the cores; wall seconds are what a user waits on this machine now."""
     from stages.report import ablation_report, errors_report, results_report, tasks_report
     from stages.report.params import ReportParams
     from stages.report.synthetic import SyntheticConfig, make_run
@@ -53,17 +57,20 @@ def time_reports(episodes: int, work: Path) -> list[tuple[str, int, float, float
             dirs.append(d)
         for name, fn in (("errors", errors_report), ("results", results_report),
                          ("ablation", ablation_report), ("tasks", tasks_report)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn(params, dirs, work / "out")
-            inproc = time.perf_counter() - t0
+            inproc, inproc_cpu = time.perf_counter() - t0, time.process_time() - c0
             cmd = [sys.executable, "-m", "mtrack_cli.main", "report", name, "--evaluate-dir", str(root),
                    "--out", str(work / "cli")]
             if name == "errors":
                 cmd += ["--plan", "none"]
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "MTRACK_PROGRESS": "0"})
             cli = time.perf_counter() - t0
-            out.append((name, n_runs * episodes, inproc, cli))
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cli_cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+            out.append((name, n_runs * episodes, inproc, inproc_cpu, cli, cli_cpu))
     return out
 
 
@@ -100,6 +107,8 @@ def truth(episode, steps_of_episode, aliases, collision_run: int = 3) -> str:
             return run >= collision_run or (run > 0 and j == len(bumps))
 
         fatal = [e for e in fatal if e[0] != "collision" or stuck(e[1])]
+    else:
+        k, fatal = -1, injected  # labels without time and subtask (synthetic runs): one per episode
     if not fatal:
         return "(none)"
     kind = fatal[0][0]
@@ -148,11 +157,14 @@ def main() -> None:
         work = Path(tmp)
         if not args.skip_timing:
             print(f"== render time (synthetic runs, {args.episodes} episodes each; machine shared, figures pessimistic)")
-            print(f"{'table':10s} {'episodes':>8s} {'in-process s':>13s} {'CLI s':>7s} {'bar':>5s}")
-            for name, n, inproc, cli in time_reports(args.episodes, work):
-                # The bar is for 1,000 episodes; the four-run rows are for scale only.
+            print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+            print(f"{'table':10s} {'episodes':>8s} {'in-proc wall':>12s} {'cpu':>6s} {'CLI wall':>9s} {'cpu':>6s} "
+                  f"{'bar':>5s}")
+            for name, n, inproc, inproc_cpu, cli, cli_cpu in time_reports(args.episodes, work):
+                # The bar (CLI wall <= 10 s) is for 1,000 episodes; the four-run rows are for scale.
                 mark = ("ok" if cli <= 10.0 else "MISS") if n <= 1000 else "info"
-                print(f"{name:10s} {n:8d} {inproc:13.2f} {cli:7.2f} {mark:>5s}")
+                print(f"{name:10s} {n:8d} {inproc:12.2f} {inproc_cpu:6.2f} {cli:9.2f} {cli_cpu:6.2f} {mark:>5s}")
+            print(f"load average {os.getloadavg()[0]:.1f} after")
 
         from stages.artifacts import read_table
         from stages.evaluate.schemas import EPISODES
