@@ -117,3 +117,36 @@ def test_simulator_render_is_cached_and_fresh_after_actions(alfred_root):
     assert sim.render() is f1
     sim.step("RotateLeft")
     assert sim.render() is not f1
+
+
+def test_unknown_type_and_invalid_action_are_reported(alfred_root):
+    import dataclasses
+
+    from stages.alfred.records import ObjectPose
+
+    split, task = CASES[1]
+    traj = _traj(alfred_root, split, task)
+    pose = ObjectPose("Spaceship_0badf00d", (0.5, 0.9, 0.5), (0.0, 0.0, 0.0))
+    sc = dataclasses.replace(traj.scene, object_poses=traj.scene.object_poses + (pose,))
+    bad = dataclasses.replace(traj.low_actions[0], action="Teleport")
+    traj = dataclasses.replace(traj, scene=sc, low_actions=(bad,) + traj.low_actions[1:])
+    scene = load_alfred_scene(traj, alfred_root)
+    ship = scene.objects["Spaceship|+00.50|+00.90|+00.50"]
+    assert tuple(ship.size) == (0.2, 0.2, 0.2)
+    assert any("unknown object type 'Spaceship'" in w for w in scene.warnings)
+    res = replay_trajectory(traj, alfred_root, width=64, height=64)
+    assert not res.success and res.first_fail_step == 0 and res.reason == "unknown action 'Teleport'"
+
+
+def test_duplicate_static_ids_are_one_object(alfred_root):
+    """FloorPlan208 lists its ottoman as both ...|+00.00|... and ...|+00.01|...: one object, two names."""
+    path = sorted((alfred_root / "json_2.1.0" / "train").glob("*-208/*/traj_data.json"))[0]
+    traj = load_trajectory(path, "train")
+    scene = load_alfred_scene(traj, alfred_root)
+    ids = [k for k in [*scene.objects, *scene.aliases] if k.startswith("Ottoman|-00.58|")]
+    assert len(ids) == 2
+    assert sum(k in scene.objects for k in ids) == 1
+    sim = Simulator(scene, width=64, height=64)
+    for k in ids:
+        assert scene.resolve(k) in scene.objects
+        assert sim.distance(k) == sim.distance(scene.resolve(k))
