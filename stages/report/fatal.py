@@ -26,15 +26,16 @@ What it did next
       (``object_id`` set) that is not a target of subtask k. With the expert plan (prepare's
       actions table) that means the plan does not do that action on an object of that type in
       subtask k (a navigation subtask does none, so any interaction there is unneeded), nor only
-      in a later subtask (that is moving on, below); a slice counts as its whole object. Without the plan it means k's target was not
-      reachable at that step, so it cannot have been touched.
+      in a later subtask (that is moving on, below); a slice counts as its whole object. Without
+      the plan it means k's target was not reachable at that step, so it cannot have been touched.
     - *next subtask* (navigate to the next subtask's location): within ``approach_window`` steps
       ``next_target_distance`` falls by at least ``approach_m`` and by at least ``approach_margin``
       more than ``target_distance`` falls, while the current target never comes closer, ending
-      outside any loop (onset: the first of those steps that brings
-      the next target closer); or, with the plan, an interaction only a later subtask does: on an
-      object of a type only later subtasks handle, or, in an interaction subtask, an action k
-      does not need but a later subtask does (onset: that step).
+      outside any loop. Of the approaches that complete first, the one that starts latest counts;
+      its onset is its first step that brings the next target closer. Or, with the plan, an
+      interaction only a later subtask does: on an object of a type only later subtasks handle,
+      or, in an interaction subtask, an action k does not need but a later subtask does (onset:
+      that step).
     - *wander endlessly*: a block of p <= ``wander_max_period`` actions repeated
       ``wander_repeats`` times in a row, each action with the same outcome and the same resulting
       pose (x, z, rotation, horizon) as the one p steps later (a loop; a run of successful
