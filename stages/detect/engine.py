@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 import torch
@@ -12,7 +12,7 @@ from torch import Tensor
 
 from stages.detect.data import DetectionDataset, instances
 from stages.detect.detection import Detection, Predictor
-from stages.detect.metrics import score_detections
+from stages.detect.metrics import DetectionScorer
 from stages.detect.transforms import Target
 from stages.errors import MtrackError
 from stages.progress import track
@@ -90,19 +90,15 @@ def train_one_epoch(
     return {k: v / max(n, 1) for k, v in sums.items()}
 
 
-def predict_source(
+def iter_predictions(
     predictor: Predictor, dataset: DetectionDataset, batch_size: int = 4, description: str = "detecting"
-) -> tuple[list[list[Detection]], float]:
-    """Detections for every frame of ``dataset.source`` and the frames per second it took."""
+) -> Iterator[tuple[int, list[Detection]]]:
+    """(frame index, detections) for every frame of ``dataset.source``, a batch at a time."""
     source = dataset.source
-    out: list[list[Detection]] = []
-    t0 = time.perf_counter()
     starts = range(0, len(source), batch_size)
     for s in track(starts, description, total=len(starts)):
-        frames = [source[i].rgb for i in range(s, min(s + batch_size, len(source)))]
-        out += predictor.predict(frames)
-    dt = time.perf_counter() - t0
-    return out, (len(source) / dt if dt > 0 else float("inf"))
+        idx = list(range(s, min(s + batch_size, len(source))))
+        yield from zip(idx, predictor.predict([source[i].rgb for i in idx]), strict=True)
 
 
 def evaluate(
@@ -111,15 +107,26 @@ def evaluate(
     batch_size: int = 4,
     predictions: Sequence[Sequence[Detection]] | None = None,
 ) -> dict[str, Any]:
-    """COCO box/mask AP and reachability scores of ``predictor`` on ``dataset`` (or of given ``predictions``)."""
-    fps = None
+    """COCO box/mask AP and reachability scores of ``predictor`` on ``dataset`` (or of given ``predictions``).
+
+    Frames are scored as they are detected, so memory does not grow with the split's size.
+    """
+    scorer = DetectionScorer(dataset.classes)
+
+    def truth(k: int) -> list:
+        return [i for i in instances(dataset.source[k], dataset.min_pixels) if i.label in dataset.class_index]
+
+    t0, c0 = time.perf_counter(), time.process_time()
     if predictions is None:
-        predictions, fps = predict_source(predictor, dataset, batch_size, "evaluating")
-    truths = [
-        [i for i in instances(dataset.source[k], dataset.min_pixels) if i.label in dataset.class_index]
-        for k in range(len(dataset.source))
-    ]
-    scores = score_detections(truths, predictions, dataset.classes)
-    if fps is not None:
-        scores["frames_per_s"] = fps
+        for k, dets in iter_predictions(predictor, dataset, batch_size, "evaluating"):
+            scorer.add(truth(k), dets)
+    else:
+        for k, dets in enumerate(predictions):
+            scorer.add(truth(k), dets)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    scores = scorer.result()
+    if predictions is None:
+        # Detection and scoring together; bench/bench_detect.py times inference alone.
+        scores["seconds_wall"] = round(wall, 1)
+        scores["seconds_cpu"] = round(cpu, 1)
     return scores

@@ -97,36 +97,35 @@ def _binary_scores(truth: list[bool], pred: list[bool]) -> dict[str, float]:
     return {"n": len(t), "accuracy": float((t == p).mean()), "f1": f1, "precision": prec, "recall": rec}
 
 
-def score_detections(
-    truths: Sequence[Sequence[Instance]], predictions: Sequence[Sequence[Detection]], classes: Sequence[str]
-) -> dict[str, Any]:
-    """Box/mask AP@0.5 and mAP@0.5:0.95, reachability accuracy/F1, overall and per class.
+class DetectionScorer:
+    """Accumulates frames one at a time (masks become RLE at once, so memory stays small)."""
 
-    ``truths[i]`` and ``predictions[i]`` belong to the same frame; ``classes[0]`` is background.
-    """
-    if len(truths) != len(predictions):
-        raise ValueError(f"{len(truths)} frames of truth but {len(predictions)} of predictions")
-    cat = {c: i for i, c in enumerate(classes) if i > 0}
-    gt: dict[str, Any] = {
-        "images": [],
-        "annotations": [],
-        "categories": [{"id": i, "name": c} for c, i in cat.items()],
-    }
-    box_dets: list[dict] = []
-    mask_dets: list[dict] = []
-    pairs: list[tuple[str, bool, float]] = []
-    for img_id, (truth, preds) in enumerate(zip(truths, predictions, strict=True)):
+    def __init__(self, classes: Sequence[str]) -> None:
+        self.classes = list(classes)
+        self.cat = {c: i for i, c in enumerate(self.classes) if i > 0}
+        self.gt: dict[str, Any] = {
+            "images": [],
+            "annotations": [],
+            "categories": [{"id": i, "name": c} for c, i in self.cat.items()],
+        }
+        self.box_dets: list[dict] = []
+        self.mask_dets: list[dict] = []
+        self.pairs: list[tuple[str, bool, float]] = []
+
+    def add(self, truth: Sequence[Instance], preds: Sequence[Detection]) -> None:
+        """One frame's ground-truth objects and detections."""
+        img_id = len(self.gt["images"])
         h, w = truth[0].mask.shape if truth else (preds[0].mask.shape if preds else (1, 1))
-        gt["images"].append({"id": img_id, "height": int(h), "width": int(w)})
+        self.gt["images"].append({"id": img_id, "height": int(h), "width": int(w)})
         for t in truth:
-            if t.label not in cat:
+            if t.label not in self.cat:
                 continue
             x0, y0, x1, y1 = t.box
-            gt["annotations"].append(
+            self.gt["annotations"].append(
                 {
-                    "id": len(gt["annotations"]) + 1,
+                    "id": len(self.gt["annotations"]) + 1,
                     "image_id": img_id,
-                    "category_id": cat[t.label],
+                    "category_id": self.cat[t.label],
                     "bbox": [x0, y0, x1 - x0, y1 - y0],
                     "area": float(t.mask.sum()),
                     "segmentation": encode_mask(t.mask),
@@ -134,40 +133,56 @@ def score_detections(
                 }
             )
         for d in preds:
-            if d.label not in cat:
+            if d.label not in self.cat:
                 continue
             x0, y0, x1, y1 = d.box
-            common = {"image_id": img_id, "category_id": cat[d.label], "score": float(d.score)}
-            box_dets.append({**common, "bbox": [x0, y0, x1 - x0, y1 - y0]})
-            mask_dets.append({**common, "segmentation": encode_mask(d.mask)})
-        pairs += match_reachability(truth, preds)
-    box50, box_map, box_pc = _coco_eval(gt, box_dets, "bbox", len(classes))
-    mask50, mask_map, mask_pc = _coco_eval(gt, mask_dets, "segm", len(classes))
-    reach = _binary_scores([p[1] for p in pairs], [p[2] >= 0.5 for p in pairs])
-    n_truth = {c: 0 for c in cat}
-    for a in gt["annotations"]:
-        n_truth[classes[a["category_id"]]] += 1
-    per_class = {}
-    for c, i in cat.items():
-        if n_truth[c] == 0:
-            continue
-        sel = [p for p in pairs if p[0] == c]
-        per_class[c] = {
-            "n_truth": n_truth[c],
-            "box_ap50": box_pc.get(i, (0.0, 0.0))[0],
-            "box_map": box_pc.get(i, (0.0, 0.0))[1],
-            "mask_ap50": mask_pc.get(i, (0.0, 0.0))[0],
-            "mask_map": mask_pc.get(i, (0.0, 0.0))[1],
-            "reachable": _binary_scores([p[1] for p in sel], [p[2] >= 0.5 for p in sel]),
+            common = {"image_id": img_id, "category_id": self.cat[d.label], "score": float(d.score)}
+            self.box_dets.append({**common, "bbox": [x0, y0, x1 - x0, y1 - y0]})
+            self.mask_dets.append({**common, "segmentation": encode_mask(d.mask)})
+        self.pairs += match_reachability(truth, preds)
+
+    def result(self) -> dict[str, Any]:
+        """Box/mask AP@0.5 and mAP@0.5:0.95, reachability accuracy/F1, overall and per class."""
+        classes, cat, gt, pairs = self.classes, self.cat, self.gt, self.pairs
+        box50, box_map, box_pc = _coco_eval(gt, self.box_dets, "bbox", len(classes))
+        mask50, mask_map, mask_pc = _coco_eval(gt, self.mask_dets, "segm", len(classes))
+        reach = _binary_scores([p[1] for p in pairs], [p[2] >= 0.5 for p in pairs])
+        n_truth = {c: 0 for c in cat}
+        for a in gt["annotations"]:
+            n_truth[classes[a["category_id"]]] += 1
+        per_class = {}
+        for c, i in cat.items():
+            if n_truth[c] == 0:
+                continue
+            sel = [p for p in pairs if p[0] == c]
+            per_class[c] = {
+                "n_truth": n_truth[c],
+                "box_ap50": box_pc.get(i, (0.0, 0.0))[0],
+                "box_map": box_pc.get(i, (0.0, 0.0))[1],
+                "mask_ap50": mask_pc.get(i, (0.0, 0.0))[0],
+                "mask_map": mask_pc.get(i, (0.0, 0.0))[1],
+                "reachable": _binary_scores([p[1] for p in sel], [p[2] >= 0.5 for p in sel]),
+            }
+        return {
+            "frames": len(gt["images"]),
+            "objects": len(gt["annotations"]),
+            "detections": len(self.box_dets),
+            "box_ap50": box50,
+            "box_map": box_map,
+            "mask_ap50": mask50,
+            "mask_map": mask_map,
+            "reachable": reach,
+            "per_class": per_class,
         }
-    return {
-        "frames": len(truths),
-        "objects": len(gt["annotations"]),
-        "detections": len(box_dets),
-        "box_ap50": box50,
-        "box_map": box_map,
-        "mask_ap50": mask50,
-        "mask_map": mask_map,
-        "reachable": reach,
-        "per_class": per_class,
-    }
+
+
+def score_detections(
+    truths: Sequence[Sequence[Instance]], predictions: Sequence[Sequence[Detection]], classes: Sequence[str]
+) -> dict[str, Any]:
+    """Scores of whole lists: ``truths[i]`` and ``predictions[i]`` belong to frame i; ``classes[0]`` is background."""
+    if len(truths) != len(predictions):
+        raise ValueError(f"{len(truths)} frames of truth but {len(predictions)} of predictions")
+    scorer = DetectionScorer(classes)
+    for truth, preds in zip(truths, predictions, strict=True):
+        scorer.add(truth, preds)
+    return scorer.result()

@@ -19,7 +19,7 @@ import torch
 from stages.artifacts import Schema, write_json, write_table
 from stages.detect.checkpoint import check_classes, load_model, read_checkpoint, save_checkpoint
 from stages.detect.data import DetectionDataset, FrameSource, class_list, collate
-from stages.detect.engine import evaluate, predict_source, train_one_epoch, WarmupCosine
+from stages.detect.engine import WarmupCosine, evaluate, iter_predictions, train_one_epoch
 from stages.detect.metrics import encode_mask
 from stages.detect.model import build_model
 from stages.detect.params import DetectParams
@@ -219,12 +219,11 @@ def detect(
     _set_threads(params.train.num_threads)
     predictor = _predictor(params, checkpoint, source, source_name, params.score_thresh)
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
-    preds, _ = predict_source(predictor, dataset, params.batch_size)
     index = {c: i for i, c in enumerate(predictor.classes)}
     rows: dict[str, list] = {k: [] for k in DETECTIONS.columns}
-    for i, dets in enumerate(preds):
+    for i, dets in iter_predictions(predictor, dataset, params.batch_size):
         key = source[i].key
-        for d in dets:
+        for d in dets:  # masks become RLE at once: memory stays small on large splits
             rle = encode_mask(d.mask)
             rows["frame"].append(key)
             rows["label"].append(d.label)
