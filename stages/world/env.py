@@ -23,7 +23,7 @@ from gymnasium import spaces
 from stages.alfred.records import Trajectory
 from stages.world.goals import goal_conditions
 from stages.world.reconstruct import load_alfred_scene
-from stages.world.sim import ACTIONS, INTERACT_ACTIONS, MAX_FAILS, MAX_STEPS, Simulator
+from stages.world.sim import ACTIONS, INTERACT_ACTIONS, MAX_FAILS, MAX_STEPS, Simulator, capsule_distance
 
 ENV_ID = "mtrack/Alfred-v0"
 CHARSET = frozenset(string.printable)
@@ -118,13 +118,14 @@ class AlfredEnv(gym.Env):
     def _info(self, res) -> dict[str, Any]:
         sim = self.sim
         vis = {v.object_id: v for v in sim.visible_objects()}
-        objects = {}
-        for oid, o in sim.scene.objects.items():
-            if o.held or o.removed:
-                continue
-            v = vis.get(oid)
-            objects[oid] = {"visible": v is not None and v.reachable, "in_view": v is not None,
-                            "distance": v.distance if v is not None else sim.distance(oid)}
+        drawn = [o for o in sim.scene.objects.values() if not (o.held or o.removed)]
+        dist = capsule_distance(sim.pose, np.array([o.lo for o in drawn]).reshape(-1, 3),
+                                np.array([o.hi for o in drawn]).reshape(-1, 3))
+        objects = {
+            o.object_id: {"visible": o.object_id in vis and vis[o.object_id].reachable,
+                          "in_view": o.object_id in vis, "distance": float(d)}
+            for o, d in zip(drawn, dist, strict=True)
+        }
         return {
             "task": self.traj.task, "repeat_idx": self.repeat_idx,
             "last_action": res.action if res else None, "last_action_success": res.success if res else True,
