@@ -147,6 +147,9 @@ def score(
         table.add_row(*row(name, d["n_truth"], d))
     table.add_row(*row("ALL", s["objects"], s), style="bold")
     console.print(table)
+    r = s.get("reachable_on_truth")
+    if r:
+        console.print(f"reachability on the {r['n']} ground-truth boxes: accuracy {r['accuracy']:.3f}, F1 {r['f1']:.3f}")
     console.print(f"wrote {out}")
 
 

@@ -12,7 +12,7 @@ from torch import Tensor
 
 from stages.detect.data import DetectionDataset, instances
 from stages.detect.detection import Detection, Predictor
-from stages.detect.metrics import DetectionScorer
+from stages.detect.metrics import DetectionScorer, binary_scores
 from stages.detect.transforms import Target
 from stages.errors import MtrackError
 from stages.progress import track
@@ -109,22 +109,39 @@ def evaluate(
 ) -> dict[str, Any]:
     """COCO box/mask AP and reachability scores of ``predictor`` on ``dataset`` (or of given ``predictions``).
 
-    Frames are scored as they are detected, so memory does not grow with the split's size.
+    Frames are scored as they are detected, so memory does not grow with the split's size. A
+    predictor with a ``reachability(frames, boxes, labels)`` method (the learned one) is also
+    scored on the ground-truth boxes (``reachable_on_truth``): the reachability head alone,
+    whatever the detector found.
     """
     scorer = DetectionScorer(dataset.classes)
+    source = dataset.source
+    on_truth: list[tuple[bool, float]] = []
+    head = getattr(predictor, "reachability", None) if predictions is None else None
 
     def truth(k: int) -> list:
-        return [i for i in instances(dataset.source[k], dataset.min_pixels) if i.label in dataset.class_index]
+        return [i for i in instances(source[k], dataset.min_pixels) if i.label in dataset.class_index]
 
     t0, c0 = time.perf_counter(), time.process_time()
     if predictions is None:
-        for k, dets in iter_predictions(predictor, dataset, batch_size, "evaluating"):
-            scorer.add(truth(k), dets)
+        starts = range(0, len(source), batch_size)
+        for s in track(starts, "evaluating", total=len(starts)):
+            idx = list(range(s, min(s + batch_size, len(source))))
+            frames = [source[i].rgb for i in idx]
+            truths = [truth(i) for i in idx]
+            for t, dets in zip(truths, predictor.predict(frames), strict=True):
+                scorer.add(t, dets)
+            if head is not None:
+                probs = head(frames, [[x.box for x in t] for t in truths], [[x.label for x in t] for t in truths])
+                on_truth += [(x.reachable, float(p)) for t, ps in zip(truths, probs, strict=True)
+                             for x, p in zip(t, ps, strict=True)]
     else:
         for k, dets in enumerate(predictions):
             scorer.add(truth(k), dets)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     scores = scorer.result()
+    if head is not None:
+        scores["reachable_on_truth"] = binary_scores([t for t, _ in on_truth], [p >= 0.5 for _, p in on_truth])
     if predictions is None:
         # Detection and scoring together; bench/bench_detect.py times inference alone.
         scores["seconds_wall"] = round(wall, 1)

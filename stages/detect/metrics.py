@@ -83,7 +83,7 @@ def match_reachability(truth: Sequence[Instance], dets: Sequence[Detection]) -> 
     return pairs
 
 
-def _binary_scores(truth: list[bool], pred: list[bool]) -> dict[str, float]:
+def binary_scores(truth: list[bool], pred: list[bool]) -> dict[str, float]:
     t = np.asarray(truth, dtype=bool)
     p = np.asarray(pred, dtype=bool)
     if len(t) == 0:
@@ -146,7 +146,7 @@ class DetectionScorer:
         classes, cat, gt, pairs = self.classes, self.cat, self.gt, self.pairs
         box50, box_map, box_pc = _coco_eval(gt, self.box_dets, "bbox", len(classes))
         mask50, mask_map, mask_pc = _coco_eval(gt, self.mask_dets, "segm", len(classes))
-        reach = _binary_scores([p[1] for p in pairs], [p[2] >= 0.5 for p in pairs])
+        reach = binary_scores([p[1] for p in pairs], [p[2] >= 0.5 for p in pairs])
         n_truth = {c: 0 for c in cat}
         for a in gt["annotations"]:
             n_truth[classes[a["category_id"]]] += 1
@@ -161,7 +161,7 @@ class DetectionScorer:
                 "box_map": box_pc.get(i, (0.0, 0.0))[1],
                 "mask_ap50": mask_pc.get(i, (0.0, 0.0))[0],
                 "mask_map": mask_pc.get(i, (0.0, 0.0))[1],
-                "reachable": _binary_scores([p[1] for p in sel], [p[2] >= 0.5 for p in sel]),
+                "reachable": binary_scores([p[1] for p in sel], [p[2] >= 0.5 for p in sel]),
             }
         return {
             "frames": len(gt["images"]),

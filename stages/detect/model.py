@@ -324,6 +324,28 @@ class ReachMaskRCNN(MaskRCNN):
         self.config = cfg
         self.num_classes = num_classes
 
+    @torch.no_grad()
+    def reachability(self, images: list[Tensor], boxes: list[Tensor], labels: list[Tensor]) -> list[Tensor]:
+        """Reachable probability of given boxes (xyxy, frame pixels) of given classes, per image.
+
+        Scores the reachability head alone, on boxes it did not propose (e.g. ground truth).
+        """
+        was_training = self.training
+        self.eval()
+        batch, _ = self.transform(images)
+        # The transform may rescale frames; boxes follow the same scale.
+        scaled = []
+        for b, (h, w), im in zip(boxes, batch.image_sizes, images, strict=True):
+            sy, sx = h / im.shape[-2], w / im.shape[-1]
+            scaled.append(b * b.new_tensor([sx, sy, sx, sy]))
+        feats = self.backbone(batch.tensors)
+        heads = self.roi_heads
+        roi = heads.roi_features(feats, scaled, batch.image_sizes)
+        geom = heads._geometry(scaled, batch.image_sizes)
+        probs = torch.sigmoid(heads.reach_head(roi, geom, torch.cat(labels))) if len(roi) else roi.new_zeros(0)
+        self.train(was_training)
+        return list(probs.split([len(b) for b in boxes]))
+
 
 def build_model(cfg: MaskRCNNConfig, num_classes: int) -> ReachMaskRCNN:
     """The detector for ``num_classes`` classes (background included, index 0)."""

@@ -79,6 +79,16 @@ class MaskRCNNPredictor:
         images = [to_tensor(f).to(self.device) for f in frames]
         return self.model(images)
 
+    def reachability(
+        self, frames: Sequence[np.ndarray], boxes: Sequence[np.ndarray], labels: Sequence[Sequence[str]]
+    ) -> list[np.ndarray]:
+        """Reachable probability of given boxes ((N,4) xyxy) with given class names, per frame."""
+        index = {c: i for i, c in enumerate(self.classes)}
+        images = [to_tensor(f).to(self.device) for f in frames]
+        tb = [torch.as_tensor(np.asarray(b, dtype=np.float32).reshape(-1, 4), device=self.device) for b in boxes]
+        tl = [torch.tensor([index[c] for c in labs], dtype=torch.int64, device=self.device) for labs in labels]
+        return [p.cpu().numpy() for p in self.model.reachability(images, tb, tl)]
+
     def predict(self, frames: Sequence[np.ndarray], sims: Sequence[Any] | None = None) -> list[list[Detection]]:
         return [
             to_detections(o, self.classes, self.score_thresh, self.mask_thresh, self.with_features)

@@ -95,6 +95,24 @@ def test_score_writes_ap_and_reachability(trained, tmp_path: Path):
     for k in ("box_ap50", "box_map", "mask_ap50", "mask_map"):
         assert 0.0 <= doc[k] <= 1.0 and doc[k] == s[k]
     assert doc["frames"] == 4 and doc["objects"] > 0 and "accuracy" in doc["reachable"]
+    # The reachability head alone, on every ground-truth box.
+    assert doc["reachable_on_truth"]["n"] == doc["objects"]
+
+
+def test_predictor_scores_reachability_of_given_boxes(trained):
+    root, ckpt = trained
+    from stages.detect.data import instances
+    from stages.detect.predictor import MaskRCNNPredictor
+
+    p = MaskRCNNPredictor.from_checkpoint(ckpt)
+    frames = ShardFrames(root / "valid_unseen")
+    samples = [frames[0], frames[1]]
+    inst = [[i for i in instances(s, 1) if i.label in p.classes] for s in samples]
+    probs = p.reachability([s.rgb for s in samples], [[i.box for i in t] for t in inst], [[i.label for i in t] for t in inst])
+    assert [len(x) for x in probs] == [len(t) for t in inst]
+    assert all(((x >= 0) & (x <= 1)).all() for x in probs)
+    one = p.reachability([samples[0].rgb], [[inst[0][0].box]], [[inst[0][0].label]])[0]
+    assert one[0] == pytest.approx(probs[0][0], abs=1e-5)  # a box's score does not depend on the others
 
 
 def test_class_mismatch_names_checkpoint_and_data(trained, tmp_path: Path):
