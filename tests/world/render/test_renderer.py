@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from stages.world.render import Renderer, overlay
 from stages.world.scene import AgentPose, Scene, WorldObject
@@ -290,3 +292,24 @@ def test_texture_store_starting_over_changes_no_pixel():
     tight.render(scene_of(*(box(f"Bread|{i}", (0.0, 1.4, 2.0), (0.2, 0.2, 0.2), appearance=i) for i in range(4))), POSE)
     again = tight.render(s, POSE)
     assert again.rgb.tobytes() == roomy.rgb.tobytes()
+
+
+# A box inside the room (x, z in [-4, 4], resting at or above the floor): (centre, size).
+room_boxes = st.tuples(
+    st.floats(-3.0, 3.0), st.floats(0.0, 1.5), st.floats(-3.0, 3.0),  # x, height above the floor, z
+    st.floats(0.05, 1.5), st.floats(0.05, 1.5), st.floats(0.05, 1.5),  # size
+).map(lambda b: ((b[0], b[1] + b[4] / 2, b[2]), (b[3], b[4], b[5])))
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(room_boxes, min_size=1, max_size=10), st.sampled_from([0, 90, 180, 270]),
+       st.sampled_from([-30, 0, 30, 60]))
+def test_random_scenes_match_brute_force(boxes, rotation, horizon):
+    s = scene_of(*(box(f"Book|{i}", c, z) for i, (c, z) in enumerate(boxes)))
+    f = Renderer(width=40, height=30).render(s, AgentPose(0.0, 0.0, rotation, horizon, y=0.75))
+    ids, best, order = reference(s, *thor_basis(rotation, horizon), EYE, w=40, h=30)
+    got = np.array([order.index(f.object_ids[i]) if i >= 0 else -1 for i in f.instance.ravel()]).reshape(30, 40)
+    # Boxes that contain the camera are skipped by both; only rays grazing an edge may differ.
+    assert (got == ids).mean() >= 0.98
+    agree = (ids >= 0) & (got == ids)
+    np.testing.assert_allclose(f.depth[agree], best[agree], rtol=1e-4)
