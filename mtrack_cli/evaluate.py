@@ -32,6 +32,7 @@ def evaluate(
                                     help="Detector checkpoint for --perception detector (params evaluate.detector_checkpoint)."),
     workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
     limit: int = typer.Option(None, "--limit", help="Evaluate only the first K episodes of the split."),
+    sample: int = typer.Option(None, "--sample", help="Evaluate K episodes spread evenly over the split."),
     run: str = typer.Option(None, "--run", help="Run name (default <split>-<agent>-<tracker>-<perception>)."),
     out: Path = typer.Option(Path("data/evaluate"), "--out", help="Parent directory of the run folder."),
     fresh: bool = typer.Option(False, "--fresh", help="Discard the run folder's earlier results instead of resuming."),
@@ -39,11 +40,9 @@ def evaluate(
 ) -> None:
     """Evaluate an agent with M-Track (or without it) and write the run's artifacts.
 
-    Writes <out>/<run>/episodes.parquet (per episode: success, goal conditions, PLW scores, steps,
-    failed actions, subtasks, crashes, injected failures), steps.parquet (per step: action, rank of
-    the candidate taken, rejected candidates, milestone, checker verdict, distances to the current and
-    next subtask's targets) and metrics.json (SR, GC, PLWSR, PLWGC with seeded 95% bootstrap
-    intervals). An interrupted run resumes where it stopped; --fresh starts over.
+    Writes <out>/<run>/episodes.parquet (per episode: success, goal conditions, PLW scores, steps, failed actions, subtasks, crashes, injected failures), steps.parquet (per step: action, rank of the candidate taken, rejected candidates, milestone, checker verdict, distances to the current and next subtask's targets) and metrics.json (SR, GC, PLWSR, PLWGC with seeded 95% bootstrap intervals).
+
+    Episodes run in --workers processes; an interrupted run resumes where it stopped, an episode that crashes is recorded as crashed and the run goes on; --fresh starts over.
     """
     from stages.agents.params import AgentParams
     from stages.evaluate import EvaluateParams, RunSpec, run_name
@@ -68,7 +67,7 @@ def evaluate(
     out_dir = out / spec.run
     if fresh and out_dir.exists():
         shutil.rmtree(out_dir)
-    res = run_eval(spec, out_dir, limit=limit)
+    res = run_eval(spec, out_dir, limit=limit, sample=sample)
     if res.resumed:
         err_console.print(f"resumed: {res.resumed} episodes were already done")
     m = res.metrics

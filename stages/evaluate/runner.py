@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import multiprocessing as mp
 import os
 import traceback
@@ -329,15 +328,26 @@ class RunResult:
     resumed: int
 
 
-def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None) -> RunResult:
+def select(episodes: Sequence[tuple[str, int]], limit: int | None = None,
+           sample: int | None = None) -> list[tuple[str, int]]:
+    """The first ``limit`` episodes, or ``sample`` of them spread evenly over the split."""
+    eps = list(episodes)
+    if sample is not None and 0 < sample < len(eps):
+        step = len(eps) / sample
+        eps = [eps[int(i * step)] for i in range(sample)]
+    if limit is not None:
+        eps = eps[:limit]
+    return eps
+
+
+def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
+        sample: int | None = None) -> RunResult:
     """Evaluate ``spec`` into ``out_dir`` (resuming finished parts), then merge and score."""
     validate(spec.agent, spec.tracker, spec.perception)
     out = Path(out_dir)
     parts = out / "parts"
     root = locate(spec.alfred)
-    episodes = episode_list(root, spec.split)
-    if limit is not None:
-        episodes = episodes[:limit]
+    episodes = select(episode_list(root, spec.split), limit, sample)
     if not episodes:
         raise MtrackError(f"{root.root}: split '{spec.split}' has no episodes")
     # Fail on bad inputs here, in the parent, before any worker starts.
@@ -376,14 +386,14 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None) -> 
     if units:
         if workers == 1:
             _init_worker(spec)
-            results = (( u, _do_unit(u)) for u in units)
+            results = ((u, _do_unit(u)) for u in units)
             for u, (eps, steps) in track(results, f"evaluate {spec.run}", total=len(units)):
                 _write_part(parts, u, eps, steps, spec)
         else:
             ctx = mp.get_context("spawn")
             with ctx.Pool(workers, initializer=_init_worker, initargs=(spec,)) as pool:
                 it = pool.imap(_do_unit, units)
-                for u, (eps, steps) in track(zip(units, it), f"evaluate {spec.run}", total=len(units)):
+                for u, (eps, steps) in track(zip(units, it, strict=True), f"evaluate {spec.run}", total=len(units)):
                     _write_part(parts, u, eps, steps, spec)
     return merge(spec, out, episodes, resumed)
 
@@ -416,7 +426,3 @@ def merge(spec: RunSpec, out: Path, episodes: Sequence[tuple[str, int]], resumed
     metrics = {"run": spec.run, **metrics}
     write_json(metrics, out / "metrics.json", METRICS)
     return RunResult(out, eps, metrics, resumed)
-
-
-def _nan_to_none(x: float) -> float | None:
-    return None if isinstance(x, float) and math.isnan(x) else x

@@ -7,8 +7,8 @@ import pytest
 from stages.agents import AgentParams, make_agent
 from stages.agents.scripted import shortest_path
 from stages.errors import MtrackError
-from stages.evaluate.runner import RunSpec, Worker
 from stages.evaluate.params import EvaluateParams
+from stages.evaluate.runner import RunSpec, Worker
 from stages.track.params import TrackParams
 
 # A pick-and-place trajectory of valid_unseen (two interaction subtasks) and a heat one.

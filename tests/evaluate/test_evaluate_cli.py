@@ -60,7 +60,7 @@ def test_run_resume_and_crash(tmp_path, alfred_root, monkeypatch):
     assert len(eps) == 2 and m["n"] == 2 and set(m) >= {"SR", "GC", "PLWSR", "PLWGC"}
     assert m["SR"]["lo"] <= m["SR"]["value"] <= m["SR"]["hi"]
     assert (eps["steps"] > 0).all() and not eps["crashed"].any()
-    assert set(steps.groupby(["task", "repeat_idx"]).size().index) == set(zip(eps["task"], eps["repeat_idx"]))
+    assert set(steps.groupby(["task", "repeat_idx"]).size().index) == set(zip(eps["task"], eps["repeat_idx"], strict=True))
     assert steps["milestone"].str.contains("navigation:|interaction:").all()
     assert steps["target_distance"].notna().any()
 

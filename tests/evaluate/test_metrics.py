@@ -41,3 +41,12 @@ def test_bootstrap_is_seeded_and_brackets_the_value():
 def test_empty_run():
     m = summarise(frame().iloc[:0], EvaluateParams())
     assert m["n"] == 0 and m["SR"]["value"] == 0.0
+
+
+def test_select_spreads_a_sample_over_the_split():
+    from stages.evaluate.runner import select
+
+    eps = [(f"t{i}", 0) for i in range(10)]
+    assert select(eps, sample=5) == [eps[0], eps[2], eps[4], eps[6], eps[8]]
+    assert select(eps, limit=3) == eps[:3]
+    assert select(eps, sample=20) == eps

@@ -8,7 +8,13 @@ import pytest
 from stages.alfred.reader import iter_split, locate
 from stages.artifacts import write_table
 from stages.errors import MtrackError
-from stages.track.milestones import INTERACTION, MILESTONES_SCHEMA, NAVIGATION, BuilderMilestones, plan_targets
+from stages.track.milestones import (
+    INTERACTION,
+    MILESTONES_SCHEMA,
+    NAVIGATION,
+    BuilderMilestones,
+    plan_targets,
+)
 
 
 def write_milestones(path, split="valid_unseen", task="t/1"):
