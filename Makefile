@@ -45,8 +45,11 @@ demo: setup
 test: setup
 	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --durations=15
 
+# Every benchmark runs; a script exits non-zero when its figure misses its bar, and the list of
+# those is printed at the end (make bench then fails).
 bench: setup
-	@for f in bench/bench_*.py; do echo "== $$f"; $(BIN)/python $$f || exit 1; done
+	@failed=""; for f in bench/bench_*.py; do echo "== $$f"; MTRACK_PROGRESS=0 $(BIN)/python $$f || failed="$$failed $$f"; done; \
+	if [ -n "$$failed" ]; then echo "below their bars:$$failed"; exit 1; fi
 
 lint: setup
 	$(BIN)/ruff check mtrack_cli stages tests bench
