@@ -138,7 +138,7 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
             _stacked(ax, panel, spec)
         else:
             _bars(ax, panel, spec)
-    fig.suptitle(spec.title, fontsize=11)
+    fig.suptitle(spec.title + (f"\n{spec.caption}" if spec.caption else ""), fontsize=11)
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.tight_layout()
     if handles:

@@ -51,6 +51,8 @@ class PlotSpec:
     # Draw a single panel as a categories x series grid of coloured, annotated cells.
     heatmap: bool = False
     decimals: int = 1
+    # A line under the title (e.g. what the shortened run names leave out).
+    caption: str = ""
 
 
 @dataclass
@@ -79,6 +81,15 @@ def short_names(names: list[str]) -> dict[str, str]:
     keep = [i for i in range(len(parts[0])) if len({p[i] for p in parts}) > 1]
     out = {n: "-".join(p[i] for i in keep) or n for n, p in zip(names, parts, strict=True)}
     return out if len(set(out.values())) == len(names) else {n: n for n in names}
+
+
+def name_pattern(names: list[str]) -> str:
+    """'valid_unseen-perturbed-*-oracle' for runs that differ only in their tracker ('' if none shared)."""
+    short = short_names(names)
+    if all(short[n] == n for n in names):
+        return ""
+    parts = [n.split("-") for n in names]
+    return "runs " + "-".join(p if len({q[i] for q in parts}) == 1 else "*" for i, p in enumerate(parts[0]))
 
 
 def shared_note(names: list[str]) -> list[str]:
@@ -284,7 +295,8 @@ def tasks_table(runs: list[Run]) -> Table:
         "tasks", "Completion by task type, % of subtasks (like the paper's supplementary table)", data,
         ["task_type", "name"],
         PlotSpec("Subtask completion by task type (% of the plan's subtasks)", "subtasks completed (%)",
-                 [Panel("", list(data["name"]), {short[k]: v for k, v in series.items()})], heatmap=True),
+                 [Panel("", list(data["name"]), {short[k]: v for k, v in series.items()})], heatmap=True,
+                 caption=name_pattern([r.name for r in runs])),
         notes, percent, hidden, headers,
     )
 
@@ -358,7 +370,7 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
         "errors", "First fatal error per episode (like the paper's supplementary error table)", data,
         ["error_type", "next_action"],
         PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
-                 "episodes", panels, horizontal=True, stacked=True, colors=colors),
+                 "episodes", panels, horizontal=True, stacked=True, colors=colors, caption=name_pattern(names)),
         notes, hidden=["row"], headers=short_names(names),
     )
 

@@ -114,6 +114,13 @@ def test_errors_table_counts_per_run_with_no_error_row():
     assert t.headers == {"valid_unseen-x-none-oracle": "none", "valid_unseen-x-gt-oracle": "gt"}
 
 
+def test_name_pattern_says_what_short_names_leave_out():
+    from stages.report.tables import name_pattern
+
+    assert name_pattern(["v-a-none-o", "v-a-gt-o"]) == "runs v-a-*-o"
+    assert name_pattern(["only-one"]) == ""
+
+
 def test_short_names_keep_what_differs():
     assert short_names(["a-b-c", "a-x-c"]) == {"a-b-c": "b", "a-x-c": "x"}
     assert short_names(["only-one"]) == {"only-one": "only-one"}
