@@ -243,6 +243,10 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
     out_dir = Path(out_dir)
     if params.validate not in ("world", "geometry"):
         raise MtrackError(f"params.yaml: field 'generate.validate' must be 'world' or 'geometry', got '{params.validate}'")
+    if (out_dir / "json_2.1.0").exists() and not (out_dir / "procgen.json").exists():
+        # never wipe a real ALFRED copy: only a root this generator wrote (it has procgen.json)
+        raise MtrackError(f"{out_dir}: holds a json_2.1.0/ that was not generated here (no procgen.json); "
+                          "refusing to overwrite it, choose another --out")
     for d in ("json_2.1.0", "layouts", "splits"):
         if (out_dir / d).exists():
             shutil.rmtree(out_dir / d)

@@ -123,3 +123,28 @@ def test_parallel_drawing_gives_the_same_bytes(tmp_path):
     generate(GenerateParams(workers=1, **kw), tmp_path / "one")
     generate(GenerateParams(workers=2, **kw), tmp_path / "two")
     assert _digest(tmp_path / "one") == _digest(tmp_path / "two")
+
+
+def test_refuses_to_overwrite_a_root_it_did_not_write(tmp_path):
+    from stages.errors import MtrackError
+
+    (tmp_path / "json_2.1.0" / "train").mkdir(parents=True)
+    with pytest.raises(MtrackError, match="procgen.json"):
+        generate(GenerateParams(n_train=1, n_valid=1, validate="geometry"), tmp_path)
+    assert (tmp_path / "json_2.1.0" / "train").is_dir()
+
+
+def test_cli_prepare_generate_writes_root_and_tables(tmp_path):
+    from typer.testing import CliRunner
+
+    from mtrack_cli.main import app
+
+    params = tmp_path / "params.yaml"
+    params.write_text("generate:\n  train_floor_plans: 1\n  unseen_floor_plans: 1\n  objects_per_task: 6\n"
+                      "  validate: geometry\n  workers: 1\n")
+    out = tmp_path / "gen"
+    res = CliRunner().invoke(app, ["prepare", "--generate", "--n-train", "6", "--n-valid", "2", "--seed", "5",
+                                   "--out", str(out), "--params", str(params)])
+    assert res.exit_code == 0, res.output
+    assert len(list((out / "json_2.1.0" / "train").glob("*/*/traj_data.json"))) == 6
+    assert (out / "procgen.json").is_file() and (out / "tasks.parquet").is_file()
