@@ -177,7 +177,14 @@ def main() -> None:
                 if "perturbed" in agents:
                     real.append(d)
         if real:
-            from mtrack_cli.report import _resolve_plan
+            from stages.report.inputs import find_plan
+
+            candidates = [Path("data/prepare/actions.parquet"), Path("data/generated/actions.parquet")]
+
+            def _resolve_plan(plan: str, dirs: list[Path]) -> Path | None:
+                if plan == "none":
+                    return None
+                return find_plan(candidates, dirs)[0] if plan == "auto" else Path(plan)
 
             print(f"\n== classifier vs injected failures: {len(real)} real perturbed run(s) in {args.evaluate_dir}")
 

@@ -53,28 +53,16 @@ def _show(result, decimals: int) -> None:
 
 
 def _resolve_plan(plan: str, run_dirs: list[Path]) -> Path | None:
-    """'none' -> None; a path -> it; 'auto' -> the prepare actions table that covers the runs' tasks."""
+    """'none' -> None; a path -> it; 'auto' -> whichever of PLAN_CANDIDATES holds the runs' tasks."""
+    from stages.report.inputs import find_plan
+
     if plan == "none":
         return None
     if plan != "auto":
         return Path(plan)
-    from stages.alfred.prepare import ACTIONS
-    from stages.artifacts import read_table
-    from stages.report.inputs import EPISODES
-
-    tasks: set[str] = set()
-    for d in run_dirs:
-        tasks |= set(read_table(d / "episodes.parquet", EPISODES, columns=["task"])["task"])
-    best, cover = None, 0
-    for cand in PLAN_CANDIDATES:
-        if not cand.exists():
-            continue
-        have = set(read_table(cand, ACTIONS, columns=["task"])["task"])
-        n = len(tasks & have)
-        if n > cover:
-            best, cover = cand, n
-    if best is not None and cover < len(tasks):
-        err_console.print(f"[yellow]{best} holds the plans of {cover} of {len(tasks)} tasks; the rest are "
+    best, cover, total = find_plan(PLAN_CANDIDATES, run_dirs)
+    if best is not None and cover < total:
+        err_console.print(f"[yellow]{best} holds the plans of {cover} of {total} tasks; the rest are "
                           "classified without a plan[/]", highlight=False)
     return best
 

@@ -181,6 +181,23 @@ def injected_category(kind: str, aliases: dict[str, list[str]]) -> str | None:
     return best[1] if best else None
 
 
+def find_plan(candidates: Iterable[str | Path], run_dirs: Iterable[str | Path]) -> tuple[Path | None, int, int]:
+    """The prepare actions table among ``candidates`` that holds most of the runs' tasks.
+
+    Returns (path or None, tasks it covers, tasks in the runs).
+    """
+    tasks: set[str] = set()
+    for d in run_dirs:
+        tasks |= set(read_table(Path(d) / "episodes.parquet", EPISODES, columns=["task"])["task"])
+    best, cover = None, 0
+    for cand in map(Path, candidates):
+        if cand.exists():
+            n = len(tasks & set(read_table(cand, ACTIONS, columns=["task"])["task"]))
+            if n > cover:
+                best, cover = cand, n
+    return best, cover, len(tasks)
+
+
 # --- the tagger's score JSON -------------------------------------------------------------------
 
 ENTITY_KEYS = {

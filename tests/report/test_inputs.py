@@ -134,3 +134,21 @@ def test_builder_scores_missing_type_names_file_and_field(tmp_path):
     p.write_text(json.dumps({"nav": {"f1": 190}, "inter": {"f1": 0.9}}))
     with pytest.raises(ArtifactError, match=r"field 'nav' is 190"):
         read_builder_scores(p)
+
+
+def test_find_plan_picks_the_table_holding_the_runs_tasks(tmp_path):
+    from stages.alfred.prepare import ACTIONS
+    from stages.report.inputs import find_plan
+
+    d = write_run(tmp_path / "eval", [episode_row("t/1"), episode_row("t/2")])
+
+    def table(path, tasks):
+        df = pd.DataFrame([{"task": t, "split": "valid_unseen", "step": 0, "high_idx": 0, "action": "MoveAhead",
+                            "discrete": "MoveAhead", "object_id": None, "receptacle_object_id": None} for t in tasks])
+        write_table(df, path, ACTIONS)
+        return path
+
+    a = table(tmp_path / "a" / "actions.parquet", ["x/1"])
+    b = table(tmp_path / "b" / "actions.parquet", ["t/1"])
+    assert find_plan([tmp_path / "missing.parquet", a, b], [d]) == (b, 1, 2)
+    assert find_plan([a], [d]) == (None, 0, 2)
