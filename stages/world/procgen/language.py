@@ -13,6 +13,8 @@ import random
 import re
 from typing import Any
 
+from stages.world.objects import type_info
+
 _ARTICLE = re.compile(r"\b([Aa]) ([aeiou])")  # "a apple" -> "an apple"
 
 NAMES: dict[str, tuple[str, ...]] = {
@@ -69,6 +71,8 @@ NAMES: dict[str, tuple[str, ...]] = {
     "SprayBottle": ("spray bottle", "sprayer", "bottle of cleaner"), "SoapBar": ("soap", "bar of soap", "soap bar"),
     "HandTowel": ("hand towel", "towel"), "ScrubBrush": ("scrub brush", "brush"),
 }
+# Things an annotator describes by colour or size ("the yellow apple"), not furniture.
+_SMALL = {t for t in NAMES if type_info(t, warn=False).pickupable}
 INSIDE = {"Fridge", "Microwave", "SinkBasin", "Cabinet", "Drawer", "GarbageCan", "Box", "Bowl", "Pot", "Cup",
           "Mug", "Pan", "CoffeeMachine"}
 ADJ = ("small", "large", "white", "black", "red", "yellow", "brown", "grey", "blue", "green", "round", "tall")
@@ -107,7 +111,7 @@ class Annotator:
             w = self.rng.choice(NAMES.get(otype, (w,)))
         if sliced:
             w = self.rng.choice((f"slice of {w}", f"{w} slice", f"sliced {w}", f"piece of {w}"))
-        elif otype in NAMES and self.rng.random() < 0.12 * self.verbose and " " not in w:
+        elif otype in _SMALL and self.rng.random() < 0.12 * self.verbose and " " not in w:
             w = f"{self.rng.choice(ADJ)} {w}"
         return w
 
@@ -161,10 +165,20 @@ def _turn(an: Annotator, d: str) -> str:
     return an.pick(f"turn {d}", f"turn to the {d}", f"turn {d}", f"go {d}", f"hang a {d}")
 
 
-def goto_sentence(an: Annotator, acts: list[str], target: str) -> str:
+def relation(an: Annotator, near: tuple[str, str]) -> str:
+    """ "to the left of the fridge" for a landmark the target is left of (as the agent sees it)."""
+    n = an.name(near[0])
+    return {"left": an.pick(f"to the left of the {n}", f"left of the {n}"),
+            "right": an.pick(f"to the right of the {n}", f"right of the {n}"),
+            "next": an.pick(f"next to the {n}", f"by the {n}", f"beside the {n}", f"near the {n}")}[near[1]]
+
+
+def goto_sentence(an: Annotator, acts: list[str], target: str, near: tuple[str, str] | None = None) -> str:
     """A step sentence for one GotoLocation subgoal, following the path's turns and walks."""
     runs = _runs(acts)
     dest = an.pick(f"the {target}", f"the {target}", f"the {target} ahead")
+    if near is not None and an.rng.random() < 0.15 + 0.5 * an.verbose:
+        dest = f"the {target} {relation(an, near)}"
     if not runs:
         return an.finish(an.pick(f"face the {target}", f"look at the {target}", f"stay at the {target}"))
     if an.verbose < 0.2 and an.rng.random() < 0.6:
@@ -208,10 +222,7 @@ def subgoal_sentence(an: Annotator, sg: dict, carrying: str | None) -> str:
                                      f"grab the {o} from inside the {r}"))
         near = sg.get("near")
         if near and an.rng.random() < 0.2 + 0.4 * an.verbose:
-            n = an.name(near[0])
-            rel = {"left": an.pick(f"to the left of the {n}", f"left of the {n}"),
-                   "right": an.pick(f"to the right of the {n}", f"right of the {n}"),
-                   "next": an.pick(f"next to the {n}", f"beside the {n}", f"by the {n}")}[near[1]]
+            rel = relation(an, near)
             return an.finish(an.pick(f"pick up the {o} {rel}", f"take the {o} {rel} on the {r}",
                                      f"grab the {o} that is {rel}"))
         return an.finish(an.pick(f"pick up the {o} from the {r}", f"take the {o} off the {r}",
@@ -305,8 +316,10 @@ def annotate(task: Any, rng: random.Random, n: int) -> list[dict]:
             if sg["kind"] == "goto":
                 seg = segs[idx]
                 # annotators mostly name the furniture they walk to, sometimes the object itself
-                dest = seg["where"] if an.rng.random() < 0.65 else seg["target"]
-                descs.append(goto_sentence(an, seg["acts"], an.name(dest)))
+                furniture = an.rng.random() < 0.65
+                dest = seg["where"] if furniture else seg["target"]
+                near = seg.get("near") if furniture or seg["where"] == seg["target"] else None
+                descs.append(goto_sentence(an, seg["acts"], an.name(dest), near))
             else:
                 if sg["kind"] == "put" and task.spec.mrecep_target and sg["recep"] == task.spec.mrecep_target:
                     carrying = an.name(sg["obj"], sg.get("sliced", False))

@@ -411,10 +411,13 @@ def plan_task(fp: FloorPlan, spec: TaskSpec, rng: random.Random, n_extra: int) -
     def goto_static(s: Static, arg: str | None = None) -> None:
         assert s.pose is not None
         plan.goto(s.pose, arg or s.object_type.lower(), s.object_type)
+        plan.segments[-1]["near"] = _static_neighbour(fp, s, s.pose)
         note(kind="goto", target=s.object_type, static=s)
 
     def goto_movable(m: Movable, arg: str) -> None:
-        plan.goto(_pose_for_movable(fp, m, objs), arg, m.object_type, m.parent.object_type)
+        pose = _pose_for_movable(fp, m, objs)
+        plan.goto(pose, arg, m.object_type, m.parent.object_type)
+        plan.segments[-1]["near"] = _static_neighbour(fp, m.parent, pose)
         note(kind="goto", target=arg, static=m.parent, movable=m)
 
     def open_if(s: Static) -> bool:
@@ -589,6 +592,31 @@ def _neighbour(m: Movable, objs: list[Movable], pose: Pose) -> tuple[str, str] |
     rx, rz = {0: (1, 0), 90: (0, -1), 180: (-1, 0), 270: (0, 1)}[pose.rotation]  # the camera's right
     side = (m.box.cx - o.box.cx) * rx + (m.box.cz - o.box.cz) * rz
     where = "next" if abs(side) < 0.08 else ("right" if side > 0 else "left")
+    return o.object_type, where
+
+
+# Furniture a person would use as a landmark ("the counter to the left of the sink").
+LANDMARKS = frozenset({"Fridge", "SinkBasin", "StoveBurner", "Microwave", "CoffeeMachine", "Toaster", "GarbageCan",
+                       "Sofa", "ArmChair", "Bed", "Desk", "Dresser", "TVStand", "Television", "FloorLamp", "Toilet",
+                       "SideTable", "HousePlant", "Window", "Painting", "DiningTable", "Cart", "Shelf"})
+
+
+def _static_neighbour(fp: FloorPlan, s: Static, pose: Pose) -> tuple[str, str] | None:
+    """The nearest landmark beside static ``s`` (another type, within 1.6 m) and its side as the
+    agent at ``pose`` sees it: ("Fridge", "left") means "the counter to the right of the fridge"."""
+    best = None
+    for o in fp.statics:
+        if o.object_type == s.object_type or o.object_type not in LANDMARKS or o.box.overlaps(s.box, 0.05):
+            continue
+        d = ((o.box.cx - s.box.cx) ** 2 + (o.box.cz - s.box.cz) ** 2) ** 0.5
+        if d < 1.6 and (best is None or d < best[0]):
+            best = (d, o)
+    if best is None:
+        return None
+    o = best[1]
+    rx, rz = {0: (1, 0), 90: (0, -1), 180: (-1, 0), 270: (0, 1)}[pose.rotation]
+    side = (s.box.cx - o.box.cx) * rx + (s.box.cz - o.box.cz) * rz
+    where = "next" if abs(side) < 0.3 else ("right" if side > 0 else "left")
     return o.object_type, where
 
 
