@@ -61,7 +61,12 @@ def _resolve_plan(plan: str, run_dirs: list[Path]) -> Path | None:
     if plan != "auto":
         return Path(plan)
     best, cover, total = find_plan(PLAN_CANDIDATES, run_dirs)
-    if best is not None and cover < total:
+    if best is None:
+        err_console.print(
+            f"[yellow]no prepare actions table holds these runs' tasks ({', '.join(map(str, PLAN_CANDIDATES))}): "
+            "without the plan, 'other object' and 'next subtask' are guessed from reachability alone "
+            "(give --plan, or run `mtrack prepare`)[/]", highlight=False)
+    elif cover < total:
         err_console.print(f"[yellow]{best} holds the plans of {cover} of {total} tasks; the rest are "
                           "classified without a plan[/]", highlight=False)
     return best

@@ -58,7 +58,8 @@ def errors_report(
     table = tables.errors_table(classified)
     if plan is None:
         table.notes.append(
-            "No plan table given (--plan): 'other object' means an interaction while the target was out of reach."
+            "No plan table (--plan): 'other object' means an interaction while the target was out of reach, and "
+            "moving on is seen only from distances; both are much less reliable than with the plan."
         )
     return _finish(table, params, out_dir)
 
