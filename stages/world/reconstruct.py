@@ -31,6 +31,7 @@ from stages.errors import MtrackError
 from stages.world.objects import (
     BOTTOM,
     CENTER,
+    DEFAULT_EXTENT,
     TOP,
     TYPES,
     UnknownTypeWarning,
@@ -237,7 +238,7 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
                       sliceable=info.sliceable, static=True)
     if t in SURFACE_TYPES and anchor == BOTTOM:
         top = _surface_top(obj, pts)
-        if top is not None and top > pos[1] + 0.15:
+        if top is not None and pos[1] + 0.15 < top <= pos[1] + 1.3 * info.extent[1]:
             obj.size = np.array([size[0], top - pos[1], size[2]])
             obj.center = np.array([pos[0], pos[1] + obj.size[1] / 2, pos[2]])
     return obj
@@ -306,8 +307,11 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
                 root = "|".join(parts[:4])
                 if root not in objs:
                     objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
-    problems += [str(w.message) for w in caught if issubclass(w.category, UnknownTypeWarning)]
+    del caught  # type_info warns once per process; say it for every floor plan instead
+    problems += [f"{floor_plan}: unknown object type '{o.object_type}' (objectId '{k}'): default extent {DEFAULT_EXTENT} m"
+                 for k, o in objs.items() if o.object_type not in TYPES]
     aliases = _merge_duplicates(objs, {k: len(v) for k, v in idx.static_ids.items()})
+    separate_overlaps(objs, static=True)
     _reach_from_interactions(objs, idx.static_ids)
     _cut_sinks_out_of_counters(objs)
     _open_up_furniture(objs)
@@ -392,6 +396,10 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
         warnings.simplefilter("always", UnknownTypeWarning)
         for op in traj.scene.object_poses:
             t = op.object_type
+            if t not in TYPES:
+                # Said here as well as by type_info's warning (which Python shows once per process).
+                scene_warnings.append(f"{traj.path}: unknown object type '{t}' (object pose '{op.object_name}'): "
+                                      f"default extent {DEFAULT_EXTENT} m")
             info = type_info(t)
             oid = object_id(t, *op.position)
             if oid in objects:
@@ -404,7 +412,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                 toggleable=info.toggleable, sliceable=info.sliceable, static=False,
                 appearance=len(objects),
             )
-    scene_warnings += [f"{traj.path}: {w.message}" for w in caught if issubclass(w.category, UnknownTypeWarning)]
+    del caught  # unknown types are reported above, once per scene
 
     # Every objectId the trajectory uses must be in the scene: match small rounding differences
     # by type and position; anything else is placed at its id position with a warning.
@@ -486,17 +494,20 @@ def _trajectory_ids(traj: Trajectory) -> list[str]:
     return list(out)
 
 
-def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4) -> None:
+def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4, static: bool = False) -> None:
     """Shrink movable objects whose boxes interpenetrate until they only touch.
 
     AI2-THOR's physics never lets two objects overlap, so an overlap means our typical extents
     are too big for where the poses put them (a knife beside a lettuce); shrinking along the axis
-    of least penetration keeps every position and lets each be seen."""
-    mov = [o for o in objects.values() if not o.static]
+    on which they are furthest apart keeps every position and lets each be seen. With
+    ``static=True`` the same goes for furniture of one type (two side-by-side cabinets)."""
+    mov = [o for o in objects.values() if o.static == static]
     for i, a in enumerate(mov):
         for b in mov[i + 1:]:
             if a.parent == b.object_id or b.parent == a.object_id:
                 continue  # an apple in a bowl is meant to be inside it
+            if static and a.object_type != b.object_type:
+                continue  # a drawer in a dresser, a sink in a counter: parts, not collisions
             if np.any(np.minimum(a.hi, b.hi) <= np.maximum(a.lo, b.lo)):
                 continue
             # Shrink along the horizontal axis on which the centres are furthest apart
@@ -532,7 +543,9 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
             if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
                 continue
             if contained:
-                if not lo[1] - 0.05 <= c[1] <= hi[1] + 0.02:
+                # Inside means its bottom is below the container's top: a CD lying on a
+                # nightstand is on it, not in its drawer.
+                if not (lo[1] - 0.05 <= c[1] and o.lo[1] <= hi[1] - 0.03):
                     continue
                 score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins
             else:
