@@ -46,12 +46,12 @@ def main() -> None:
     warm = Simulator(scenes[0], width=args.size, height=args.size)
     warm.render()
 
-    def run(render: bool) -> tuple[int, float]:
-        steps, elapsed = 0, 0.0
+    def run(render: bool) -> tuple[int, float, float]:
+        steps, elapsed, cpu = 0, 0.0, 0.0
         for traj, scene in zip(trajs, scenes, strict=True):
             sim = Simulator(scene, width=args.size, height=args.size, renderer=warm.renderer)
             sim.render()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for a in traj.low_actions:
                 if a.object_id is None:
                     sim.step(a.action)
@@ -63,16 +63,19 @@ def main() -> None:
                     assert f.rgb.shape == (args.size, args.size, 3) and f.depth.shape == f.instance.shape
                 steps += 1
             elapsed += time.perf_counter() - t0
-        return steps, elapsed
+            cpu += time.process_time() - c0
+        return steps, elapsed, cpu
 
-    steps, el = run(render=True)
-    rate = steps / el
+    steps, el, cpu = run(render=True)
+    rate, cpu_rate = steps / el, steps / cpu
     print(f"trajectories: {len(trajs)} ({args.split}), env steps: {steps}, frame {args.size}x{args.size}")
-    print(f"env steps/s with RGB+instance+depth rendering: {rate:.0f}  "
+    print(f"env steps/s with RGB+instance+depth rendering: {rate:.0f} wall-clock "
           f"(x{rate / AI2THOR_STEPS_PER_S:.1f} AI2-THOR's {AI2THOR_STEPS_PER_S:.0f}/s; bar 300/s, goal 1000/s)")
+    print(f"  per CPU-second of this process: {cpu_rate:.0f} (x{cpu_rate / AI2THOR_STEPS_PER_S:.1f}); "
+          "what one free core gives")
     # Without rendering, interactions still render to resolve their masks; navigation does not.
-    steps2, el2 = run(render=False)
-    print(f"env steps/s, frames only where an interaction needs one: {steps2 / el2:.0f}")
+    steps2, el2, cpu2 = run(render=False)
+    print(f"env steps/s, frames only where an interaction needs one: {steps2 / el2:.0f} wall, {steps2 / cpu2:.0f} per CPU-s")
     print(f"scene reconstruction: {1000 * t_scene / len(trajs):.1f} ms/trajectory first time "
           f"(floor plans indexed), {1000 * t_scene_cached / len(trajs):.1f} ms cached")
     print("note: measured on a shared 2-core machine while others run; figures are pessimistic")
