@@ -91,3 +91,18 @@ def test_vector_env(trajs, alfred_root):
     obs, rew, term, trunc, info = v.step(acts)
     assert rew.shape == (2,) and not term.any()
     v.close()
+
+
+def test_same_seed_same_episode_and_frames(trajs, alfred_root):
+    import hashlib
+
+    def run(seed):
+        env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=48, height=48)
+        obs, info = env.reset(seed=seed)
+        h = hashlib.sha256(obs["rgb"].tobytes())
+        for a in (1, 4, 0, 2, 3):
+            obs, *_ = env.step({"action": a, "mask": np.zeros((48, 48), np.uint8)})
+            h.update(obs["rgb"].tobytes())
+        return info["task"], info["repeat_idx"], h.hexdigest()
+
+    assert run(7) == run(7)
