@@ -54,18 +54,19 @@ class MilestoneChecker:
         p = self.params
         return [d for d in detections if d.score >= p.min_score and d.reachable >= p.reachable_threshold]
 
-    def ground_label(self, target: Target, labels: Sequence[str]) -> str | None:
+    def ground_labels(self, target: Target, labels: Sequence[str]) -> set[str]:
+        """The labels ``target`` grounds to among ``labels`` (ties for the best all count)."""
         if target.label is not None:
-            return target.label if target.label in labels else None
+            return {target.label} if target.label in labels else set()
         if self.grounder is None:
             raise ValueError("builder milestones need a Grounder")
-        return self.grounder.ground(target.phrase, labels).label
+        return self.grounder.ground_all(target.phrase, labels)
 
     def grounded(self, target: Target, detections: Sequence[Detection]) -> list[Detection]:
         """The reachable detections that are the grounded instance(s) of ``target``."""
         usable = self.usable(detections)
-        label = self.ground_label(target, sorted({d.label for d in usable}))
-        return [d for d in usable if d.label == label] if label is not None else []
+        labels = self.ground_labels(target, sorted({d.label for d in usable}))
+        return [d for d in usable if d.label in labels]
 
     def matches(self, mask: np.ndarray | None, target: Target, detections: Sequence[Detection]) -> bool:
         """Does an interaction mask pick the grounded instance of ``target`` (IoU >= threshold)?"""

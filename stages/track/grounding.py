@@ -233,6 +233,19 @@ class Grounder:
         scored.sort(key=lambda x: (-x[1], *(-v for v in x[2]), x[0]))
         return [(lab, s) for lab, s, _ in scored]
 
+    def ground_all(self, target: str, labels: Iterable[str]) -> set[str]:
+        """Every label that ties for the best similarity (above the threshold): "box" is a Box or
+        a TissueBox, "sink" a Sink or a SinkBasin. The checker accepts any of them, as the paper's
+        "reachable object whose label has the highest similarity" does when several share it."""
+        uniq = sorted(set(labels))
+        if not uniq:
+            return set()
+        scored = [(lab, self.similarity(target, lab), self._overlap(target, lab)[0]) for lab in uniq]
+        best = max((s, sl) for _, s, sl in scored)
+        if best[0] < self.threshold:
+            return set()
+        return {lab for lab, s, sl in scored if (s, sl) == best}
+
     def ground(self, target: str, labels: Sequence[str] | Iterable[str]) -> Grounding:
         """The best label for ``target`` among ``labels``, or ``label=None`` below the threshold."""
         ranked = self.rank(target, labels)

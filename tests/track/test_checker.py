@@ -33,6 +33,9 @@ class FakeGrounder:
         hit = [lab for lab in labels if lab.lower() == target.lower()]
         return Grounding(target, hit[0] if hit else None, 1.0 if hit else 0.0)
 
+    def ground_all(self, target, labels):
+        return {lab for lab in labels if lab.lower() == target.lower()}
+
 
 @pytest.fixture
 def checker() -> MilestoneChecker:

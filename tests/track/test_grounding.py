@@ -53,3 +53,10 @@ def test_threshold_rejects_unrelated(g):
 def test_only_given_labels(g):
     assert g.ground("fridge", []).label is None
     assert g.ground("fridge", ["Fridge"]).score == pytest.approx(1.0)
+
+
+def test_ties_all_ground(g):
+    assert g.ground_all("box", ["Box", "TissueBox", "Sofa"]) == {"Box", "TissueBox"}
+    assert g.ground_all("sink", ["Sink", "SinkBasin", "Faucet"]) == {"Sink", "SinkBasin"}
+    assert g.ground_all("slice of bread", ["Bread", "BreadSliced"]) == {"BreadSliced"}
+    assert g.ground_all("apple", ["Microwave"]) == set()
