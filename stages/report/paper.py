@@ -18,3 +18,19 @@ TASK_TYPE_NAMES: dict[str, str] = {
     "pick_cool_then_place_in_recep": "Cool & Place",
     "pick_clean_then_place_in_recep": "Clean & Place",
 }
+
+# Supplementary table: first fatal error on valid_unseen (821 episodes); L = LSTM-L, V = VLN-BERT-L.
+ERROR_RUNS = ("L", "L+M-Track", "V", "V+M-Track")
+ERROR_TABLE: tuple[tuple[str, str, tuple[int, int, int, int]], ...] = (
+    ("No error", "", (76, 129, 83, 134)),
+    ("Interaction failure", "", (231, 255, 178, 199)),
+    ("", "Collision", (87, 99, 100, 121)),
+    ("", "Interact with other object", (31, 23, 31, 54)),
+    ("", "Wander endlessly", (66, 130, 22, 24)),
+    ("", "Navigate to next subtask location", (47, 0, 33, 0)),
+    ("Navigation failure", "", (513, 436, 559, 487)),
+    ("", "Collision", (205, 288, 245, 296)),
+    ("", "Interact with other object", (24, 18, 33, 13)),
+    ("", "Wander endlessly", (183, 130, 203, 172)),
+    ("", "Navigate to next subtask location", (101, 0, 78, 0)),
+)

@@ -89,6 +89,8 @@ def markdown(table: Table, decimals: int = 2) -> str:
     if any(np.isfinite(table.data[c].to_numpy(dtype=float)).any() for c in bounds):
         lines += ["", "Brackets: 95% bootstrap interval from the run's metrics.json."]
     lines += [""] + [f"- {n}" for n in table.notes] + [""]
+    if table.appendix:
+        lines += [table.appendix]
     return "\n".join(lines)
 
 

@@ -71,6 +71,8 @@ class Table:
     hidden: list[str] = field(default_factory=list)
     # Display names of columns (e.g. run names without the parts all runs share).
     headers: dict[str, str] = field(default_factory=dict)
+    # Markdown appended after the notes (e.g. the paper's own table, for comparison).
+    appendix: str = ""
 
 
 def short_names(names: list[str]) -> dict[str, str]:
@@ -371,8 +373,18 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
         ["error_type", "next_action"],
         PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
                  "episodes", panels, horizontal=True, stacked=True, colors=colors, caption=name_pattern(names)),
-        notes, hidden=["row"], headers=short_names(names),
+        notes, hidden=["row"], headers=short_names(names), appendix=_paper_errors_markdown(),
     )
+
+
+def _paper_errors_markdown() -> str:
+    """The paper's supplementary error table (valid_unseen, 821 episodes), for comparison."""
+    lines = ["## The paper's table (ALFRED valid_unseen, 821 episodes; L = LSTM-L, V = VLN-BERT-L)", "",
+             "| error type | next action | " + " | ".join(paper.ERROR_RUNS) + " |",
+             "| --- | --- | " + " | ".join("---:" for _ in paper.ERROR_RUNS) + " |"]
+    for err, nxt, counts in paper.ERROR_TABLE:
+        lines.append(f"| {err} | {nxt} | " + " | ".join(map(str, counts)) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def score_split(path: Path) -> str:

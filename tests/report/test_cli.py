@@ -46,6 +46,7 @@ def test_each_table_writes_md_csv_png(runs, tmp_path, table):
         top = csv[csv["next_action"].isna()]
         assert top[list(eps)].sum().tolist() == [12, 12, 12]
         assert "No error" in res.output
+        assert "## The paper's table" in md and "| 101 | 0 | 78 | 0 |" in md
     if table == "results":
         assert "perturbed + proactive (oracle)" in md and "unseen SR" in md
 
