@@ -49,8 +49,9 @@ def main() -> None:
     else:
         p = TagParams()
         enc = WordEncoder(resolve_encoder_dir(p.encoder), p.encoder_layers, p.max_tokens)
-        cfg = TaggerConfig(p.encoder, enc.hidden_size, LABELS, p.head, p.lstm_hidden, p.dropout, p.encoder_layers,
-                           p.max_tokens)
+        cfg = TaggerConfig(p.encoder, enc.hidden_size, LABELS, head=p.head, lstm_hidden=p.lstm_hidden,
+                           proj_dim=p.proj_dim, dropout=p.dropout, encoder_layers=p.encoder_layers,
+                           max_tokens=p.max_tokens)
         mb = MilestoneBuilder(enc, TaggerHead(cfg), cfg, "cpu", args.precision or p.precision,
                               args.batch_size or p.encode_batch_size)
         what = "untrained head of the default configuration (no model found)"

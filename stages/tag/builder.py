@@ -101,12 +101,13 @@ class MilestoneBuilder:
                 feats = self.encoder(enc, first.to(self.device))
             mask = mask.to(self.device)
             paths, marg = self.head.decode(feats.float(), mask)
-            marg = marg.cpu()
+            width = marg.size(1)
+            best = torch.tensor([p + [0] * (width - len(p)) for p in paths], dtype=torch.long)  # (B,W)
+            chosen = marg.cpu().gather(2, best.unsqueeze(-1)).squeeze(-1).tolist()  # P(chosen tag) (B,W)
+            n_ok = mask.sum(1).tolist()
             for j, r in enumerate(rows):
-                n_ok = int(mask[j].sum())
-                tags = [self.labels[k] for k in paths[j][:n_ok]] + ["O"] * (len(wl[j]) - n_ok)
-                probs = [float(marg[j, t, paths[j][t]]) for t in range(n_ok)] + [1.0] * (len(wl[j]) - n_ok)
-                out[r] = (tags, probs)
+                n, pad = int(n_ok[j]), len(wl[j]) - int(n_ok[j])
+                out[r] = ([self.labels[k] for k in paths[j][:n]] + ["O"] * pad, chosen[j][:n] + [1.0] * pad)
         warn_truncated(truncated, self.cfg.max_tokens)
         return out
 

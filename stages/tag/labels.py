@@ -10,6 +10,10 @@ The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
    if the destination is not named the alignment tries, in order, the receptacle and then the object
    of the next subgoal's planner action (where the agent really goes), then the receptacles that
    object (or the destination object) stands in elsewhere in the plan, and tags the first found.
+   If none of those is named either, the target is the named object class with an instance
+   nearest to the agent's pose at the end of the subgoal (``planner_action.location``, within
+   ``NEAR_M`` metres; instances from the plan's objectIds, ``object_poses`` and the floor plan's
+   ``layouts/FloorPlanN-openable.json``): the landmark the annotator walked to.
 3. Every other subgoal gives interaction targets: the objects the agent *newly* interacts with in
    that subgoal's low actions (api ``objectId``; for ``PutObject`` the ``receptacleObjectId``), in
    order, without the object it already holds when the subgoal starts. Hence picking a potato from
@@ -30,11 +34,18 @@ The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
 from __future__ import annotations
 
 import collections
+import functools
+import json
+import math
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from stages.alfred.records import Subgoal, Trajectory
 from stages.tag.lexicon import Lexicon, canonical_class, words
+
+NEAR_M = 2.0  # metres from the subgoal's end pose within which a named landmark counts as the destination
+GRID_M = 0.25  # ALFRED's location grid step
 
 TYPES = ("nav", "inter")
 LABELS = ("O",) + tuple(f"{p}-{t}" for t in TYPES for p in ("B", "I", "E", "S"))
@@ -143,11 +154,74 @@ def nav_fallbacks(traj: Trajectory, subgoal: Subgoal) -> list[str]:
     return list(dict.fromkeys(out))
 
 
+def _xz(object_id: str) -> tuple[float, float] | None:
+    parts = object_id.split("|")
+    try:
+        return float(parts[1]), float(parts[3])
+    except (IndexError, ValueError):
+        return None
+
+
+def scene_instances(traj: Trajectory, layouts_dir: Path | None = None) -> list[tuple[str, float, float]]:
+    """(class, x, z) of the objects the metadata places in the scene (see rule 2's last fallback)."""
+    ids: set[str] = set()
+    for a in traj.low_actions:
+        ids.update(i for i in (a.object_id, a.receptacle_object_id) if i)
+    for sg in traj.subgoals:
+        ids.update(v for k, v in sg.planner_action.items() if k.endswith("bjectId") and isinstance(v, str))
+    out = []
+    for i in ids:
+        xz = _xz(i)
+        if xz:
+            out.append((object_class(i), *xz))
+    out += [(op.object_type, op.position[0], op.position[2]) for op in traj.scene.object_poses]
+    if layouts_dir is not None:
+        out += _openable(Path(layouts_dir) / f"{traj.scene.floor_plan}-openable.json")
+    return out
+
+
+@functools.lru_cache(maxsize=512)
+def _openable(path: Path) -> tuple[tuple[str, float, float], ...]:
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return ()
+    return tuple((object_class(i), *xz) for i in doc if isinstance(i, str) and (xz := _xz(i)))
+
+
+def end_pose(subgoal: Subgoal) -> tuple[float, float] | None:
+    """The agent's (x, z) in metres at the end of a GotoLocation ('loc|x|z|rotation|horizon' in grid steps)."""
+    loc = subgoal.planner_action.get("location")
+    if not isinstance(loc, str):
+        return None
+    parts = loc.split("|")
+    try:
+        return float(parts[1]) * GRID_M, float(parts[2]) * GRID_M
+    except (IndexError, ValueError):
+        return None
+
+
+def nearest_named(tokens: Sequence[str], lexicon: Lexicon, instances: Sequence[tuple[str, float, float]],
+                  pose: tuple[float, float], taken: set[int]) -> tuple[str, tuple[int, int]] | None:
+    """The named class with an instance nearest ``pose`` (within NEAR_M), and where it is named."""
+    best: tuple[float, str] | None = None
+    for cls, x, z in instances:
+        d = math.hypot(x - pose[0], z - pose[1])
+        if d <= NEAR_M and (best is None or d < best[0]):
+            if lexicon.find(tokens, cls, taken) is not None:
+                best = (d, cls)
+    if best is None:
+        return None
+    return best[1], lexicon.find(tokens, best[1], taken)  # type: ignore[return-value]
+
+
 def align(tokens: Sequence[str], targets: Sequence[tuple[str, str]], lexicon: Lexicon,
-          fallbacks: Sequence[str] = ()) -> list[Entity]:
+          fallbacks: Sequence[str] = (), near: tuple[Sequence[tuple[str, float, float]], tuple[float, float]] | None = None
+          ) -> list[Entity]:
     """Rule 4: place each target on the words that name it (unfound targets are skipped).
 
-    ``fallbacks`` are rule 2's alternative classes for a navigation target that is not named.
+    ``fallbacks`` are rule 2's alternative classes for a navigation target that is not named;
+    ``near`` (scene instances, end pose) enables rule 2's nearest-named-landmark fallback.
     """
     taken: set[int] = set()
     out = []
@@ -159,6 +233,10 @@ def align(tokens: Sequence[str], targets: Sequence[tuple[str, str]], lexicon: Le
                 if span is not None:
                     cls = alt
                     break
+        if span is None and typ == "nav" and near is not None:
+            hit = nearest_named(tokens, lexicon, near[0], near[1], taken)
+            if hit is not None:
+                cls, span = hit
         if span is None:
             continue
         taken.update(range(*span))
@@ -205,12 +283,15 @@ class LabelStats:
         }
 
 
-def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | None = None) -> Iterator[Example]:
+def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | None = None,
+                        layouts_dir: Path | None = None) -> Iterator[Example]:
     """Labelled examples for every aligned-able annotation of one trajectory."""
     subgoals = traj.real_subgoals
     known = list(lexicon.phrases)
     per_subgoal = [subgoal_targets(traj, sg, known) for sg in subgoals]
     fallbacks = [nav_fallbacks(traj, sg) if sg.action == "GotoLocation" else [] for sg in subgoals]
+    instances = scene_instances(traj, layouts_dir)
+    poses = [end_pose(sg) if sg.action == "GotoLocation" else None for sg in subgoals]
     for ann in traj.annotations:
         if stats is not None:
             stats.annotations += 1
@@ -218,9 +299,10 @@ def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | 
             if stats is not None:
                 stats.skipped_annotations += 1
             continue
-        for sg, sentence, targets, alts in zip(subgoals, ann.high_descs, per_subgoal, fallbacks, strict=True):
+        for sg, sentence, targets, alts, pose in zip(subgoals, ann.high_descs, per_subgoal, fallbacks, poses,
+                                                      strict=True):
             toks = words(sentence)
-            ents = align(toks, targets, lexicon, alts)
+            ents = align(toks, targets, lexicon, alts, (instances, pose) if pose is not None else None)
             ex = Example(traj.task, traj.split, ann.repeat_idx, sg.high_idx, sentence, toks, targets, ents)
             if stats is not None:
                 stats.sentences += 1

@@ -46,7 +46,8 @@ class TaggerConfig:
     hidden_size: int  # encoder width H
     labels: tuple[str, ...]
     head: str = "bilstm"
-    lstm_hidden: int = 128
+    lstm_hidden: int = 64
+    proj_dim: int = 128  # linear projection of word vectors before the BiLSTM (0 = none)
     dropout: float = 0.2
     encoder_layers: int = 0
     max_tokens: int = 128
@@ -117,8 +118,14 @@ class TaggerHead(nn.Module):
     def __init__(self, cfg: TaggerConfig):
         super().__init__()
         self.drop = nn.Dropout(cfg.dropout)
+        # A narrow projection first: the BiLSTM's cost on CPU grows with its input width.
+        self.proj: nn.Linear | None = None
         if cfg.head == "bilstm":
-            self.lstm: nn.LSTM | None = nn.LSTM(cfg.hidden_size, cfg.lstm_hidden, batch_first=True, bidirectional=True)
+            width_in = cfg.hidden_size
+            if cfg.proj_dim:
+                self.proj = nn.Linear(cfg.hidden_size, cfg.proj_dim)
+                width_in = cfg.proj_dim
+            self.lstm: nn.LSTM | None = nn.LSTM(width_in, cfg.lstm_hidden, batch_first=True, bidirectional=True)
             width = 2 * cfg.lstm_hidden
         else:
             self.lstm = None
@@ -128,6 +135,8 @@ class TaggerHead(nn.Module):
 
     def emissions(self, feats: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         x = self.drop(feats.float())  # (B,W,H)
+        if self.proj is not None:
+            x = self.proj(x)  # (B,W,P)
         if self.lstm is not None:
             lengths = mask.sum(1).clamp(min=1).cpu()
             packed = nn.utils.rnn.pack_padded_sequence(x, lengths, batch_first=True, enforce_sorted=False)

@@ -24,12 +24,13 @@ class TagParams:
     threads: int = 2  # torch intra-op threads (0 = leave torch's default)
     # Head over first-subword word features: "bilstm" (1 layer) or "linear" emissions, then a CRF.
     head: str = "bilstm"
-    lstm_hidden: int = 128
+    lstm_hidden: int = 64
+    proj_dim: int = 128  # word vectors are projected to this width before the BiLSTM (0 = none)
     dropout: float = 0.2
     # Training.
-    epochs: int = 6
-    batch_size: int = 64
-    lr: float = 2e-3
+    epochs: int = 5
+    batch_size: int = 128
+    lr: float = 3e-3
     encoder_lr: float = 3e-5  # used when freeze_encoder is false
     weight_decay: float = 0.0
     max_train_sentences: int = 0  # 0 = all; else a seeded sample (tiny recipes for tests)

@@ -41,8 +41,9 @@ def label_split(root: str | Path, split: str, lexicon: Lexicon) -> tuple[list[Ex
     """Every labelled step sentence of ``split`` and the split's coverage figures."""
     stats = LabelStats()
     out: list[Example] = []
-    for traj in track(iter_split(locate(root), split), f"labelling {split}"):
-        out.extend(trajectory_examples(traj, lexicon, stats))
+    alfred = locate(root)
+    for traj in track(iter_split(alfred, split), f"labelling {split}"):
+        out.extend(trajectory_examples(traj, lexicon, stats, alfred.layouts_dir))
     return out, stats
 
 
@@ -214,7 +215,8 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
 
     encoder = WordEncoder(resolve_encoder_dir(params.encoder), params.encoder_layers, params.max_tokens).to(device)
     cfg = TaggerConfig(encoder=params.encoder, hidden_size=encoder.hidden_size, labels=tuple(labels),
-                       head=params.head, lstm_hidden=params.lstm_hidden, dropout=params.dropout,
+                       head=params.head, lstm_hidden=params.lstm_hidden, proj_dim=params.proj_dim,
+                       dropout=params.dropout,
                        encoder_layers=params.encoder_layers, max_tokens=params.max_tokens)
     head = TaggerHead(cfg).to(device)
     groups = [{"params": head.parameters(), "lr": params.lr}]
