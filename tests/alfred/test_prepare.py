@@ -67,8 +67,14 @@ def _cli(*args):
     return runner.invoke(app, ["prepare", *args, "--params", "/nonexistent/params.yaml"])
 
 
+def _text(result) -> str:
+    # stdout and stderr separately: click's interleaved ``output`` can garble two rich streams.
+    return result.stdout + result.stderr
+
+
 def _one_error_line(result):
-    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
+    assert result.stdout.strip() == "", result.stdout
+    lines = [ln for ln in result.stderr.strip().splitlines() if ln.strip()]
     assert result.exit_code == 2, result.output
     assert len(lines) == 1 and lines[0].startswith("error:"), result.output
     return lines[0]
@@ -108,7 +114,8 @@ def test_cli_skip_invalid_reports_and_keeps_good_files(tmp_path):
     out = tmp_path / "out"
     res = _cli("--alfred", str(root), "--out", str(out), "--split", "train", "--skip-invalid")
     assert res.exit_code == 0, res.output
-    assert "skipped 1 invalid" in res.output and bad_task in res.output
+    text = _text(res).replace("\n", "")
+    assert "skipped 1 invalid" in text and bad_task in text
     assert len(read_table(out / "tasks.parquet", TASKS)) == 1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["skipped"][0]["path"].endswith(f"{bad_task}/traj_data.json")
