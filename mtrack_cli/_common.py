@@ -18,6 +18,7 @@ import typer
 from rich.console import Console
 
 from stages.errors import MtrackError
+from stages.track.wordnet_data import use_project_nltk_data
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -42,6 +43,7 @@ def handle_errors(fn: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
         os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
+        use_project_nltk_data()
         try:
             return fn(*args, **kwargs)
         except MtrackError as exc:

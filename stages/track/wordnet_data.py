@@ -34,6 +34,18 @@ NEEDED = [f"{kind}.{pos}" for kind in ("data", "index") for pos in ("noun", "ver
 EXC = [f"{pos}.exc" for pos in ("noun", "verb", "adj", "adv")]
 
 
+def project_nltk_dir() -> Path:
+    """The nltk_data directory `make setup` fills: ``.nltk_data`` at the checkout's root."""
+    return Path(__file__).resolve().parents[2] / ".nltk_data"
+
+
+def use_project_nltk_data() -> None:
+    """Point nltk at the project's WordNet unless NLTK_DATA is already set (call before importing nltk)."""
+    d = project_nltk_dir()
+    if "NLTK_DATA" not in os.environ and (d / "corpora" / "wordnet").is_dir():
+        os.environ["NLTK_DATA"] = str(d)
+
+
 def lexnames_text() -> str:
     return "".join(f"{i:02d}\t{name}\t{cat}\n" for i, (name, cat) in enumerate(LEXNAMES))
 
