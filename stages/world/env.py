@@ -1,7 +1,7 @@
 """Gymnasium API of the world: env id ``mtrack/Alfred-v0``, wrappers and a vectorised constructor.
 
     env = gymnasium.make("mtrack/Alfred-v0", alfred_root="../shared/alfred", split="valid_seen")
-    obs, info = env.reset(seed=0, options={"trajectory": traj, "repeat_idx": 0})
+    obs, info = env.reset(seed=0, options={"trajectory": traj, "repeat_idx": 0})   # or {"task": "<dir>/<trial>"}
     obs, reward, terminated, truncated, info = env.step({"action": 5, "mask": mask})
 
 obs holds the RGB frame and the instructions (goal and step sentences, ASCII); segmentation,
@@ -71,6 +71,16 @@ class AlfredEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         traj = options.get("trajectory")
+        task = options.get("task")
+        if traj is None and task is not None:
+            # The issue's spelling: a Trajectory, or a task key "<task dir>/<trial>" of this env's list.
+            if isinstance(task, Trajectory):
+                traj = task
+            else:
+                traj = next((t for t in self.trajectories if t.task == task), None)
+                if traj is None:
+                    raise ValueError(f"AlfredEnv.reset: no trajectory '{task}' among the env's {len(self.trajectories)}")
+            options = {**options, "trajectory": traj}
         if traj is None:
             if not self.trajectories:
                 raise ValueError("AlfredEnv.reset: no trajectory given (options['trajectory']) and none to choose from")

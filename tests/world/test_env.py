@@ -33,6 +33,8 @@ def test_registered_env_passes_check_env(trajs, alfred_root):
     obs, info = env.reset(seed=0, options={"trajectory": trajs[1], "repeat_idx": 1})
     assert obs["rgb"].shape == (64, 64, 3) and obs["goal"] == trajs[1].annotation(1).task_desc[:4000]
     assert info["task"] == trajs[1].task
+    _, info = env.reset(seed=0, options={"task": trajs[0].task})
+    assert info["task"] == trajs[0].task and info["repeat_idx"] == 0
     # Every drawn object's visibility and distance is in info.
     assert info["objects"] and all({"visible", "distance"} <= set(v) for v in info["objects"].values())
 
