@@ -35,7 +35,7 @@ $(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
 	    echo "error: apt-get is not available: install WordNet 3.0 (Debian packages wordnet-base and wordnet-sense-index) by hand"; exit 1; \
 	  fi; \
 	fi
-	$(BIN)/python -m stages.track.wordnet_data $(NLTK)
+	$(BIN)/python -m stages.wordnet $(NLTK)
 
 demo: setup
 	$(BIN)/dvc repro

@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 
 from stages.errors import MtrackError
-from stages.track.wordnet_data import use_project_nltk_data
+from stages.wordnet import use_project_nltk_data
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -3,7 +3,7 @@
 Debian's ``wordnet-base`` ships the database files under /usr/share/wordnet and
 ``wordnet-sense-index`` adds ``index.sense``; nltk's reader also needs ``lexnames`` (the table of
 lexicographer files, fixed for WordNet 3.0), which Debian does not ship, so we write it.
-Usage: ``python -m stages.track.wordnet_data DEST`` (the Makefile's setup does this).
+Usage: ``python -m stages.wordnet DEST`` (the Makefile's setup does this).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ EXC = [f"{pos}.exc" for pos in ("noun", "verb", "adj", "adv")]
 
 def project_nltk_dir() -> Path:
     """The nltk_data directory `make setup` fills: ``.nltk_data`` at the checkout's root."""
-    return Path(__file__).resolve().parents[2] / ".nltk_data"
+    return Path(__file__).resolve().parents[1] / ".nltk_data"
 
 
 def use_project_nltk_data() -> None:
@@ -76,5 +76,5 @@ def install(dest: str | os.PathLike) -> Path:
 
 if __name__ == "__main__":
     if len(sys.argv) != 2:
-        raise SystemExit("usage: python -m stages.track.wordnet_data NLTK_DATA_DIR")
+        raise SystemExit("usage: python -m stages.wordnet NLTK_DATA_DIR")
     print(f"WordNet 3.0 installed in {install(sys.argv[1])}")
