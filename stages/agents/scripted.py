@@ -146,9 +146,9 @@ class ScriptedAgent:
             return
         top = self.last[0]
         if top.note and top.note[0] == "plan" and obs.last_rank != 0 and self.queue and \
-                self.queue[0].subtask < self.k:
-            # The tracker refused a leftover of the previous subtask: let the rest of it go.
-            self.queue = deque(a for a in self.queue if a.subtask >= self.k)
+                self.queue[0].subtask < self.k and self.queue[0].idx == top.note[1]:
+            # The tracker refused a leftover of the previous subtask: let that action go.
+            self.queue.popleft()
         c = self.last[obs.last_rank]
         kind = c.note[0] if c.note else "alt"
         if kind in ("plan", "wrong"):

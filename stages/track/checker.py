@@ -47,6 +47,7 @@ class MilestoneChecker:
         self.params = params
         self.grounder = grounder
         self.checklist: Checklist | None = None
+        self.moved = False  # a navigation action ran during the current segment
 
     # --- grounding ----------------------------------------------------------------------
     def usable(self, detections: Sequence[Detection]) -> list[Detection]:
@@ -80,6 +81,7 @@ class MilestoneChecker:
     # --- the checklist ------------------------------------------------------------------
     def start(self, segment: Segment) -> None:
         self.checklist = Checklist(segment)
+        self.moved = False
 
     @property
     def segment(self) -> Segment:
@@ -102,11 +104,14 @@ class MilestoneChecker:
         """
         cl = self.checklist
         assert cl is not None, "start() a segment first"
+        if not interaction and action != "Stop":
+            self.moved = True
         for i, t in enumerate(cl.segment.targets):
             if cl.checked[i]:
                 continue
             if t.type == NAVIGATION:
-                cl.checked[i] = bool(self.grounded(t, after))
+                if self.moved or not self.params.nav_needs_move:
+                    cl.checked[i] = bool(self.grounded(t, after))
             elif interaction and success and self.matches(mask, t, before):
                 cl.checked[i] = True
         return self.reached()

@@ -21,6 +21,9 @@ class TrackParams:
     top_n: int = 5
     # Navigation milestones with several targets: "any" one grounded and reachable, or "all".
     nav_require: str = "any"
+    # A navigation milestone counts only once the agent has moved during it: a target already in
+    # reach where the last subtask ended (the cabinet under the sink) does not skip the walk.
+    nav_needs_move: bool = True
 
     def __post_init__(self) -> None:
         if self.nav_require not in ("any", "all"):

@@ -106,3 +106,14 @@ def test_nav_require_all():
     c.start(Segment((0,), (Target(NAVIGATION, "sink"), Target(NAVIGATION, "fridge"))))
     assert not c.update("MoveAhead", None, True, [], [det("Sink", box_mask(0, 0, 5, 5))], False)
     assert c.update("MoveAhead", None, True, [], [det("Fridge", box_mask(0, 0, 5, 5))], False)
+
+
+def test_navigation_needs_a_move_first(checker):
+    checker.start(Segment((0,), (Target(NAVIGATION, "cabinet"),)))
+    cab = [det("Cabinet", box_mask(0, 0, 5, 5))]
+    # already in reach after an interaction: the walk is not skipped
+    assert not checker.update("ToggleObjectOn", box_mask(0, 0, 5, 5), True, cab, cab, True)
+    assert checker.update("RotateLeft", None, True, cab, cab, False)
+    c = MilestoneChecker(TrackParams(nav_needs_move=False), FakeGrounder())
+    c.start(Segment((0,), (Target(NAVIGATION, "cabinet"),)))
+    assert c.update("ToggleObjectOn", box_mask(0, 0, 5, 5), True, cab, cab, True)
