@@ -34,10 +34,11 @@ tag:
   device: cpu
   threads: 2
   head: bilstm
-  lstm_hidden: 128
-  epochs: 6
-  batch_size: 64
-  lr: 0.002
+  lstm_hidden: 64
+  proj_dim: 128
+  epochs: 5
+  batch_size: 128
+  lr: 0.003
   max_train_sentences: 0       # 0 = all
   seed: 13
 
@@ -106,6 +107,7 @@ track:
   iou_threshold: 0.5        # interaction mask vs grounded instance (the paper: 0.5)
   top_n: 5                  # proactive checking walks the agent's top-N candidates (the paper: 5)
   nav_require: any          # navigation milestone with several targets: any or all grounded
+  nav_needs_move: true      # a navigation milestone counts only after the agent moved during it
 
 agents:
   # Scripted agents (stages/agents/params.py): the perturbed agent's seeded failure rates.
