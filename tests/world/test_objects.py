@@ -19,7 +19,7 @@ def test_every_layout_and_sliced_type_is_in_the_table(alfred_root):
     missing = sorted(t for t in seen if t not in TYPES)
     assert not missing
     for t in ("Apple", "Bread", "Lettuce", "Potato", "Tomato"):
-        assert TYPES[t].sliceable and TYPES[t].slices >= 7
+        assert TYPES[t].sliceable and TYPES[t].slices >= 7  # ALFRED uses up to Lettuce _7, Potato _8
         assert TYPES[t + "Sliced"].pickupable
 
 
