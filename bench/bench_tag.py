@@ -26,6 +26,8 @@ def main() -> None:
     ap.add_argument("--batch-size", type=int, default=None)
     args = ap.parse_args()
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    # Passive OpenMP waits: on a shared, oversubscribed machine spinning threads cost 4x.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
     import torch
 
