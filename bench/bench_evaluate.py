@@ -6,6 +6,8 @@
         SR with intervals per run, the ordering bar, injected "moved on early" failures that happened
     python bench/bench_evaluate.py time --tracker proactive --perception oracle [--limit K]
         wall-clock time of a full run (821 valid_unseen episodes: bar 10 min oracle, 60 min detector)
+    python bench/bench_evaluate.py detector-speed --run data/evaluate/valid_unseen-perturbed-proactive-oracle
+        per-frame cost of the detector, projected to 821 episodes (bar 60 min)
     python bench/bench_evaluate.py aligned-milestones --split valid_unseen --out /tmp/aligned.parquet
         builder-format milestones from the plan-aligned spans (a perfect builder), for when the
         tagger's milestones are not there yet
@@ -94,17 +96,62 @@ def cmd_time(args) -> None:
     shutil.rmtree(out, ignore_errors=True)
     load0 = os.getloadavg()[0]
     t0, c0 = time.time(), os.times()
-    res = run(spec, out, limit=args.limit)
+    res = run(spec, out, limit=args.limit, sample=args.sample)
     wall, c1 = time.time() - t0, os.times()
     cpu = (c1.user + c1.children_user + c1.system + c1.children_system) - (c0.user + c0.children_user + c0.system + c0.children_system)
     n = res.metrics["n"]
     steps = int(res.episodes["steps"].sum())
     bar = 10 if args.perception == "oracle" else 60
     est = wall * 821 / max(n, 1)
+    est_cpu = cpu * 821 / max(n, 1) / ep.workers  # what the wall time would be on idle cores
     print(f"{spec.run}: {n} episodes, {steps} steps, {ep.workers} workers: {wall:.0f} s wall, {cpu:.0f} s CPU "
           f"(load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"  {1000 * wall / max(steps, 1):.1f} ms per step wall; 821 episodes ~ {est / 60:.1f} min "
           f"(bar {bar} min) -> {'met' if est <= bar * 60 else 'NOT met'}; SR {100 * res.metrics['SR']['value']:.2f}%")
+    print(f"  from CPU time (idle machine): 821 episodes ~ {est_cpu / 60:.1f} min on {ep.workers} workers "
+          f"-> {'met' if est_cpu <= bar * 60 else 'NOT met'}")
+
+
+def cmd_detector_speed(args) -> None:
+    """Per-frame cost of detector perception, projected to the full split from a run's step count.
+
+    Uses the trained checkpoint when there is one; otherwise an untrained model of the configured
+    architecture (speed only: weights do not change the network's arithmetic, though they change
+    how many boxes reach the mask head, so the figure is indicative)."""
+    import numpy as np
+    import torch
+
+    from stages.artifacts import read_table
+    from stages.detect.model import build_model
+    from stages.detect.params import DetectParams
+    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.evaluate.schemas import EPISODES
+    from stages.params import load_section
+
+    torch.set_num_threads(1)  # one thread per evaluation worker
+    ck = Path(args.checkpoint)
+    if ck.exists():
+        pred = MaskRCNNPredictor.from_checkpoint(ck)
+        what = f"trained checkpoint {ck}"
+    else:
+        cfg = load_section(DetectParams, "detect", REPO / "params.yaml").model
+        classes = ["__background__"] + [f"c{i}" for i in range(110)]
+        pred = MaskRCNNPredictor(build_model(cfg, len(classes)), classes)
+        what = f"UNTRAINED model ({ck} does not exist): speed only"
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (300, 300, 3), dtype=np.uint8) for _ in range(args.frames)]
+    pred.predict(frames[:1])
+    t0 = time.time()
+    for f in frames:
+        pred.predict([f])
+    per = (time.time() - t0) / len(frames)
+    eps = read_table(Path(args.run) / "episodes.parquet", EPISODES)
+    per_ep = (eps["steps"] + 1).mean()  # one detection per step (the first frame too)
+    total = per * per_ep * 821 / args.workers
+    print(f"detector perception ({what}): {1000 * per:.0f} ms per 300x300 frame, 1 thread "
+          f"(load average {os.getloadavg()[0]:.1f})")
+    print(f"  {per_ep:.1f} frames per episode (from {args.run}); 821 episodes on {args.workers} workers: "
+          f"~{total / 60:.0f} min for detection alone (bar 60 min) -> {'met' if total <= 3600 else 'NOT met'}")
 
 
 def cmd_aligned(args) -> None:
@@ -152,13 +199,20 @@ def main() -> None:
     p.add_argument("--alfred", default=str(ALFRED))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--limit", type=int, default=None)
+    p.add_argument("--sample", type=int, default=None, help="episodes spread over the split (projected to 821)")
     p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
+    p = sub.add_parser("detector-speed")
+    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
+    p.add_argument("--run", required=True, help="a finished run (its steps per episode)")
+    p.add_argument("--frames", type=int, default=20)
+    p.add_argument("--workers", type=int, default=2)
     p = sub.add_parser("aligned-milestones")
     p.add_argument("--split", default="valid_unseen")
     p.add_argument("--alfred", default=str(ALFRED))
     p.add_argument("--out", required=True)
     args = ap.parse_args()
-    {"replay": cmd_replay, "compare": cmd_compare, "time": cmd_time, "aligned-milestones": cmd_aligned}[args.cmd](args)
+    {"replay": cmd_replay, "compare": cmd_compare, "time": cmd_time, "detector-speed": cmd_detector_speed,
+     "aligned-milestones": cmd_aligned}[args.cmd](args)
 
 
 if __name__ == "__main__":
