@@ -37,6 +37,7 @@ tag:
   lstm_hidden: 64
   proj_dim: 128
   epochs: 5
+  min_steps: 1500             # small corpora (the generated world) train more epochs
   batch_size: 128
   lr: 0.003
   max_train_sentences: 0       # 0 = all

@@ -29,6 +29,8 @@ class TagParams:
     dropout: float = 0.2
     # Training.
     epochs: int = 5
+    # Small corpora (the generated world) get more epochs: at least this many optimizer steps.
+    min_steps: int = 1500
     batch_size: int = 128
     lr: float = 3e-3
     encoder_lr: float = 3e-5  # used when freeze_encoder is false

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import random
 import time
 from collections.abc import Sequence
@@ -246,7 +247,12 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
         valid_fc = cached_features(encoder, valid_ex, params, device, out_dir / "cache", params.valid_split, log)
     t_feats = time.time() - t0
 
-    for epoch in range(start_epoch, params.epochs):
+    steps_per_epoch = max(1, math.ceil(len(train_ex) / params.batch_size))
+    n_epochs = max(params.epochs, math.ceil(params.min_steps / steps_per_epoch))
+    if n_epochs != params.epochs:
+        log(f"{len(train_ex)} sentences make {steps_per_epoch} steps per epoch: training {n_epochs} epochs "
+            f"to reach min_steps {params.min_steps}")
+    for epoch in range(start_epoch, n_epochs):
         order = list(range(len(train_ex)))
         rng_e = random.Random(params.seed * 1000 + epoch)
         rng_e.shuffle(order)
@@ -260,7 +266,7 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
         head.train()
         encoder.train(not params.freeze_encoder)
         total, n = 0.0, 0
-        for idx in track(batches, f"epoch {epoch + 1}/{params.epochs}"):
+        for idx in track(batches, f"epoch {epoch + 1}/{n_epochs}"):
             if params.freeze_encoder:
                 feats, mask = train_fc.batch(idx)
             else:

@@ -31,7 +31,7 @@ def tiny_params(tiny_root: Path, tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("tag_params") / "params.yaml"
     path.write_text(yaml.safe_dump({"tag": {
         "root": str(tiny_root), "head": "bilstm", "lstm_hidden": 64, "proj_dim": 0, "epochs": 6, "batch_size": 16,
-        "lr": 0.01, "threads": 1, "dropout": 0.0, "encode_batch_size": 64, "seed": 3,
+        "lr": 0.01, "threads": 1, "dropout": 0.0, "min_steps": 0, "encode_batch_size": 64, "seed": 3,
     }}))
     return path
 

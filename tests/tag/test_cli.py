@@ -113,7 +113,7 @@ def test_unknown_param_names_key(tiny_root: Path, tmp_path: Path):
 def test_finetune_path_saves_encoder_weights(tiny_root: Path, tmp_path: Path):
     p = tmp_path / "params.yaml"
     p.write_text(f"tag:\n  root: {tiny_root}\n  encoder_layers: 1\n  max_train_sentences: 32\n  max_valid_sentences: 16\n"
-                 "  epochs: 1\n  batch_size: 16\n  threads: 1\n  head: linear\n")
+                 "  epochs: 1\n  min_steps: 0\n  batch_size: 16\n  threads: 1\n  head: linear\n")
     out = tmp_path / "ft"
     res = runner.invoke(app, ["tag", "train", "--params", str(p), "--out", str(out), "--finetune-encoder"])
     assert res.exit_code == 0, res.output
