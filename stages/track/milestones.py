@@ -32,6 +32,7 @@ MILESTONES_SCHEMA = Schema(
         "split": pa.string(),
         "repeat_idx": pa.int32(),
         "step": pa.int32(),
+        "high_idxs": pa.list_(pa.int32()),
         "targets": pa.list_(pa.string()),
         "types": pa.list_(pa.string()),
     },
@@ -133,20 +134,23 @@ class BuilderMilestones:
         self.path = os.fspath(path)
         df = read_table(path, MILESTONES_SCHEMA)
         splits = sorted(set(df["split"].astype(str)))
-        if splits and splits != [split]:
+        if splits and split not in splits:
             raise MtrackError(
-                f"{self.path}: field 'split' is {', '.join(splits)}, but the evaluation is on '{split}' "
-                f"(run `mtrack tag predict --split {split}`)"
+                f"{self.path}: field 'split' holds {', '.join(splits)}, not '{split}' "
+                f"(run `mtrack tag --split {split}`)"
             )
         meta_split = (read_metadata(path).get("params") or {}).get("split")
         if df.empty and meta_split not in (None, split):
             raise MtrackError(f"{self.path}: written for split '{meta_split}', the evaluation is on '{split}'")
+        # One table may hold several splits (the tag stage writes both validation splits).
+        df = df[df["split"].astype(str) == split]
         self._rows: dict[tuple[str, int], list[list[Target]]] = {}
         for (task, r), g in df.groupby(["task", "repeat_idx"], sort=False):
-            g = g.sort_values("step")
-            n = int(g["step"].max()) + 1
-            steps: list[list[Target]] = [[] for _ in range(n)]
-            for step, targets, types in zip(g["step"], g["targets"], g["types"], strict=True):
+            # A row is a merged step: its sentences are high_idxs, and its milestone is checked at the
+            # last of them; the earlier ones stay empty, so segments() merges them forward again.
+            rows = []
+            for step, high, targets, types in zip(g["step"], g["high_idxs"], g["targets"], g["types"], strict=True):
+                high = [int(h) for h in high] if high is not None and len(high) else [int(step)]
                 targets = list(targets) if targets is not None else []
                 types = list(types) if types is not None else []
                 if len(types) != len(targets):
@@ -155,9 +159,13 @@ class BuilderMilestones:
                         f"differ in length ({len(targets)} vs {len(types)})"
                     )
                 try:
-                    steps[int(step)] = [Target(normalise_type(ty), str(ta)) for ta, ty in zip(targets, types, strict=True)]
+                    rows.append((max(high), [Target(normalise_type(ty), str(ta))
+                                             for ta, ty in zip(targets, types, strict=True)]))
                 except ValueError as exc:
                     raise MtrackError(f"{self.path}: task {task} step {step}: field 'types': {exc}") from exc
+            steps: list[list[Target]] = [[] for _ in range(max(i for i, _ in rows) + 1)]
+            for i, targets in rows:
+                steps[i] = targets
             self._rows[(str(task), int(r))] = steps
 
     def __len__(self) -> int:

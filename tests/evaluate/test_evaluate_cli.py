@@ -104,6 +104,7 @@ def test_trackers_run(tmp_path, alfred_root, tracker):
 
     # Builder-style milestones in words: the desk, the clock, the lamp.
     df = pd.DataFrame({"task": [task] * 4, "split": ["valid_unseen"] * 4, "repeat_idx": [r] * 4, "step": [0, 1, 2, 3],
+                       "high_idxs": [[0], [1], [2], [3]],
                        "targets": [["desk"], ["clock"], ["desk"], ["lamp"]],
                        "types": [["nav"], ["inter"], ["nav"], ["inter"]]})
     write_table(df, ms, MILESTONES_SCHEMA)

@@ -20,6 +20,7 @@ from stages.track.milestones import (
 def write_milestones(path, split="valid_unseen", task="t/1"):
     df = pd.DataFrame({
         "task": [task, task], "split": [split, split], "repeat_idx": [0, 0], "step": [0, 1],
+        "high_idxs": [[0], [1]],
         "targets": [["counter"], ["fork", "drawer"]], "types": [["nav"], ["inter", "INTERACTION"]],
     })
     write_table(df, path, MILESTONES_SCHEMA, params={"split": split})
@@ -37,8 +38,22 @@ def test_builder_milestones(tmp_path):
 
 def test_milestones_from_another_split(tmp_path):
     p = write_milestones(tmp_path / "m.parquet", split="valid_seen")
-    with pytest.raises(MtrackError, match="field 'split' is valid_seen.*valid_unseen"):
+    with pytest.raises(MtrackError, match="field 'split' holds valid_seen, not 'valid_unseen'.*mtrack tag --split"):
         BuilderMilestones(p, "valid_unseen")
+
+
+def test_merged_steps_and_several_splits(tmp_path):
+    """The tag stage's merged rows: sentence 0 had no target and merged into 1 (step 0 = high_idxs [0, 1])."""
+    df = pd.DataFrame({
+        "task": ["t/1"] * 3, "split": ["valid_unseen", "valid_unseen", "valid_seen"], "repeat_idx": [0, 0, 0],
+        "step": [0, 1, 0], "high_idxs": [[0, 1], [2], [0]],
+        "targets": [["sink"], ["mug"], ["bed"]], "types": [["nav"], ["inter"], ["nav"]],
+    })
+    p = tmp_path / "m.parquet"
+    write_table(df, p, MILESTONES_SCHEMA)
+    steps = BuilderMilestones(p, "valid_unseen").get("t/1", 0, 3)
+    assert [[t.phrase for t in s] for s in steps] == [[], ["sink"], ["mug"]]
+    assert [[t.phrase for t in s] for s in BuilderMilestones(p, "valid_seen").get("t/1", 0, 1)] == [["bed"]]
 
 
 def test_plan_targets(alfred_root):
