@@ -37,10 +37,11 @@ $(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
 	fi
 	$(BIN)/python -m stages.wordnet $(NLTK)
 
+# The embedded default end to end: generate -> tag -> render -> detect -> evaluate -> report.
+# (`dvc repro prepare` reads the real ALFRED copy instead; it is not part of the demo.)
 demo: setup
-	$(BIN)/dvc repro
-	$(BIN)/mtrack report results
-	$(BIN)/mtrack report errors
+	$(BIN)/dvc repro report report_builder
+	@cat data/report/results.md data/report/errors.md
 
 test: setup
 	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --durations=15
