@@ -44,6 +44,9 @@ def handle_errors(fn: F) -> F:
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
         os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
         use_project_nltk_data()
+        # Spinning OpenMP threads cost ~10x CPU per frame on a busy 2-core machine; torch is
+        # imported inside command bodies, so this still takes effect.
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
         try:
             return fn(*args, **kwargs)
         except MtrackError as exc:
