@@ -6,12 +6,7 @@ import typer
 
 from stages import __version__
 
-from . import prepare
-from . import detect
-from . import tag
-from . import report
-from . import world
-from . import evaluate
+from . import detect, evaluate, prepare, report, tag, world
 
 app = typer.Typer(
     name="mtrack",
