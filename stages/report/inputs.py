@@ -15,42 +15,13 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-import pyarrow as pa
 
 from stages.alfred.prepare import ACTIONS
-from stages.artifacts import Schema, read_json, read_table
+from stages.artifacts import read_json, read_table
 from stages.errors import ArtifactError, MtrackError
+from stages.evaluate.schemas import EPISODES, METRICS, STEPS  # cheap: the runner loads lazily
 
-# The evaluation artifacts' layout (docs/architecture.md). stages/evaluate/schemas.py holds the same
-# Schemas, but importing it runs stages/evaluate/__init__, which loads the runner and torch (~5 s,
-# half the report's time budget); tests/report/test_inputs.py asserts the two stay identical.
-_STR, _I32, _F64, _BOOL = pa.string(), pa.int32(), pa.float64(), pa.bool_()
-
-EPISODES = Schema(
-    "evaluate.episodes",
-    1,
-    {
-        "run": _STR, "split": _STR, "task": _STR, "repeat_idx": _I32, "task_type": _STR,
-        "agent": _STR, "tracker": _STR, "perception": _STR, "success": _BOOL,
-        "gc_met": _I32, "gc_total": _I32, "expert_length": _I32, "steps": _I32,
-        "failed_actions": _I32, "plw_sr": _F64, "plw_gc": _F64, "subtasks_total": _I32,
-        "subtasks_completed": _I32, "crashed": _BOOL, "error": _STR, "injected": pa.list_(_STR),
-    },
-)
-
-STEPS = Schema(
-    "evaluate.steps",
-    1,
-    {
-        "run": _STR, "task": _STR, "repeat_idx": _I32, "t": _I32, "subtask": _I32, "action": _STR,
-        "object_id": _STR, "success": _BOOL, "error": _STR, "rank": _I32, "rejected": pa.list_(_STR),
-        "milestone": _STR, "verdict": _STR, "agent_x": _F64, "agent_z": _F64, "rotation": _I32,
-        "horizon": _I32, "target_distance": _F64, "target_reachable": _BOOL,
-        "next_target_distance": _F64,
-    },
-)
-
-METRICS_SCHEMA = "evaluate.metrics"
+METRICS_SCHEMA = METRICS
 METRIC_NAMES = ("SR", "GC", "PLWSR", "PLWGC")
 
 # The step columns the error classifier reads (the rest stay on disk).

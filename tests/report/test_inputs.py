@@ -26,10 +26,16 @@ from tests.report.helpers import Walk, episode_row, write_run
 
 
 def test_schemas_are_stages_evaluates():
-    # The report keeps its own copy to stay off torch (see inputs.py); it must not drift.
+    # The report reads evaluate's own schemas, and must do so without loading the runner (torch).
+    import subprocess
+    import sys
+
     from stages.evaluate import schemas
 
-    assert EPISODES == schemas.EPISODES and STEPS == schemas.STEPS and METRICS_SCHEMA == schemas.METRICS
+    assert EPISODES is schemas.EPISODES and STEPS is schemas.STEPS and METRICS_SCHEMA == schemas.METRICS
+    code = "import sys, stages.report.inputs; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
 
 
 def test_load_run_reads_the_contract(tmp_path):
