@@ -97,43 +97,30 @@ def errors(
     _show(errors_report(params, dirs, out, _resolve_plan(plan, dirs)), params.decimals)
 
 
-@report_app.command("results")
-@handle_errors
-def results(
-    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
-) -> None:
-    """SR / PLWSR / GC on unseen and seen splits, one row per model (the paper's Table 1)."""
-    from stages.report import results_report
+def _run_table_command(name: str, builder: str, doc: str) -> None:
+    """Register a report over evaluation runs: the three tables differ only in their builder."""
 
-    params = _params(params_path)
-    _show(results_report(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
+    @handle_errors
+    def command(
+        runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+        out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+    ) -> None:
+        import stages.report
 
+        params = _params(params_path)
+        build = getattr(stages.report, builder)
+        _show(build(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
 
-@report_app.command("ablation")
-@handle_errors
-def ablation(
-    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
-) -> None:
-    """SR and GC per agent, perception and tracker mode (none / passive / proactive / gt), like Table 4."""
-    from stages.report import ablation_report
-
-    params = _params(params_path)
-    _show(ablation_report(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
+    command.__doc__ = doc
+    command.__name__ = name
+    report_app.command(name)(command)
 
 
-@report_app.command("tasks")
-@handle_errors
-def tasks(
-    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
-) -> None:
-    """Subtask completion and SR by task type, one column pair per run."""
-    from stages.report import tasks_report
-
-    params = _params(params_path)
-    _show(tasks_report(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
+_run_table_command("results", "results_report",
+                   "SR / PLWSR / GC on unseen and seen splits, one row per model (the paper's Table 1).")
+_run_table_command("ablation", "ablation_report",
+                   "SR and GC per agent, perception and tracker mode (none / passive / proactive / gt), like Table 4.")
+_run_table_command("tasks", "tasks_report", "Subtask completion and SR by task type, one column pair per run.")
 
 
 @report_app.command("builder")
