@@ -135,11 +135,26 @@ class Grounder:
         elif words and not any(self._synsets(f) for f in forms):
             # The head word only when WordNet lacks the compound: GarbageCan is not any "can".
             forms.append(words[-1])
+        if len(words) > 1 and self._kind_of(forms[:2], words[-1]):
+            # A floor lamp is a lamp, a butter knife a knife: people name such things by their
+            # head word, so "lamp" grounds to FloorLamp as fully as to a Lamp.
+            forms.append(words[-1])
         seen: dict[str, None] = {}
         for f in forms:
             if f and self._synsets(f):
                 seen.setdefault(f, None)
         return list(seen)
+
+    def _kind_of(self, forms: Sequence[str], head: str) -> bool:
+        """Does WordNet file a sense of one of ``forms`` under a sense of ``head`` (is-a)?"""
+        heads = set(self._synsets(head))
+        if not heads:
+            return False
+        for f in forms:
+            for s in self._synsets(f):
+                if heads & set(s.closure(lambda x: x.hypernyms() + x.instance_hypernyms())):
+                    return True
+        return False
 
     def _words(self, target: str) -> list[str]:
         words = [w for w in re.findall(r"[a-z]+", target.lower()) if w not in _STOP]

@@ -60,3 +60,22 @@ def test_ties_all_ground(g):
     assert g.ground_all("sink", ["Sink", "SinkBasin", "Faucet"]) == {"Sink", "SinkBasin"}
     assert g.ground_all("slice of bread", ["Bread", "BreadSliced"]) == {"BreadSliced"}
     assert g.ground_all("apple", ["Microwave"]) == set()
+
+
+def test_head_word_names_a_kind_of_it(g):
+    # WordNet files a floor lamp under lamp, a butter knife under knife: the head word grounds
+    # to every kind of it; a modifier the phrase names still picks the one it means.
+    assert g.ground("lamp", ["FloorLamp", "Desk", "Sofa"]).label == "FloorLamp"
+    assert g.ground_all("knife", ["Knife", "ButterKnife", "Fork"]) == {"Knife", "ButterKnife"}
+    assert g.ground_all("table", ["DiningTable", "CoffeeTable", "Chair"]) == {"DiningTable", "CoffeeTable"}
+    assert g.ground_all("towel", ["HandTowel", "Cloth"]) == {"HandTowel"}
+    assert g.ground("salt shaker", ["SaltShaker", "PepperShaker"]).label == "SaltShaker"
+    assert g.ground("floor lamp", ["FloorLamp", "DeskLamp"]).label == "FloorLamp"
+
+
+def test_head_word_only_where_wordnet_says_is_a(g):
+    # A garbage can is no tin can, a teddy bear no bear, a watering can no tin can.
+    assert "can" not in g.label_forms("GarbageCan")
+    assert "can" not in g.label_forms("WateringCan")
+    assert "bear" not in g.label_forms("TeddyBear")
+    assert "lamp" in g.label_forms("FloorLamp")
