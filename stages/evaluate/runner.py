@@ -108,6 +108,7 @@ class Worker:
                 raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
             self.milestones = BuilderMilestones(spec.milestones, spec.split)
         self.detector = make_perception(spec)
+        self.frames_detected = 0  # frames perception actually ran on (see _LazyDetections)
         self.agent = make_agent(spec.agent, spec.agents, self._similarity)
 
     def _get_grounder(self):
@@ -125,6 +126,7 @@ class Worker:
     def perceive(self, sim) -> list:
         frame = sim.render()
         truth = _ReachableView(sim) if self.spec.perception == "oracle" else sim
+        self.frames_detected += 1
         return self.detector.predict([frame.rgb], [truth])[0]
 
     def episode(self, task: str, repeat_idx: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -173,7 +175,8 @@ class Worker:
         monitor = PlanMonitor(traj)
         agent = self.agent
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))
-        dets = self.perceive(sim) if tracker.tracking else []
+        # Each frame is perceived at most once, and only if the tracker or checker reads it.
+        dets = _LazyDetections(self, sim) if tracker.tracking else []
         obs = Observation(rgb=None, t=0)
         t = 0
         agent_steps = 0
@@ -182,10 +185,12 @@ class Worker:
             choice = tracker.choose(cands, dets)
             c = choice.candidate
             milestone = tracker.milestone()
+            if tracker.tracking and is_interaction(c.action):
+                dets.resolve()  # the checker matches the mask on this frame, which the step replaces
             res = sim.step(c.action, mask=c.mask if is_interaction(c.action) else None)
             if c.action != "Stop":
                 agent_steps += 1
-            after = self.perceive(sim) if tracker.tracking and not sim.done else []
+            after = _LazyDetections(self, sim) if tracker.tracking and not sim.done else []
             verdict = tracker.after(c, res.success, dets, after) if c.action != "Stop" else "stop"
             monitor.update(sim, c.action, res.success, res.object_id)
             target, nxt = monitor.target(), monitor.next_target()
@@ -210,6 +215,32 @@ class Worker:
                   failed_actions=int(sim.state.failures), plw_sr=float(score.plw_sr), plw_gc=float(score.plw_gc),
                   subtasks_completed=int(monitor.completed if not score.success else monitor.n),
                   injected=list(getattr(agent, "injected", [])))
+
+
+class _LazyDetections(Sequence):
+    """One frame's detections, computed on first read: in an interaction subtask the checker
+    reads no frame while the agent walks, so the detector need not run there. Reading it after
+    the simulator moved on is a bug (the detections would be of another frame)."""
+
+    def __init__(self, worker: Worker, sim):
+        self._worker, self._sim, self._t = worker, sim, sim.state.steps
+        self._dets: list | None = None
+
+    def resolve(self) -> list:
+        if self._dets is None:
+            if self._sim.state.steps != self._t:
+                raise RuntimeError(f"detections of step {self._t} read at step {self._sim.state.steps}")
+            self._dets = self._worker.perceive(self._sim)
+        return self._dets
+
+    def __getitem__(self, i):
+        return self.resolve()[i]
+
+    def __len__(self) -> int:
+        return len(self.resolve())
+
+    def __bool__(self) -> bool:
+        return True  # not "no detections": truth-testing must not run the detector
 
 
 class _ReachableView:
@@ -250,21 +281,29 @@ def make_perception(spec: RunSpec):
     return pred
 
 
+def scene_classes(traj, alfred_root) -> set[str]:
+    """The classes a detection can carry in ``traj``'s episode: the world's objects, plus slices."""
+    from stages.world import load_alfred_scene
+
+    objects = load_alfred_scene(traj, alfred_root).objects.values()
+    return {o.object_type for o in objects} | {f"{o.object_type}Sliced" for o in objects if o.sliceable}
+
+
 def _check_detector_classes(path: str, classes: Sequence[str], spec: RunSpec) -> None:
-    """The detector must know the object classes of the split's floor plans."""
+    """The detector must know the object classes the world shows in the split's scenes (not every
+    type a floor plan's layout lists: a Lamp or Blinds that no trajectory places is never rendered)."""
     root = locate(spec.alfred)
-    if root.layouts_dir is None:
-        return
     from stages.alfred.reader import load_trajectory
 
-    plans = set()
-    for task in split_tasks(root, spec.split)[:400]:
-        plans.add(load_trajectory(root.traj_path(spec.split, task), spec.split, task).scene.floor_plan)
+    by_plan: dict[str, Any] = {}
     types: set[str] = set()
-    for fp in plans:
-        f = root.layouts_dir / f"{fp}-objects.json"
-        if f.is_file():
-            types |= set(json.loads(f.read_text()))
+    for task in split_tasks(root, spec.split)[:400]:
+        traj = load_trajectory(root.traj_path(spec.split, task), spec.split, task)
+        by_plan.setdefault(traj.scene.floor_plan, traj)
+        types |= {o.object_type for o in traj.scene.object_poses}
+    for traj in by_plan.values():
+        # Slices appear only once something is cut: a detector without them can still ground the rest.
+        types |= {t for t in scene_classes(traj, root.root) if not t.endswith("Sliced")}
     unknown = sorted(types - set(classes[1:]))
     if unknown:
         raise MtrackError(
