@@ -142,3 +142,9 @@ class EvenSubset:
 
     def object_types(self) -> set[str]:
         return self.source.object_types()
+
+    def frame_types(self, min_pixels: int = 1) -> list[set[str]]:
+        if hasattr(self.source, "frame_types"):
+            every = self.source.frame_types(min_pixels)
+            return [every[i] for i in self.indices]
+        return [{i.label for i in instances(self[k], min_pixels)} for k in range(len(self))]

@@ -47,7 +47,12 @@ class MaskRCNNConfig:
     min_size: int = 300
     max_size: int = 300
     anchor_sizes: list[int] = field(default_factory=lambda: [16, 32, 64, 128, 256])  # one per FPN level
+    # Each level's anchors are its size times each scale (RetinaNet's octave scales): [0.5, 1.0]
+    # adds 8-px anchors on the stride-4 level, so small objects get more than one positive anchor.
+    anchor_scales: list[float] = field(default_factory=lambda: [1.0])
     aspect_ratios: list[float] = field(default_factory=lambda: [0.5, 1.0, 2.0])
+    rpn_fg_iou_thresh: float = 0.7  # anchor IoU that makes an RPN positive (torchvision: 0.7)
+    rpn_bg_iou_thresh: float = 0.3
     rpn_pre_nms_top_n_train: int = 600
     rpn_post_nms_top_n_train: int = 300
     rpn_pre_nms_top_n_test: int = 300
@@ -57,6 +62,9 @@ class MaskRCNNConfig:
     box_detections_per_img: int = 50
     box_score_thresh: float = 0.05
     box_nms_thresh: float = 0.5
+    # RoIAlign samples per bin edge (torchvision: 2); 1 quarters RoIAlign's cost, whose CPU
+    # backward pass is a fifth of a training step at 2.
+    roi_sampling_ratio: int = 2
     representation_size: int = 256  # box head MLP width (torchvision: 1024)
     mask_layers: list[int] = field(default_factory=lambda: [64, 64])  # torchvision: 4 x 256
     mask_dim_reduced: int = 64
@@ -71,6 +79,8 @@ class MaskRCNNConfig:
             raise ValueError("small_widths and small_blocks need 4 entries (one per ResNet stage)")
         if len(self.anchor_sizes) != 5:
             raise ValueError("anchor_sizes needs 5 entries (4 FPN levels + the max-pool level)")
+        if not self.anchor_scales or min(self.anchor_scales) <= 0:
+            raise ValueError("anchor_scales needs at least one positive scale")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,11 +280,12 @@ class ReachMaskRCNN(MaskRCNN):
         backbone = build_backbone(cfg)
         ch = backbone.out_channels
         anchors = AnchorGenerator(
-            sizes=tuple((s,) for s in cfg.anchor_sizes),
+            sizes=tuple(tuple(s * k for k in cfg.anchor_scales) for s in cfg.anchor_sizes),
             aspect_ratios=(tuple(cfg.aspect_ratios),) * len(cfg.anchor_sizes),
         )
-        box_pool = MultiScaleRoIAlign(featmap_names=["0", "1", "2", "3"], output_size=7, sampling_ratio=2)
-        mask_pool = MultiScaleRoIAlign(featmap_names=["0", "1", "2", "3"], output_size=14, sampling_ratio=2)
+        levels, ratio = ["0", "1", "2", "3"], cfg.roi_sampling_ratio
+        box_pool = MultiScaleRoIAlign(featmap_names=levels, output_size=7, sampling_ratio=ratio)
+        mask_pool = MultiScaleRoIAlign(featmap_names=levels, output_size=14, sampling_ratio=ratio)
         box_head = TwoMLPHead(ch * 7 * 7, cfg.representation_size)  # (N,ch,7,7) -> (N,R)
         box_predictor = FastRCNNPredictor(cfg.representation_size, num_classes)
         mask_head = MaskRCNNHeads(ch, list(cfg.mask_layers), 1)  # (N,ch,14,14) -> (N,L,14,14)
@@ -290,6 +301,8 @@ class ReachMaskRCNN(MaskRCNN):
             rpn_post_nms_top_n_train=cfg.rpn_post_nms_top_n_train,
             rpn_post_nms_top_n_test=cfg.rpn_post_nms_top_n_test,
             rpn_batch_size_per_image=cfg.rpn_batch_size_per_image,
+            rpn_fg_iou_thresh=cfg.rpn_fg_iou_thresh,
+            rpn_bg_iou_thresh=cfg.rpn_bg_iou_thresh,
             box_roi_pool=box_pool,
             box_head=box_head,
             box_predictor=box_predictor,

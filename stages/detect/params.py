@@ -23,6 +23,9 @@ class TrainParams:
     grad_clip: float = 10.0
     flip: float = 0.5  # horizontal flip probability
     jitter: float = 0.2  # brightness/contrast jitter strength
+    # Repeat-factor sampling (LVIS): frames with classes seen in fewer than this fraction of
+    # frames repeat sqrt(thresh / fraction) times per epoch; 0 = uniform sampling.
+    repeat_thresh: float = 0.0
     checkpoint_every: int = 200  # steps between checkpoints (a killed run resumes from the last)
     log_every: int = 50
     time_limit_min: float = 0.0  # stop (and save) after this many minutes of training in all; 0 = none

@@ -113,6 +113,17 @@ class ShardFrames:
     def object_types(self) -> set[str]:
         return {t for m in self._meta for rec in m for t in rec["object_types"]}
 
+    def frame_types(self, min_pixels: int = 1) -> list[set[str]]:
+        """Each frame's object types from the metadata alone (objects with fewer than
+        ``min_pixels`` pixels left out where the metadata has ``pixels``)."""
+        out = []
+        for m in self._meta:
+            for rec in m:
+                px = rec.get("pixels")
+                types = rec["object_types"]
+                out.append({t for k, t in enumerate(types) if px is None or px[k] >= min_pixels})
+        return out
+
     def blocks(self) -> list[range]:
         """Frame index ranges, one per shard: sample within a few at a time to stay in the cache."""
         return [range(int(a), int(b)) for a, b in zip(self._starts[:-1], self._starts[1:], strict=True)]

@@ -7,6 +7,7 @@ run them on synthetic frames.
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -61,39 +62,80 @@ def _set_threads(n: int) -> None:
         torch.set_num_threads(n)
 
 
-def epoch_order(source: FrameSource, seed: int, epoch: int) -> np.ndarray:
+def frame_types(source: FrameSource, min_pixels: int = 1) -> list[set[str]]:
+    """The object types of each frame (objects of at least ``min_pixels`` pixels where known).
+
+    Sources with a ``frame_types(min_pixels)`` method answer from their metadata (shards need
+    not be decoded); others are read frame by frame.
+    """
+    if hasattr(source, "frame_types"):
+        return source.frame_types(min_pixels)
+    from stages.detect.data import instances
+
+    return [{i.label for i in instances(source[k], min_pixels)} for k in range(len(source))]
+
+
+def repeat_factors(types: list[set[str]], thresh: float) -> np.ndarray:
+    """LVIS repeat-factor sampling: frame i repeats max over its classes c of max(1, sqrt(thresh / f_c)).
+
+    f_c is the fraction of frames showing class c, so frames with rare classes are seen more
+    often (AP is a mean over classes: rare ones weigh as much as common ones). thresh <= 0: all 1.
+    """
+    n = len(types)
+    if thresh <= 0 or n == 0:
+        return np.ones(n)
+    counts: dict[str, int] = {}
+    for ts in types:
+        for t in ts:
+            counts[t] = counts.get(t, 0) + 1
+    rc = {t: max(1.0, math.sqrt(thresh / (c / n))) for t, c in counts.items()}
+    return np.array([max((rc[t] for t in ts), default=1.0) for ts in types])
+
+
+def epoch_order(source: FrameSource, seed: int, epoch: int, repeats: np.ndarray | None = None) -> np.ndarray:
     """A shuffled frame order for one epoch, fixed by (seed, epoch).
 
     Sources stored in shards (with ``blocks()`` and ``cache_shards``) are shuffled shard-group
-    by shard-group, so each shard is decoded once per epoch instead of once per frame.
+    by shard-group, so each shard is decoded once per epoch instead of once per frame. With
+    ``repeats`` (repeat factors per frame) frame i appears floor(r_i) or ceil(r_i) times,
+    rounded stochastically per epoch as in LVIS/detectron2.
     """
     rng = np.random.default_rng([seed, epoch])
+    n = len(source)
+    if repeats is None:
+        copies = np.ones(n, dtype=np.int64)
+    else:
+        copies = np.floor(repeats).astype(np.int64) + (rng.random(n) < repeats - np.floor(repeats))
     blocks = source.blocks() if hasattr(source, "blocks") else None
     if not blocks:
-        return rng.permutation(len(source))
+        return rng.permutation(np.repeat(np.arange(n), copies))
     group = max(1, int(getattr(source, "cache_shards", 1)))
     shuffled = [blocks[i] for i in rng.permutation(len(blocks))]
     parts = []
     for g in range(0, len(shuffled), group):
         idx = np.concatenate([np.arange(b.start, b.stop) for b in shuffled[g : g + group]])
-        parts.append(rng.permutation(idx))
+        parts.append(rng.permutation(np.repeat(idx, copies[idx])))
     return np.concatenate(parts)
 
 
 def _batches(
-    dataset: DetectionDataset, batch_size: int, seed: int, start_step: int, total: int
+    dataset: DetectionDataset, batch_size: int, seed: int, start_step: int, total: int,
+    repeats: np.ndarray | None = None,
 ) -> Iterator[tuple[list, list]]:
     """Batches for steps start_step..total-1, each step's order and augmentation fixed by (seed, step).
 
-    A resumed run therefore sees exactly the batches an uninterrupted one would have.
+    A resumed run therefore sees exactly the batches an uninterrupted one would have (epochs
+    differ in length under repeat-factor sampling, so the epochs before start_step are replayed
+    from their seeds to find where it falls).
     """
-    n = len(dataset)
-    per_epoch = max(1, n // batch_size)
-    order, order_epoch = None, -1
+    epoch, first = 0, 0  # first = the step at which `epoch` begins
+    order = epoch_order(dataset.source, seed, epoch, repeats)
     for step in range(start_step, total):
-        epoch, k = divmod(step, per_epoch)
-        if epoch != order_epoch:
-            order, order_epoch = epoch_order(dataset.source, seed, epoch), epoch
+        while step >= first + max(1, len(order) // batch_size):
+            first += max(1, len(order) // batch_size)
+            epoch += 1
+            order = epoch_order(dataset.source, seed, epoch, repeats)
+        k = step - first
         idx = order[k * batch_size : (k + 1) * batch_size]
         torch.manual_seed(seed * 1_000_003 + step)  # augmentation and RoI sampling of this step
         yield collate([dataset[int(i)] for i in idx])
@@ -153,6 +195,11 @@ def train(
         log(f"{ckpt_path}: already trained for {step} steps")
         return ckpt_path
     dataset = DetectionDataset(source, classes, params.min_pixels, train_transforms(tp.flip, tp.jitter))
+    repeats = None
+    if tp.repeat_thresh > 0:
+        repeats = repeat_factors(frame_types(source, params.min_pixels), tp.repeat_thresh)
+        log(f"repeat-factor sampling (thresh {tp.repeat_thresh}): {repeats.sum() / len(repeats):.2f} x frames "
+            f"per epoch, {int((repeats > 1).sum())} frames repeated")
 
     def save() -> None:
         save_checkpoint(
@@ -198,7 +245,7 @@ def train(
         return out_of_time
 
     train_one_epoch(
-        model, opt, _batches(dataset, tp.batch_size, params.seed, step, tp.steps), device, tp.grad_clip, on_step
+        model, opt, _batches(dataset, tp.batch_size, params.seed, step, tp.steps, repeats), device, tp.grad_clip, on_step
     )
     save()
     return ckpt_path

@@ -96,3 +96,19 @@ def test_other_backbones_build_and_run(backbone):
     model = build_model(cfg, 3).train()
     losses = model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
     assert set(losses) == LOSSES and all(torch.isfinite(v) for v in losses.values())
+
+
+def test_anchor_scales_add_small_anchors_and_rpn_settings_reach_torchvision():
+    cfg = tiny_model()
+    cfg.anchor_scales = [0.5, 1.0]
+    cfg.rpn_fg_iou_thresh, cfg.roi_sampling_ratio = 0.6, 1
+    model = build_model(cfg, 3)
+    # 2 scales x 3 aspect ratios per location; the smallest anchor is half the stride-4 level's size.
+    assert model.rpn.head.cls_logits.out_channels == 6
+    assert min(model.rpn.anchor_generator.sizes[0]) == cfg.anchor_sizes[0] * 0.5
+    assert model.rpn.proposal_matcher.high_threshold == 0.6
+    assert model.roi_heads.box_roi_pool.sampling_ratio == 1 and model.roi_heads.mask_roi_pool.sampling_ratio == 1
+    losses = model.train()([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
+    assert set(losses) == LOSSES and all(torch.isfinite(v) for v in losses.values())
+    with pytest.raises(ValueError, match="anchor_scales"):
+        MaskRCNNConfig(anchor_scales=[])
