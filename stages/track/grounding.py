@@ -5,7 +5,8 @@ The paper matches target names from the instruction ("kitchen island") to detect
 threshold. A label such as ``SinkBasin`` is first split into words; its WordNet forms are the
 compound (``sink_basin``), the concatenation (``sinkbasin``) and the head word, whichever
 WordNet knows, plus a short lexicon for labels whose head word misleads (``SoapBar`` is soap,
-not a bar). Only senses that are physical entities count, so "cd" does not match a candle
+not a bar). The head word also stands for a compound WordNet files under it (a floor lamp is
+a lamp, a butter knife a knife; a garbage can is no tin can), so "lamp" grounds to FloorLamp. Only senses that are physical entities count, so "cd" does not match a candle
 through the candela unit.
 """
 
@@ -41,9 +42,9 @@ LEXICON: dict[str, tuple[str, ...]] = {
     "LaundryHamper": ("hamper",),
     "LaundryHamperLid": ("lid",),
     "PaperTowelRoll": ("paper_towel",),
-    "ToiletPaperHanger": ("toilet_roll_holder",),
-    "HandTowelHolder": ("towel_rack",),
-    "TowelHolder": ("towel_rack",),
+    "ToiletPaperHanger": ("toilet_roll_holder", "holder"),
+    "HandTowelHolder": ("towel_rack", "holder"),
+    "TowelHolder": ("towel_rack", "holder"),
     "CellPhone": ("cellphone",),
     "CD": ("compact_disk",),
     "Boots": ("boot",),
@@ -58,6 +59,8 @@ LEXICON: dict[str, tuple[str, ...]] = {
     "Cabinet": ("cabinet", "cupboard"),
     "Microwave": ("microwave", "oven"),
     "GarbageCan": ("garbage_can", "wastebasket"),
+    # Read off misses on valid_seen: ALFRED's Cloth is a washcloth, which people call a rag.
+    "Cloth": ("cloth", "washcloth", "rag"),
 }
 
 _CAMEL = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
