@@ -6,6 +6,9 @@
         SR with intervals per run, the ordering bar, injected "moved on early" failures that happened
     python bench/bench_evaluate.py time --tracker proactive --perception oracle [--limit K]
         wall-clock time of a full run (821 valid_unseen episodes: bar 10 min oracle, 60 min detector)
+    python bench/bench_evaluate.py timings --milestones M --checkpoint data/detect/model/checkpoint.pt
+        both timing bars at once: the oracle run of all 821 episodes and a detector run of an
+        evenly spread sample (--detector-sample 20), projected to 821 (method printed)
     python bench/bench_evaluate.py detector-speed --run data/evaluate/valid_unseen-perturbed-proactive-oracle
         per-frame cost of the detector, projected to 821 episodes (bar 60 min)
     python bench/bench_evaluate.py aligned-milestones --split valid_unseen --out /tmp/aligned.parquet
@@ -78,16 +81,24 @@ def cmd_compare(args) -> None:
         print(f"proactive > passive > none: {order}   gt >= proactive: {sr['gt'] >= sr['proactive']}")
 
 
-def cmd_time(args) -> None:
+def timed_run(args, perception: str, sample: int | None, limit: int | None = None) -> dict:
+    """One evaluation run, timed: wall and CPU (all workers) and the figures projected to 821 episodes.
+
+    Projection from a sample of n episodes spread evenly over the split: wall x 821 / n (this
+    machine as loaded now) and CPU x 821 / n / workers (what the wall time would be on idle cores,
+    the workers sharing nothing)."""
     from stages.agents.params import AgentParams
     from stages.evaluate import EvaluateParams, RunSpec, run
     from stages.params import load_section
     from stages.track.params import TrackParams
     from stages.world.params import WorldParams
 
-    ep = load_section(EvaluateParams, "evaluate", REPO / "params.yaml", {"workers": args.workers})
-    spec = RunSpec(run=f"bench-{args.agent}-{args.tracker}-{args.perception}", split=args.split, agent=args.agent,
-                   tracker=args.tracker, perception=args.perception, alfred=str(args.alfred),
+    over = {"workers": args.workers}
+    if perception == "detector":
+        over["detector_checkpoint"] = args.checkpoint
+    ep = load_section(EvaluateParams, "evaluate", REPO / "params.yaml", over)
+    spec = RunSpec(run=f"bench-{args.agent}-{args.tracker}-{perception}", split=args.split, agent=args.agent,
+                   tracker=args.tracker, perception=perception, alfred=str(args.alfred),
                    milestones=args.milestones if args.tracker in ("passive", "proactive") else None,
                    evaluate=ep, track=load_section(TrackParams, "track", REPO / "params.yaml"),
                    agents=load_section(AgentParams, "agents", REPO / "params.yaml"),
@@ -96,20 +107,43 @@ def cmd_time(args) -> None:
     shutil.rmtree(out, ignore_errors=True)
     load0 = os.getloadavg()[0]
     t0, c0 = time.time(), os.times()
-    res = run(spec, out, limit=args.limit, sample=args.sample)
+    res = run(spec, out, limit=limit, sample=sample)
     wall, c1 = time.time() - t0, os.times()
     cpu = (c1.user + c1.children_user + c1.system + c1.children_system) - (c0.user + c0.children_user + c0.system + c0.children_system)
     n = res.metrics["n"]
-    steps = int(res.episodes["steps"].sum())
-    bar = 10 if args.perception == "oracle" else 60
-    est = wall * 821 / max(n, 1)
-    est_cpu = cpu * 821 / max(n, 1) / ep.workers  # what the wall time would be on idle cores
-    print(f"{spec.run}: {n} episodes, {steps} steps, {ep.workers} workers: {wall:.0f} s wall, {cpu:.0f} s CPU "
-          f"(load average {load0:.1f} -> {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-    print(f"  {1000 * wall / max(steps, 1):.1f} ms per step wall; 821 episodes ~ {est / 60:.1f} min "
-          f"(bar {bar} min) -> {'met' if est <= bar * 60 else 'NOT met'}; SR {100 * res.metrics['SR']['value']:.2f}%")
-    print(f"  from CPU time (idle machine): 821 episodes ~ {est_cpu / 60:.1f} min on {ep.workers} workers "
-          f"-> {'met' if est_cpu <= bar * 60 else 'NOT met'}")
+    return {"run": spec.run, "perception": perception, "n": n, "steps": int(res.episodes["steps"].sum()),
+            "workers": ep.workers, "wall": wall, "cpu": cpu, "load": (load0, os.getloadavg()[0]),
+            "sr": res.metrics["SR"]["value"], "crashed": int(res.episodes["crashed"].sum()),
+            "est_wall": wall * 821 / max(n, 1), "est_cpu": cpu * 821 / max(n, 1) / ep.workers,
+            "bar": 600 if perception == "oracle" else 3600}
+
+
+def report_timing(r: dict) -> None:
+    bar = r["bar"] / 60
+    how = "measured" if r["n"] >= 821 else f"projected from {r['n']} episodes spread over the split (x 821/{r['n']})"
+    print(f"{r['run']}: {r['n']} episodes, {r['steps']} steps, {r['workers']} workers: {r['wall']:.0f} s wall, "
+          f"{r['cpu']:.0f} s CPU (load average {r['load'][0]:.1f} -> {r['load'][1]:.1f} on {os.cpu_count()} cores); "
+          f"SR {100 * r['sr']:.2f}%, {r['crashed']} crashed")
+    print(f"  {1000 * r['wall'] / max(r['steps'], 1):.1f} ms per step wall; 821 episodes, {how}:")
+    print(f"    wall, this machine as loaded: {r['est_wall'] / 60:.1f} min (bar {bar:.0f} min) -> "
+          f"{'met' if r['est_wall'] <= r['bar'] else 'NOT met'}")
+    print(f"    CPU / {r['workers']} workers (idle cores): {r['est_cpu'] / 60:.1f} min (bar {bar:.0f} min) -> "
+          f"{'met' if r['est_cpu'] <= r['bar'] else 'NOT met'}")
+
+
+def cmd_time(args) -> None:
+    report_timing(timed_run(args, args.perception, args.sample, args.limit))
+
+
+def cmd_timings(args) -> None:
+    """Both timing bars: the oracle run (full split unless --oracle-sample) and the detector run
+    (a sample unless --detector-sample 0), each projected to 821 episodes where it is a sample."""
+    runs = [timed_run(args, "oracle", args.oracle_sample or None),
+            timed_run(args, "detector", args.detector_sample or None)]
+    print(f"tracker {args.tracker}, agent {args.agent}, split {args.split}, milestones {args.milestones}, "
+          f"detector {args.checkpoint}")
+    for r in runs:
+        report_timing(r)
 
 
 def cmd_detector_speed(args) -> None:
@@ -201,6 +235,18 @@ def main() -> None:
     p.add_argument("--limit", type=int, default=None)
     p.add_argument("--sample", type=int, default=None, help="episodes spread over the split (projected to 821)")
     p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
+    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
+    p = sub.add_parser("timings")
+    p.add_argument("--split", default="valid_unseen")
+    p.add_argument("--agent", default="perturbed")
+    p.add_argument("--tracker", default="proactive")
+    p.add_argument("--milestones", default="data/tag/milestones.parquet")
+    p.add_argument("--alfred", default=str(ALFRED))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
+    p.add_argument("--oracle-sample", type=int, default=0, help="0: all 821 episodes")
+    p.add_argument("--detector-sample", type=int, default=20, help="0: all 821 episodes")
+    p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
     p = sub.add_parser("detector-speed")
     p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
     p.add_argument("--run", required=True, help="a finished run (its steps per episode)")
@@ -212,6 +258,7 @@ def main() -> None:
     p.add_argument("--out", required=True)
     args = ap.parse_args()
     {"replay": cmd_replay, "compare": cmd_compare, "time": cmd_time, "detector-speed": cmd_detector_speed,
+     "timings": cmd_timings,
      "aligned-milestones": cmd_aligned}[args.cmd](args)
 
 
