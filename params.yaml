@@ -71,19 +71,25 @@ detect:
     fpn_channels: 64
     min_size: 300           # = max_size = frame size: no rescaling
     max_size: 300
+    anchor_scales: [0.5, 1.0]   # 8-px anchors on the stride-4 level: small objects' RPN recall
+    rpn_fg_iou_thresh: 0.6
+    roi_sampling_ratio: 1       # RoIAlign's CPU backward was a fifth of a step at 2
     box_batch_size_per_image: 64
     rpn_post_nms_top_n_train: 200
+    rpn_pre_nms_top_n_test: 600
+    rpn_post_nms_top_n_test: 300  # 100 left 43% of the objects without a proposal
     reach_samples_per_image: 32
   train:
-    steps: 3000
+    steps: 12000            # an upper bound: the 60-minute limit ends (and anneals) the run
     batch_size: 4
     optimizer: adamw
     lr: 0.002
-    warmup_steps: 100
+    warmup_steps: 200
+    repeat_thresh: 0.03     # repeat-factor sampling: frames with rare classes repeat
     time_limit_min: 60
-    checkpoint_every: 50
-    log_every: 25
-    num_threads: 1
+    checkpoint_every: 200
+    log_every: 50
+    num_threads: 2
 
 world:
   # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.

@@ -77,7 +77,15 @@ class MaskRCNNPredictor:
         if len(frames) == 0:
             return []
         images = [to_tensor(f).to(self.device) for f in frames]
-        return self.model(images)
+        # Boxes under the predictor's cut are dropped anyway: dropping them inside the model spares
+        # their mask and reachability heads and the mask pasting (a third of the time per frame).
+        heads = self.model.roi_heads
+        saved = heads.score_thresh
+        heads.score_thresh = max(saved, self.score_thresh)
+        try:
+            return self.model(images)
+        finally:
+            heads.score_thresh = saved
 
     def reachability(
         self, frames: Sequence[np.ndarray], boxes: Sequence[np.ndarray], labels: Sequence[Sequence[str]]
