@@ -15,6 +15,7 @@ import json
 import multiprocessing as mp
 import os
 import traceback
+from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,6 +40,8 @@ from stages.track.tracker import MODES, Tracker
 from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
+# Views of the current episode whose detections are kept for reuse (each holds its masks).
+VIEW_CACHE = 32
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,7 @@ class Worker:
             self.milestones = BuilderMilestones(spec.milestones, spec.split)
         self.detector = make_perception(spec)
         self.frames_detected = 0  # frames perception actually ran on (see _LazyDetections)
+        self.views: OrderedDict[tuple, list] = OrderedDict()  # this episode's recent views (see perceive)
         self.agent = make_agent(spec.agent, spec.agents, self._similarity)
 
     def _get_grounder(self):
@@ -124,10 +128,23 @@ class Worker:
         return self._get_grounder().similarity(" ".join(split_label(a)), b)
 
     def perceive(self, sim) -> list:
+        """Detections of the current view. The view is a function of the pose while the scene is
+        unchanged (``views`` is emptied whenever an interaction changes it), so a view seen again
+        (an agent turning on the spot, walking into a wall) reuses its detections."""
+        p = sim.pose
+        key = (p.x, p.z, p.rotation, p.horizon)
+        if key in self.views:
+            self.views.move_to_end(key)
+            return self.views[key]
         frame = sim.render()
         truth = _ReachableView(sim) if self.spec.perception == "oracle" else sim
         self.frames_detected += 1
-        return self.detector.predict([frame.rgb], [truth])[0]
+        dets = self.detector.predict([frame.rgb], [truth])[0]
+        if VIEW_CACHE > 0:
+            self.views[key] = dets
+            if len(self.views) > VIEW_CACHE:
+                self.views.popitem(last=False)
+        return dets
 
     def episode(self, task: str, repeat_idx: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         """Run one episode; exceptions become a crashed row (with the steps taken so far)."""
@@ -176,6 +193,7 @@ class Worker:
         agent = self.agent
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))
         # Each frame is perceived at most once, and only if the tracker or checker reads it.
+        self.views.clear()
         dets = _LazyDetections(self, sim) if tracker.tracking else []
         obs = Observation(rgb=None, t=0)
         t = 0
@@ -190,6 +208,8 @@ class Worker:
             res = sim.step(c.action, mask=c.mask if is_interaction(c.action) else None)
             if c.action != "Stop":
                 agent_steps += 1
+            if res.success and is_interaction(c.action):
+                self.views.clear()  # the scene changed: every view may look different now
             after = _LazyDetections(self, sim) if tracker.tracking and not sim.done else []
             verdict = tracker.after(c, res.success, dets, after) if c.action != "Stop" else "stop"
             monitor.update(sim, c.action, res.success, res.object_id)

@@ -1,5 +1,5 @@
-"""Perception in the runner: each frame detected at most once and only when read; the detector's
-classes checked against what the world shows."""
+"""Perception in the runner: a frame is detected only when read, a view seen again (scene unchanged)
+not again; the detector's classes are checked against what the world shows."""
 
 from __future__ import annotations
 
@@ -35,11 +35,13 @@ def test_lazy_detection_changes_nothing_but_the_work(alfred_root, monkeypatch):
         self.resolve()
 
     monkeypatch.setattr(R._LazyDetections, "__init__", eager)
+    monkeypatch.setattr(R, "VIEW_CACHE", 0)  # and every view detected afresh
     eager_eps, eager_rows, eager_frames = go()
     assert lazy_eps == eager_eps and lazy_rows == eager_rows
     n_steps = sum(len(r) for r in lazy_rows)
     assert eager_frames == n_steps  # the first frame, then one per step but the last (Stop / done)
-    assert 0 < lazy_frames < eager_frames  # interaction subtasks read no frame while walking
+    # Interaction subtasks read no frame while walking; a view seen again is not detected again.
+    assert 0 < lazy_frames < eager_frames
 
 
 def test_stale_detections_are_refused(alfred_root):
