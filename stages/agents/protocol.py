@@ -7,6 +7,7 @@ several candidates so that proactive checking can walk them; an agent may expose
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -54,7 +55,9 @@ class Observation:
     last_error: str = ""
     # Rank (0-based) of the agent's own candidate that was executed, None if the tracker fell back.
     last_rank: int | None = None
-    detections: list | None = None  # the perception module's detections, where the runner has them
+    # The perception module's detections of this frame where the runner tracks: a sequence the
+    # detector fills on first read, so read it within act() (the next step replaces the frame).
+    detections: Sequence | None = None
 
 
 @dataclass(frozen=True)
