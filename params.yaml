@@ -105,6 +105,10 @@ world:
   max_trajectories: 0       # per split; 0 = all
   seed: 0
   show_frames: 8            # frames in a `mtrack world show` strip
+  # `mtrack world calibrate`: fit the type table's boxes to ALFRED's train bboxes
+  calibrate_min_samples: 20
+  calibrate_huber_px: 3.0   # robust loss scale, pixels
+  calibrate_prior_px: 5.0   # pull towards the hand-made extents
 
 track:
   # M-Track's milestone checker and tracker (stages/track/params.py).

@@ -43,6 +43,24 @@ def register(app: typer.Typer) -> None:
         for f in summary["top_failures"][:5]:
             console.print(f"  {f['count']:5d}  {f['reason']}", highlight=False)
 
+    @world.command("calibrate")
+    @handle_errors
+    def calibrate(
+        alfred: Path = typer.Option(..., "--alfred", help="ALFRED root; only its train trajectories are read."),
+        out: Path = typer.Option(Path("stages/world/fitted_extents.py"), "--out",
+                                 help="The generated constants module (committed)."),
+        params: Path = PARAMS_OPTION,
+    ) -> None:
+        """Fit the type table's box extents and anchors to ALFRED's train bboxes (the target's 2-D
+        box as AI2-THOR rendered it from the expert's pose) and write them as a constants module."""
+        from stages.world.calibrate import run
+
+        path, fits = run(_params(params), alfred, out)
+        console.print(f"{len(fits)} types fitted -> {path}")
+        for f in fits:
+            console.print(f"  {f.object_type:18s} n={f.n:5d}  {f.err_table:6.2f} -> {f.err_fit:5.2f} px  "
+                          f"{f.extent} {f.anchor}", highlight=False)
+
     @world.command("render")
     @handle_errors
     def render(

@@ -3,12 +3,15 @@
 Every object type that appears in ALFRED's layouts (``FloorPlanN-objects.json``), in the objectIds of
 its trajectories and in its sliced pieces has a row. Extents are typical AI2-THOR sizes in metres
 (x, y, z) for the object at rotation 0; they are the only geometry the world has, so the renderer,
-the visibility test and the 1.5 m reachability label all read them from here. A type missing from
+the visibility test and the 1.5 m reachability label all read them from here. Pickupable types and
+compact fixtures take their extent and anchor from a fit to ALFRED's own train bboxes
+(stages/world/calibrate.py -> fitted_extents.py) where one exists; the hand table is its prior. A type missing from
 the table gets :data:`DEFAULT_EXTENT` and a warning naming it (never a silent guess).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -177,7 +180,23 @@ _ROWS = [
     _t("Window", (1.20, 1.20, 0.05), "X", CENTER),
 ]
 
-TYPES: dict[str, TypeInfo] = {r.name: r for r in _ROWS}
+# The hand-made table (typical AI2-THOR sizes), the prior of the calibration.
+HAND_TYPES: dict[str, TypeInfo] = {r.name: r for r in _ROWS}
+
+
+def _calibrated(rows: dict[str, TypeInfo]) -> dict[str, TypeInfo]:
+    """The table with the extents and anchors fitted to ALFRED's train bboxes where a fit exists
+    (stages/world/fitted_extents.py, written by ``mtrack world calibrate``)."""
+    from stages.world.fitted_extents import FITTED
+
+    out = dict(rows)
+    for name, (extent, anchor) in FITTED.items():
+        if name in out:
+            out[name] = dataclasses.replace(out[name], extent=tuple(extent), anchor=anchor)
+    return out
+
+
+TYPES: dict[str, TypeInfo] = _calibrated(HAND_TYPES)
 
 # Tools that slice (ALFRED: SliceObject needs a knife in hand).
 SLICING_TOOLS = frozenset({"Knife", "ButterKnife"})

@@ -21,3 +21,7 @@ class WorldParams:
     max_trajectories: int = 0  # per split; 0 = all
     seed: int = 0  # which trajectories when max_trajectories subsamples
     show_frames: int = 8  # frames in a `world show` strip
+    # world calibrate: the type table's fit to ALFRED's train bboxes (stages/world/calibrate.py)
+    calibrate_min_samples: int = 20  # interactions a type needs to be fitted
+    calibrate_huber_px: float = 3.0  # edge errors beyond this count linearly (occlusion, odd poses)
+    calibrate_prior_px: float = 5.0  # pull towards the hand table, pixels per unit of log-extent

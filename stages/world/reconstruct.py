@@ -315,6 +315,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _reach_from_interactions(objs, idx.static_ids)
     _cut_sinks_out_of_counters(objs)
     _open_up_furniture(objs)
+    _stand_faucets_on_sinks(objs)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
     for i, oid in enumerate(sorted(objs)):
@@ -348,6 +349,24 @@ def _open_up_furniture(objs: dict[str, WorldObject]) -> None:
         for c in counters:
             if _overlaps(b, c) and b.lo[1] < c.hi[1]:
                 b.center = b.center + np.array([0.0, c.hi[1] - b.lo[1] + 0.001, 0.0])
+
+
+def _stand_faucets_on_sinks(objs: dict[str, WorldObject], reach: float = 0.6) -> None:
+    """A faucet stands on the sink or tub it serves: its box reaches down to the rim of the
+    nearest one below it (wall-mounted faucets have their id well above the rim)."""
+    sinks = [o for o in objs.values() if o.object_type in ("Sink", "Bathtub")]
+    for f in objs.values():
+        if f.object_type != "Faucet" or not sinks:
+            continue
+        below = [s for s in sinks if s.hi[1] < f.lo[1]]
+        if not below:
+            continue
+        s = min(below, key=lambda s: float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]]))))
+        if float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]]))) > reach:
+            continue
+        lo, hi = f.lo.copy(), f.hi.copy()
+        lo[1] = s.hi[1]
+        f.center, f.size = (lo + hi) / 2, hi - lo
 
 
 def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:
@@ -460,6 +479,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                 o.is_dirty = True
     infer_containment(objects)
     separate_overlaps(objects)
+    clear_furniture_from_objects(objects)
 
     init = traj.scene.init_action
     start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
@@ -521,6 +541,67 @@ def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4, s
                 o.size[axis] *= scale
 
 
+def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = 0.35) -> None:
+    """Cut furniture boxes back where they run into a movable object that is not on or in them.
+
+    AI2-THOR's objects never interpenetrate, so a cabinet box that holds part of a cup standing in
+    the neighbouring cabinet (one interior, two doors), or a drawer box around what lies in the
+    drawer below it, is too big there. Each such static box shrinks, from the side that costs it
+    least volume, just enough to clear the object, unless less than ``min_keep`` of it would stay."""
+    statics = [o for o in objects.values() if o.static]
+    for o in objects.values():
+        if o.static or o.removed:
+            continue
+        keep = _support_chain(objects, o)
+        for s in statics:
+            if s.object_id in keep or not _overlaps(o, s):
+                continue
+            best = None
+            for axis in range(3):
+                # Keep the part of s below / above (or either side of) the object on this axis.
+                for lo_side in (True, False):
+                    if lo_side:
+                        new_lo, new_hi = s.lo[axis], o.lo[axis]
+                    else:
+                        new_lo, new_hi = o.hi[axis], s.hi[axis]
+                    frac = (new_hi - new_lo) / s.size[axis]
+                    if frac >= min_keep and (best is None or frac > best[0]):
+                        best = (frac, axis, new_lo, new_hi)
+            if best is None:
+                continue
+            _, axis, new_lo, new_hi = best
+            c, z = s.center.copy(), s.size.copy()
+            c[axis], z[axis] = (new_lo + new_hi) / 2, new_hi - new_lo
+            s.center, s.size = c, z
+
+
+def _support_chain(objects: dict[str, WorldObject], o: WorldObject) -> set[str]:
+    """Ids of what holds ``o`` (parent, its parent, ...) and the roots of child parts
+    (a SinkBasin's Sink): furniture that may enclose it."""
+    out: set[str] = set()
+    p = o.parent
+    while p is not None and p not in out:
+        out.add(p)
+        parts = p.split("|")
+        if len(parts) == 5:
+            out.add("|".join(parts[:4]))
+        q = objects.get(p)
+        p = q.parent if q is not None else None
+    return out
+
+
+# Movable receptacles that hold things in or on them (ALFRED's movable receptacles).
+MOVABLE_HOLDERS = frozenset({"Bowl", "Box", "Cup", "Mug", "Pan", "Plate", "Pot"})
+
+
+def _overlap_fraction(o: WorldObject, r: WorldObject) -> float:
+    """The share of ``o``'s box volume inside ``r``'s box."""
+    d = np.minimum(o.hi, r.hi) - np.maximum(o.lo, r.lo)
+    if np.any(d <= 0):
+        return 0.0
+    return float(np.prod(d) / max(np.prod(o.size), 1e-12))
+
+
 def infer_containment(objects: dict[str, WorldObject]) -> None:
     """Set each movable object's ``parent``: the container whose box holds its centre, else the
     highest receptacle whose footprint is under it and whose top is just below its bottom."""
@@ -535,6 +616,15 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
             if r is o or r.object_id == o.object_id:
                 continue
             lo, hi = r.lo, r.hi
+            if not r.static and r.object_type in MOVABLE_HOLDERS and not o.receptacle:
+                # A spoon leaning in a cup or a knife lying across a plate has its pivot off the
+                # holder's footprint; a box overlap AI2-THOR's physics would not allow says it is in it.
+                frac = _overlap_fraction(o, r)
+                if frac >= 0.1:
+                    score = -0.5 - frac
+                    if best is None or score < best[0]:
+                        best = (score, r)
+                    continue
             info = TYPES.get(r.object_type)
             contained = info is not None and info.contained
             # Inside a container: the centre well within its box (boxes are generous guesses);

@@ -2,7 +2,7 @@
 
 The planner picks, for every object it interacts with, a grid pose from which the object is in the
 60 degree view, unoccluded by furniture and within 1.5 m of the camera (nearest point of its box,
-as the world measures it). The camera sits 0.75 m above the agent's y, as in stages/world/render.
+as the world measures it). The camera sits CAMERA_HEIGHT (0.675 m) above the agent's y, as in stages/world/render.
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stages.world.render.camera import CAMERA_HEIGHT
+
 GRID = 0.25
 AGENT_Y = 0.9009992  # the agent's y in init_action (ALFRED's value)
-CAMERA_UP = 0.75  # cameraY: the camera is this far above the agent's y
+CAMERA_UP = CAMERA_HEIGHT  # the camera is this far above the agent's y
 CAMERA_Y = AGENT_Y + CAMERA_UP
 REACH = 1.5  # metres, camera to the nearest point of the box
 REACH_MARGIN = 0.1  # plan a little inside the world's limit

@@ -7,7 +7,7 @@
     r.distances(scene, pose)               # {objectId: camera-to-box distance} for every drawn object
     overlay(frame)                         # RGB with the segmentation tinted on, for people
 
-Conventions (AI2-THOR's): camera at (pose.x, pose.y + 0.75, pose.z); rotation 0 looks along +z,
+Conventions (AI2-THOR's): camera at (pose.x, pose.y + 0.675, pose.z); rotation 0 looks along +z,
 90 along +x (RotateRight turns clockwise seen from above); a positive horizon looks down.
 Depth is z-depth in metres. instance indexes frame.object_ids (objects with at least one pixel,
 in scene order), -1 for floor, walls, ceiling. Held and removed objects are not drawn. Open

@@ -16,6 +16,12 @@ import numpy as np
 # keeps walls and box faces that are parallel to the view axis from picking up 1e-17 slopes.
 _YAW = {0: (0.0, 1.0), 90: (1.0, 0.0), 180: (0.0, -1.0), 270: (-1.0, 0.0)}  # (sin, cos)
 
+# The camera's height above the agent's y: AI2-THOR's FirstPersonCharacter sits at local y 0.675
+# in its FPSController (metadata: agent y 0.901, camera y 1.576). ALFRED's cameraY 0.75 is not
+# applied by ai2thor 2.1. ALFRED's bboxes agree: small targets' box centres are off by a median
+# 3.5 px at 0.675 against 10.9 px at 0.75 (valid_seen interactions).
+CAMERA_HEIGHT = 0.675
+
 # A ray component of exactly zero would give 0 * inf = NaN in the slab test; this replaces it.
 _TINY = 1e-20
 

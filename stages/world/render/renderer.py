@@ -15,7 +15,7 @@ import numpy as np
 
 from stages.world.render import kernels
 from stages.world.render.appearance import MIP_OFFSETS, TEXELS, TextureStore
-from stages.world.render.camera import Intrinsics, ViewRays, view_rays
+from stages.world.render.camera import CAMERA_HEIGHT, Intrinsics, ViewRays, view_rays
 from stages.world.scene import AgentPose, Scene, WorldObject
 
 # Receptacles whose contents sit inside their box: drawn by their far faces so the contents are
@@ -87,7 +87,7 @@ class Renderer:
         width: int = 300,
         height: int = 300,
         fov: float = 60.0,
-        camera_height: float = 0.75,
+        camera_height: float = CAMERA_HEIGHT,
         far: float = 20.0,
         basins: frozenset[str] | set[str] = BASINS,
     ) -> None:
@@ -120,7 +120,7 @@ class Renderer:
         return self.intrinsics.height
 
     def camera(self, pose: AgentPose) -> np.ndarray:
-        """The camera position (3,): above the agent by camera_height (ALFRED's cameraY)."""
+        """The camera position (3,): above the agent by camera_height (AI2-THOR's 0.675 m)."""
         return np.array([pose.x, pose.y + self.camera_height, pose.z], dtype=np.float64)
 
     def view(self, rotation: float, horizon: float) -> ViewRays:

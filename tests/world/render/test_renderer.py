@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stages.world.render import Renderer, overlay
+from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import AgentPose, Scene, WorldObject
 
 W, H = 64, 48
@@ -28,8 +29,9 @@ def r() -> Renderer:
     return Renderer(width=W, height=H, fov=60.0)
 
 
-# The camera sits at (x, y + 0.75, z): with pose y = 0.75 it is at height 1.5.
-POSE = AgentPose(0.0, 0.0, 0, 0, y=0.75)
+# The camera sits at (x, y + CAMERA_HEIGHT, z): with pose y = AGENT_Y it is at height 1.5.
+AGENT_Y = 1.5 - CAMERA_HEIGHT
+POSE = AgentPose(0.0, 0.0, 0, 0, y=AGENT_Y)
 EYE = np.array([0.0, 1.5, 0.0])
 
 
@@ -75,7 +77,7 @@ def test_instances_and_depth_match_brute_force(r, rotation, horizon):
         # A long counter beside the camera, reaching behind it: it straddles the image plane.
         box("DiningTable|d", (0.7, 0.5, 0.0), (0.5, 1.0, 6.0)),
     )
-    f = r.render(s, AgentPose(0.0, 0.0, rotation, horizon, y=0.75))
+    f = r.render(s, AgentPose(0.0, 0.0, rotation, horizon, y=AGENT_Y))
     ids, best, order = reference(s, *thor_basis(rotation, horizon), EYE)
     got = np.array([order.index(f.object_ids[i]) if i >= 0 else -1 for i in f.instance.ravel()]).reshape(H, W)
     obj = ids >= 0
@@ -109,9 +111,9 @@ def test_room_is_minus_one_with_wall_floor_and_ceiling_depths(r):
     assert (f.instance == -1).all() and f.object_ids == []
     # (The room is drawn 1 mm outside its bounds, so that boxes lying on it win ties.)
     assert f.depth[H // 2, W // 2] == pytest.approx(3.0, abs=2e-3)  # the wall at z = 3
-    down = r.render(s, AgentPose(0.0, 0.0, 0, 90, y=0.75))
+    down = r.render(s, AgentPose(0.0, 0.0, 0, 90, y=AGENT_Y))
     assert down.depth[H // 2, W // 2] == pytest.approx(1.5, abs=2e-3)  # the floor, 1.5 m below
-    up = r.render(s, AgentPose(0.0, 0.0, 0, -90, y=0.75))
+    up = r.render(s, AgentPose(0.0, 0.0, 0, -90, y=AGENT_Y))
     assert up.depth[H // 2, W // 2] == pytest.approx(1.5, abs=2e-3)  # the ceiling at 3.0
     # Floor, wall and ceiling have their own colours.
     assert not np.array_equal(f.rgb[H // 2, W // 2], down.rgb[H // 2, W // 2])
@@ -121,7 +123,7 @@ def test_room_is_minus_one_with_wall_floor_and_ceiling_depths(r):
 @pytest.mark.parametrize(("rotation", "where"), [(0, (0, 2)), (90, (2, 0)), (180, (0, -2)), (270, (-2, 0))])
 def test_rotation_faces_thor_headings(r, rotation, where):
     target = box("Apple|t", (where[0], 1.5, where[1]), (0.3, 0.3, 0.3))
-    f = r.render(scene_of(target), AgentPose(0.0, 0.0, rotation, 0, y=0.75))
+    f = r.render(scene_of(target), AgentPose(0.0, 0.0, rotation, 0, y=AGENT_Y))
     assert f.object_ids == ["Apple|t"]
     assert f.instance[H // 2, W // 2] == 0
 
@@ -134,11 +136,11 @@ def test_right_turn_is_clockwise_from_above_and_horizon_down(r):
     x0, _, x1, _ = f.boxes[0]
     assert x0 > W // 2
     # Facing +x, something at -z is on the right (clockwise seen from above, x right / z up).
-    f90 = r.render(scene_of(box("Apple|z", (2.0, 1.5, -1.2), (0.2, 0.2, 0.2))), AgentPose(0.0, 0.0, 90, 0, y=0.75))
+    f90 = r.render(scene_of(box("Apple|z", (2.0, 1.5, -1.2), (0.2, 0.2, 0.2))), AgentPose(0.0, 0.0, 90, 0, y=AGENT_Y))
     assert f90.boxes[0][0] > W // 2
     # A positive horizon looks down: an object below eye level moves up in the image.
     low = scene_of(box("Apple|l", (0.0, 0.8, 2.0), (0.2, 0.2, 0.2)))
-    level, down = r.render(low, POSE), r.render(low, AgentPose(0.0, 0.0, 0, 30, y=0.75))
+    level, down = r.render(low, POSE), r.render(low, AgentPose(0.0, 0.0, 0, 30, y=AGENT_Y))
     assert level.boxes[0][1] > H // 2
     assert down.boxes[0][1] < level.boxes[0][1]
 
@@ -169,7 +171,7 @@ def test_frame_stats_match_the_instance_image(r):
 
 def test_open_receptacle_on_the_floor_shows_its_own_inside_bottom(r):
     fridge = box("Fridge|f", (0.0, 0.9, 2.5), (0.8, 1.8, 0.8), openable=True, is_open=True)
-    f = r.render(scene_of(fridge), AgentPose(0.0, 0.0, 0, 45, y=0.75))
+    f = r.render(scene_of(fridge), AgentPose(0.0, 0.0, 0, 45, y=AGENT_Y))
     # Every ray through the open fridge shows the fridge: also those leaving through its bottom,
     # which lies on the floor (they must not show the floor instead).
     ids, _, _ = reference(scene_of(fridge), *thor_basis(0, 45), EYE)
@@ -213,11 +215,11 @@ def test_closed_openable_hides_its_contents_open_one_shows_them(r):
 def test_basin_contents_are_visible(r, basin):
     rec = box(f"{basin}|b", (0.0, 0.9, 1.2), (0.5, 0.3, 0.5), receptacle=True)
     apple = box("Apple|a", (0.0, 0.9, 1.2), (0.1, 0.1, 0.1), parent=rec.object_id)
-    f = r.render(scene_of(rec, apple), AgentPose(0.0, 0.0, 0, 45, y=0.75))
+    f = r.render(scene_of(rec, apple), AgentPose(0.0, 0.0, 0, 45, y=AGENT_Y))
     assert "Apple|a" in f.object_ids
     # Treated as a solid box, the same receptacle hides the apple.
     solid = Renderer(width=W, height=H, basins=set())
-    assert "Apple|a" not in solid.render(scene_of(rec, apple), AgentPose(0.0, 0.0, 0, 45, y=0.75)).object_ids
+    assert "Apple|a" not in solid.render(scene_of(rec, apple), AgentPose(0.0, 0.0, 0, 45, y=AGENT_Y)).object_ids
 
 
 def test_rendering_is_deterministic_and_configurable():
@@ -234,7 +236,7 @@ def test_rendering_is_deterministic_and_configurable():
 
 
 def _pixels_of(r, obj):
-    f = r.render(scene_of(obj), AgentPose(0.0, 0.0, 0, 20, y=0.75))
+    f = r.render(scene_of(obj), AgentPose(0.0, 0.0, 0, 20, y=AGENT_Y))
     return f.rgb[f.instance == 0].astype(float)
 
 
@@ -252,7 +254,7 @@ def test_types_instances_states_and_faces_look_different(r):
     assert not np.array_equal(_pixels_of(r, thing("Apple", is_dirty=True)), apple)
     # The top and front faces of a cube below the eye are lit differently.
     low = box("Apple|x", (0.3, 0.6, 1.6), (0.4, 0.4, 0.4))
-    f = r.render(scene_of(low), AgentPose(0.0, 0.0, 0, 30, y=0.75))
+    f = r.render(scene_of(low), AgentPose(0.0, 0.0, 0, 30, y=AGENT_Y))
     x0, y0, x1, y1 = f.boxes[0]
     top = f.rgb[y0 + 1 : y0 + 3, x0 + 2 : x1 - 2].reshape(-1, 3).mean(0)
     front = f.rgb[y1 - 4 : y1 - 1, x0 + 2 : x1 - 2].reshape(-1, 3).mean(0)
@@ -306,7 +308,7 @@ room_boxes = st.tuples(
        st.sampled_from([-30, 0, 30, 60]))
 def test_random_scenes_match_brute_force(boxes, rotation, horizon):
     s = scene_of(*(box(f"Book|{i}", c, z) for i, (c, z) in enumerate(boxes)))
-    f = Renderer(width=40, height=30).render(s, AgentPose(0.0, 0.0, rotation, horizon, y=0.75))
+    f = Renderer(width=40, height=30).render(s, AgentPose(0.0, 0.0, rotation, horizon, y=AGENT_Y))
     ids, best, order = reference(s, *thor_basis(rotation, horizon), EYE, w=40, h=30)
     got = np.array([order.index(f.object_ids[i]) if i >= 0 else -1 for i in f.instance.ravel()]).reshape(30, 40)
     # Boxes that contain the camera are skipped by both; only rays grazing an edge may differ.

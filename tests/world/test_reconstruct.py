@@ -1,0 +1,54 @@
+"""Reconstruction rules that keep what AI2-THOR shows visible: furniture cut back from objects
+it does not hold, faucets standing on their sinks, and holders' leaning contents."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stages.world.reconstruct import _stand_faucets_on_sinks, clear_furniture_from_objects, infer_containment
+from tests.world.kitchen import obj
+
+
+def test_furniture_is_cut_back_from_an_object_it_does_not_hold():
+    # Two cabinet doors share one interior: the cup stands in the left one, and the right box
+    # reaches over it; the left (its parent) keeps its box.
+    left = obj("Cabinet|-00.30|+00.30|+00.00", "Cabinet", (-0.25, 0.3, 0.0), (0.5, 0.6, 0.45), is_open=True)
+    right = obj("Cabinet|+00.20|+00.30|+00.00", "Cabinet", (0.2, 0.3, 0.0), (0.5, 0.6, 0.45))
+    cup = obj("Cup|-00.02|+00.05|+00.00", "Cup", (-0.02, 0.12, 0.0), (0.09, 0.13, 0.09), parent=left.object_id)
+    objs = {o.object_id: o for o in (left, right, cup)}
+    before = left.size.copy()
+    clear_furniture_from_objects(objs)
+    assert np.array_equal(left.size, before)
+    assert right.lo[0] >= cup.hi[0] - 1e-9  # cut from the side that costs it least
+    assert right.hi[0] == 0.45 and right.size[0] > 0.35 * 0.5
+
+
+def test_furniture_keeps_its_box_when_the_cut_would_leave_too_little():
+    table = obj("SideTable|+00.00|+00.00|+00.00", "SideTable", (0.0, 0.35, 0.0), (0.6, 0.7, 0.5))
+    ball = obj("BasketBall|+00.00|+00.35|+00.00", "BasketBall", (0.0, 0.35, 0.0), (0.5, 0.6, 0.45))
+    objs = {o.object_id: o for o in (table, ball)}
+    clear_furniture_from_objects(objs)
+    assert np.allclose(table.size, (0.6, 0.7, 0.5))
+
+
+def test_a_wall_faucet_reaches_down_to_its_sink():
+    sink = obj("Sink|-01.39|+00.98|+00.44", "Sink", (-1.39, 0.855, 0.44), (0.7, 0.25, 0.56))
+    faucet = obj("Faucet|-01.39|+01.37|+00.17", "Faucet", (-1.39, 1.37, 0.17), (0.2, 0.16, 0.04))
+    far = obj("Faucet|+03.00|+01.37|+00.17", "Faucet", (3.0, 1.37, 0.17), (0.2, 0.16, 0.04))
+    objs = {o.object_id: o for o in (sink, faucet, far)}
+    _stand_faucets_on_sinks(objs)
+    assert faucet.lo[1] == sink.hi[1] and faucet.hi[1] == pytest.approx(1.45)
+    assert far.lo[1] == pytest.approx(1.37 - 0.08)  # no sink within reach: unchanged
+
+
+def test_a_spoon_leaning_in_a_cup_is_in_the_cup():
+    table = obj("DiningTable|-01.35|+00.01|+00.33", "DiningTable", (-1.35, 0.45, 0.33), (1.6, 0.88, 1.0))
+    cup = obj("Cup|-00.99|+00.89|+00.15", "Cup", (-0.99, 0.96, 0.15), (0.09, 0.14, 0.09))
+    spoon = obj("Spoon|-00.99|+00.89|+00.26", "Spoon", (-0.99, 0.896, 0.255), (0.03, 0.012, 0.18))
+    beside = obj("Fork|-00.70|+00.89|+00.15", "Fork", (-0.70, 0.896, 0.15), (0.03, 0.017, 0.2))
+    cup.static = spoon.static = beside.static = False
+    objs = {o.object_id: o for o in (table, cup, spoon, beside)}
+    infer_containment(objs)
+    assert spoon.parent == cup.object_id
+    assert beside.parent == table.object_id and cup.parent == table.object_id
