@@ -99,6 +99,7 @@ world:
   visibility_distance: 1.5  # m, from the agent's capsule (AI2-THOR)
   max_steps: 1000
   max_fails: 10
+  replay_workers: 1         # processes for `mtrack world replay` (--workers)
   # `mtrack world render` (the detector's frames): every n-th expert step plus interaction views
   render_every: 3
   frames_per_shard: 256

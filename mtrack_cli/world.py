@@ -29,6 +29,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("data/world"), "--out", help="Where replay_<split>.parquet/.json go."),
         limit: int = typer.Option(0, "--limit", help="Replay only the first N trajectories (0 = all)."),
         max_trajectories: int = typer.Option(None, "--max-trajectories", help="Subsample N trajectories (seeded)."),
+        workers: int = typer.Option(None, "--workers", help="Processes (results do not depend on it)."),
         params: Path = PARAMS_OPTION,
     ) -> None:
         """Replay every expert trajectory of a split through the mask->instance resolution and
@@ -36,7 +37,7 @@ def register(app: typer.Typer) -> None:
         summary JSON. An interrupted run resumes."""
         from stages.world.stage import run_replay
 
-        p = _params(params, max_trajectories=max_trajectories)
+        p = _params(params, max_trajectories=max_trajectories, replay_workers=workers)
         path, summary = run_replay(p, alfred, split, out, limit=limit)
         console.print(f"{split}: {summary['successes']}/{summary['n']} expert replays succeed "
                       f"({100 * summary['success_rate']:.2f}%) -> {path}")

@@ -15,6 +15,7 @@ class WorldParams:
     visibility_distance: float = 1.5  # metres (ALFRED's VISIBILITY_DISTANCE)
     max_steps: int = 1000  # ALFRED's evaluation limits
     max_fails: int = 10
+    replay_workers: int = 1  # processes for `world replay` (results do not depend on it)
     # world render: frames along expert trajectories for the detector
     render_every: int = 3  # keep every n-th expert step (the first and interaction frames always)
     frames_per_shard: int = 256

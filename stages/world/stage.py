@@ -86,11 +86,22 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
         rows = read_table(partial, REPLAY_SCHEMA).to_dict("records")
     done = {r["task"] for r in rows}
     todo = [t for t in tasks if t not in done]
-    for i, task in enumerate(track(todo, f"replay {split}")):
-        traj = load_trajectory(root.traj_path(split, task), split, task)
-        rows.append(asdict(replay_trajectory(traj, root.root, **_sim_kwargs(params))))
-        if (i + 1) % 250 == 0:
-            write_table(_frame(rows), partial, REPLAY_SCHEMA, params)
+    if params.replay_workers > 1 and len(todo) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        # Chunks of a few hundred: each worker builds a floor plan's scene once per chunk, and a
+        # partial table is saved after every chunk.
+        chunks = [todo[k:k + 250] for k in range(0, len(todo), 250)]
+        jobs = [(str(root.root), split, c, _sim_kwargs(params)) for c in chunks]
+        with ProcessPoolExecutor(max_workers=params.replay_workers) as ex:
+            for res in track(ex.map(_replay_chunk, jobs), f"replay {split}", total=len(jobs)):
+                rows.extend(res)
+                write_table(_frame(rows), partial, REPLAY_SCHEMA, params)
+    else:
+        for i, task in enumerate(track(todo, f"replay {split}")):
+            rows.extend(_replay_chunk((str(root.root), split, [task], _sim_kwargs(params))))
+            if (i + 1) % 250 == 0:
+                write_table(_frame(rows), partial, REPLAY_SCHEMA, params)
     df = _frame(rows)
     order = {t: i for i, t in enumerate(tasks)}
     df = df[df["task"].isin(order)].sort_values("task", key=lambda s: s.map(order)).reset_index(drop=True)
@@ -100,6 +111,14 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
     if partial.exists():
         partial.unlink()
     return path, summary
+
+
+def _replay_chunk(job: tuple[str, str, list[str], dict]) -> list[dict]:
+    """Replay a list of tasks of one split (a worker's unit; results do not depend on the split-up)."""
+    root_dir, split, tasks, kwargs = job
+    root = locate(root_dir)
+    return [asdict(replay_trajectory(load_trajectory(root.traj_path(split, t), split, t), root.root, **kwargs))
+            for t in tasks]
 
 
 def _frame(rows: list[dict]) -> pd.DataFrame:

@@ -150,3 +150,14 @@ def test_duplicate_static_ids_are_one_object(alfred_root):
     for k in ids:
         assert scene.resolve(k) in scene.objects
         assert sim.distance(k) == sim.distance(scene.resolve(k))
+
+
+def test_replay_workers_give_the_same_table(alfred_root, tmp_path):
+    from stages.artifacts import read_table
+    from stages.world.params import WorldParams
+    from stages.world.stage import REPLAY_SCHEMA, run_replay
+
+    one, _ = run_replay(WorldParams(width=60, height=60), alfred_root, "valid_seen", tmp_path / "a", limit=3)
+    two, _ = run_replay(WorldParams(width=60, height=60, replay_workers=2), alfred_root, "valid_seen", tmp_path / "b",
+                        limit=3)
+    assert read_table(one, REPLAY_SCHEMA).equals(read_table(two, REPLAY_SCHEMA))
