@@ -137,7 +137,7 @@ _ROWS = [
     _t("CounterTop", (1.60, 0.05, 0.70), "RX", TOP),
     _t("Desk", (1.40, 0.78, 0.70), "RX"),
     _t("DiningTable", (1.60, 0.78, 1.00), "RX"),
-    _t("Drawer", (0.50, 0.18, 0.50), "ROXI", CENTER),
+    _t("Drawer", (0.50, 0.18, 0.30), "ROXI", CENTER),  # depth: ALFRED's bboxes say 0.24 (calibrate.fit_type)
     _t("Dresser", (1.20, 0.90, 0.55), "RX"),
     _t("Fridge", (0.80, 1.80, 0.75), "ROXCI"),
     _t("GarbageCan", (0.35, 0.40, 0.35), "RXI"),
@@ -146,7 +146,7 @@ _ROWS = [
     _t("Microwave", (0.55, 0.32, 0.42), "ROTXHI"),
     _t("Ottoman", (0.70, 0.45, 0.70), "RX"),
     _t("Safe", (0.45, 0.45, 0.45), "ROXI"),
-    _t("Shelf", (0.80, 0.04, 0.35), "RX", CENTER),
+    _t("Shelf", (0.80, 0.04, 0.20), "RX", CENTER),  # depth: ALFRED's bboxes say 0.13
     _t("SideTable", (0.60, 0.70, 0.50), "RX"),
     _t("Sink", (0.70, 0.25, 0.55), "RX", TOP),
     _t("SinkBasin", (0.55, 0.18, 0.45), "RXWI", CENTER),
