@@ -24,8 +24,14 @@ The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
    (``Sink|..|SinkBasin``, ``Apple|..|AppleSliced_1``) the last field without its ``_N`` suffix.
 4. Each target class is aligned to the sentence's words through the lexicon
    (:mod:`stages.tag.lexicon`: class-name splits, curated synonyms, WordNet lemmas): the first
-   occurrence of its highest-priority phrase, grown to the longest phrase there; targets never
-   share a word. A target the sentence does not name is unaligned (the sentence keeps its other
+   occurrence of its highest-priority phrase, grown to the longest phrase of the class that covers
+   it ("tennis racquet", "bar of soap", "slice of potato"); targets never
+   share a word. An *interaction* target the sentence does not name falls back to the first
+   word naming another class of the same kind (:data:`KINDS`: furniture and fixed receptacles,
+   appliances, dishes, food, utensils, ...) that is no other target and not the object the agent
+   already holds: annotators say "the shelf" for a cart's shelf, "the cup" for a bowl, "the
+   microwave" for the fridge they mixed it up with; the word is still the sentence's name
+   for the object acted on. A target still not found is unaligned (the sentence keeps its other
    targets); coverage counts sentences with at least one aligned target.
 5. Aligned targets become BIOES tags with the types ``nav`` and ``inter`` (S- for one word,
    B-/I-/E- for longer spans, O elsewhere).
@@ -46,6 +52,33 @@ from stages.tag.lexicon import Lexicon, canonical_class, words
 
 NEAR_M = 2.0  # metres from the subgoal's end pose within which a named landmark counts as the destination
 GRID_M = 0.25  # ALFRED's location grid step
+
+# Kinds of ALFRED classes that annotators name for one another (rule 4's interaction fallback);
+# a class may belong to several kinds.
+KINDS: tuple[frozenset[str], ...] = tuple(frozenset(k) for k in (
+    # furniture and fixed receptacles an object is put on or taken from
+    ("CounterTop", "DiningTable", "SideTable", "CoffeeTable", "Desk", "Dresser", "Shelf", "Cart", "TVStand",
+     "Ottoman", "Sofa", "ArmChair", "Bed", "Sink", "SinkBasin", "Bathtub", "BathtubBasin", "Cabinet", "Drawer"),
+    ("Fridge", "Microwave", "StoveBurner", "CoffeeMachine"),  # appliances
+    ("Cup", "Mug", "Bowl", "Pot", "Pan", "Plate", "Vase", "Kettle", "WateringCan", "Glassbottle"),  # dishes
+    ("Apple", "Tomato", "Potato", "Egg", "Lettuce", "Bread"),  # food
+    ("AppleSliced", "TomatoSliced", "PotatoSliced", "LettuceSliced", "BreadSliced"),
+    ("Knife", "ButterKnife", "Fork", "Spoon", "Ladle", "Spatula"),  # utensils
+    ("Pen", "Pencil"),
+    ("SaltShaker", "PepperShaker"),
+    ("Cloth", "HandTowel", "Towel", "DishSponge", "SoapBar"),
+    ("SprayBottle", "SoapBottle", "WineBottle", "Glassbottle", "Vase"),  # bottles
+    ("DeskLamp", "FloorLamp"),
+    ("CellPhone", "RemoteControl", "Laptop", "CD", "KeyChain", "CreditCard", "Watch", "AlarmClock"),
+    ("Book", "Newspaper"),
+    ("Box", "TissueBox"),
+))
+
+
+def kin(cls: str) -> list[str]:
+    """Classes of the same kind as ``cls`` (rule 4's fallback), in a fixed order, without ``cls``."""
+    return sorted({c for k in KINDS if cls in k for c in k} - {cls})
+
 
 TYPES = ("nav", "inter")
 LABELS = ("O",) + tuple(f"{p}-{t}" for t in TYPES for p in ("B", "I", "E", "S"))
@@ -96,18 +129,23 @@ class Example:
         return len(self.entities) == len(self.targets)
 
 
+def held_at_start(traj: Trajectory, subgoal: Subgoal) -> str | None:
+    """The objectId the agent holds when ``subgoal`` starts (None: empty hands)."""
+    held: str | None = None
+    for a in traj.low_actions:
+        if a.high_idx >= subgoal.high_idx:
+            break
+        held = _after(a.action, a.object_id, held)
+    return held
+
+
 def subgoal_targets(traj: Trajectory, subgoal: Subgoal, known_classes: Iterable[str] = ()) -> list[tuple[str, str]]:
     """(type, class) targets of one subgoal by rules 2-3 of the module docstring."""
     known = list(known_classes)
     if subgoal.action == "GotoLocation":
         args = [a for a in subgoal.args if a]
         return [("nav", canonical_class(args[0], known))] if args else []
-    held: str | None = None
-    for a in traj.low_actions:  # the inventory when the subgoal starts
-        if a.high_idx >= subgoal.high_idx:
-            break
-        held = _after(a.action, a.object_id, held)
-    start_held = held
+    start_held = held_at_start(traj, subgoal)
     ids: list[str] = []
     for a in traj.low_actions:
         if a.high_idx != subgoal.high_idx:
@@ -216,13 +254,19 @@ def nearest_named(tokens: Sequence[str], lexicon: Lexicon, instances: Sequence[t
 
 
 def align(tokens: Sequence[str], targets: Sequence[tuple[str, str]], lexicon: Lexicon,
-          fallbacks: Sequence[str] = (), near: tuple[Sequence[tuple[str, float, float]], tuple[float, float]] | None = None
-          ) -> list[Entity]:
+          fallbacks: Sequence[str] = (), near: tuple[Sequence[tuple[str, float, float]], tuple[float, float]] | None = None,
+          held: str | None = None) -> list[Entity]:
     """Rule 4: place each target on the words that name it (unfound targets are skipped).
 
     ``fallbacks`` are rule 2's alternative classes for a navigation target that is not named;
-    ``near`` (scene instances, end pose) enables rule 2's nearest-named-landmark fallback.
+    ``near`` (scene instances, end pose) enables rule 2's nearest-named-landmark fallback;
+    ``held`` is the class the agent holds, never an interaction target's stand-in.
     """
+    named: set[int] = set()  # words naming a target or the held object: no kin stand-in goes there
+    for cls in [c for _, c in targets] + ([held] if held else []):
+        span = lexicon.find(tokens, cls)
+        if span is not None:
+            named.update(range(*span))
     taken: set[int] = set()
     out = []
     for typ, cls in targets:
@@ -237,6 +281,9 @@ def align(tokens: Sequence[str], targets: Sequence[tuple[str, str]], lexicon: Le
             hit = nearest_named(tokens, lexicon, near[0], near[1], taken)
             if hit is not None:
                 cls, span = hit
+        if span is None and typ == "inter":
+            found = [f for c in kin(cls) if (f := lexicon.find(tokens, c, taken | named)) is not None]
+            span = min(found) if found else None
         if span is None:
             continue
         taken.update(range(*span))
@@ -292,6 +339,8 @@ def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | 
     fallbacks = [nav_fallbacks(traj, sg) if sg.action == "GotoLocation" else [] for sg in subgoals]
     instances = scene_instances(traj, layouts_dir)
     poses = [end_pose(sg) if sg.action == "GotoLocation" else None for sg in subgoals]
+    held = [None if sg.action == "GotoLocation" else held_at_start(traj, sg) for sg in subgoals]
+    held = [object_class(h) if h else None for h in held]
     for ann in traj.annotations:
         if stats is not None:
             stats.annotations += 1
@@ -299,10 +348,10 @@ def trajectory_examples(traj: Trajectory, lexicon: Lexicon, stats: LabelStats | 
             if stats is not None:
                 stats.skipped_annotations += 1
             continue
-        for sg, sentence, targets, alts, pose in zip(subgoals, ann.high_descs, per_subgoal, fallbacks, poses,
-                                                      strict=True):
+        for sg, sentence, targets, alts, pose, hold in zip(subgoals, ann.high_descs, per_subgoal, fallbacks, poses,
+                                                            held, strict=True):
             toks = words(sentence)
-            ents = align(toks, targets, lexicon, alts, (instances, pose) if pose is not None else None)
+            ents = align(toks, targets, lexicon, alts, (instances, pose) if pose is not None else None, hold)
             ex = Example(traj.task, traj.split, ann.repeat_idx, sg.high_idx, sentence, toks, targets, ents)
             if stats is not None:
                 stats.sentences += 1

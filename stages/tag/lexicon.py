@@ -2,11 +2,17 @@
 
 The lexicon of a class is the union of: its name split at case changes ("CounterTop" -> "counter
 top") and joined ("countertop"), curated synonyms seen in ALFRED's human instructions
-("refrigerator" for Fridge, "trash can" for GarbageCan), and the lemmas of the first WordNet
-noun synset that names an artifact, food or plant, for the class name and for each one-word
-synonym ("icebox" for Fridge). Sliced pieces ("AppleSliced") use their parent's phrases plus
-"slice"/"piece" forms. Matching is on lower-case words, with plurals
-folded and one typo tolerated in long words, so "refridgerators" still finds Fridge.
+("refrigerator" for Fridge, "trash can" for GarbageCan), and WordNet lemmas ("spud" for
+Potato). WordNet is noisy for household words ("bar" -> saloon, "toilet" -> "can", "pot",
+"bathroom"), so a lemma is taken only from the first noun sense (of the class name or a one-word
+synonym) when it names an artifact, food or plant, only when that synset is also the lemma's *own*
+first noun sense, and never when it is a curated phrase of another class ("soap" stays SoapBar's).
+Sliced pieces ("AppleSliced") use their parent's phrases plus "slice"/"piece" forms ("slice of
+apple", then "slice of <another sliceable food>", then a bare "slice").
+Matching is on lower-case words with plurals folded. One typo is tolerated where the longer word
+has at least ``fuzzy_min_len`` letters and the shorter one letter less ("refridgerators" finds
+Fridge, "laddle" Ladle), but never for a sentence word that is itself an English word in WordNet
+("close" is not a typo of "closet", "form" not of "fork").
 """
 
 from __future__ import annotations
@@ -62,14 +68,14 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Bathtub": ("tub", "bathtub", "bath tub", "bath"),
     "BathtubBasin": ("tub", "bathtub", "bath tub", "bath", "basin"),
     "Bed": ("bed", "mattress"),
-    "Book": ("book",),
+    "Book": ("book", "textbook"),
     "Bowl": ("bowl",),
-    "Box": ("box", "cardboard box", "carton"),
+    "Box": ("box", "cardboard box", "carton", "lunch box"),
     "Bread": ("bread", "loaf", "loaf of bread"),
     "ButterKnife": ("knife", "butter knife"),
-    "CD": ("cd", "disc", "disk", "compact disc"),
+    "CD": ("cd", "disc", "disk", "compact disc", "dvd"),
     "Cabinet": ("cabinet", "cupboard", "drawer", "cabinet door"),
-    "Candle": ("candle",),
+    "Candle": ("candle", "candlestick", "candle holder"),
     "Cart": ("cart", "trolley"),
     "CellPhone": ("phone", "cell phone", "cellphone", "mobile phone", "smartphone", "smart phone", "cell"),
     "Cloth": ("cloth", "rag", "washcloth", "wash cloth", "towel"),
@@ -79,7 +85,7 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "CreditCard": ("credit card", "card"),
     "Cup": ("cup", "glass"),
     "Desk": ("desk", "table", "desk top"),
-    "DeskLamp": ("lamp", "desk lamp", "light"),
+    "DeskLamp": ("lamp", "desk lamp", "table lamp", "light"),
     "DiningTable": ("table", "dining table", "kitchen table", "dinner table"),
     "DishSponge": ("sponge", "dish sponge"),
     "Drawer": ("drawer", "cabinet"),
@@ -92,7 +98,7 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Fridge": ("fridge", "refrigerator", "refridgerator", "frig", "freezer", "icebox"),
     "GarbageCan": ("garbage can", "trash can", "trashcan", "garbage", "trash", "bin", "trash bin",
                    "garbage bin", "waste basket", "wastebasket", "recycling bin"),
-    "Glassbottle": ("glass bottle", "bottle", "vase"),
+    "Glassbottle": ("glass bottle", "bottle", "vase", "glass vase"),
     "HandTowel": ("hand towel", "towel"),
     "HandTowelHolder": ("towel holder", "hand towel holder", "towel rack", "towel bar", "towel"),
     "Kettle": ("kettle", "tea kettle", "teakettle", "teapot", "tea pot"),
@@ -103,48 +109,50 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Lettuce": ("lettuce", "head of lettuce", "salad", "cabbage"),
     "Microwave": ("microwave", "microwave oven", "oven"),
     "Mug": ("mug", "cup", "coffee mug", "coffee cup"),
-    "Newspaper": ("newspaper", "paper", "news paper"),
-    "Ottoman": ("ottoman", "foot stool", "footstool", "stool", "foot rest"),
+    "Newspaper": ("newspaper", "paper", "news paper", "newsletter"),
+    "Ottoman": ("ottoman", "foot stool", "footstool", "stool", "foot rest", "bench"),
     "Pan": ("pan", "frying pan", "skillet", "fry pan", "pot"),
     "PaperTowelRoll": ("paper towel roll", "paper towels", "roll of paper towels", "paper towel", "towels", "roll"),
     "Pen": ("pen",),
     "Pencil": ("pencil",),
-    "PepperShaker": ("pepper shaker", "pepper", "shaker", "pepper grinder"),
+    "PepperShaker": ("pepper shaker", "pepper", "shaker", "pepper grinder", "grinder"),
     "Pillow": ("pillow", "cushion"),
-    "Plate": ("plate", "dish"),
+    "Plate": ("plate", "dish", "saucer", "platter"),
     "Plunger": ("plunger",),
     "Pot": ("pot", "saucepan", "sauce pan", "pan"),
     "Potato": ("potato",),
     "RemoteControl": ("remote", "remote control", "controller", "control", "tv remote"),
     "Safe": ("safe",),
-    "SaltShaker": ("salt shaker", "salt", "shaker"),
+    "SaltShaker": ("salt shaker", "salt", "shaker", "salt grinder", "grinder"),
     "Shelf": ("shelf", "shelving", "bookshelf", "book shelf", "shelves", "wall shelf", "ledge"),
     "SideTable": ("side table", "table", "end table", "night stand", "nightstand", "stand"),
     "Sink": ("sink", "basin"),
     "SinkBasin": ("sink", "basin", "sink basin", "wash basin"),
     "SoapBar": ("soap", "bar of soap", "soap bar"),
-    "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser"),
+    "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser", "soap container"),
     "Sofa": ("sofa", "couch", "settee"),
     "Spatula": ("spatula", "turner"),
     "Spoon": ("spoon",),
-    "SprayBottle": ("spray bottle", "bottle", "spray"),
+    "SprayBottle": ("spray bottle", "bottle", "spray", "sprayer", "cleaner", "spray container"),
     "Statue": ("statue", "figurine", "sculpture", "statuette"),
     "StoveBurner": ("stove", "burner", "stove top", "stovetop", "range", "oven"),
     "TVStand": ("tv stand", "television stand", "stand", "tv table", "media console", "console"),
-    "TennisRacket": ("racket", "tennis racket", "racquet", "tennis racquet"),
+    "TennisRacket": ("racket", "tennis racket", "racquet", "tennis racquet", "tennis bat"),
     "TissueBox": ("tissue box", "tissues", "box of tissues", "tissue", "box"),
     "Toilet": ("toilet", "commode"),
     "ToiletPaper": ("toilet paper", "roll", "paper", "toilet paper roll", "roll of toilet paper"),
-    "ToiletPaperHanger": ("toilet paper hanger", "toilet paper holder", "holder", "hanger", "roll holder"),
+    "ToiletPaperHanger": ("toilet paper hanger", "toilet paper holder", "toilet paper dispenser", "holder", "hanger",
+                          "roll holder"),
     "Tomato": ("tomato",),
     "Towel": ("towel",),
     "TowelHolder": ("towel holder", "towel rack", "towel bar", "rack"),
-    "Vase": ("vase", "bottle"),
+    "Vase": ("vase", "bottle", "jar"),
     "Watch": ("watch", "wristwatch", "wrist watch"),
     "WateringCan": ("watering can", "can", "water can"),
     "WineBottle": ("wine bottle", "bottle", "wine"),
 }
 
+SLICEABLE = tuple(c[: -len("Sliced")] for c in CLASSES if c.endswith("Sliced"))
 SLICE_WORDS = ("slice", "piece", "wedge", "chunk", "half", "sliced")
 IRREGULAR_PLURALS = {"knives": "knife", "shelves": "shelf", "loaves": "loaf", "halves": "half",
                      "potatoes": "potato", "tomatoes": "tomato", "boxes": "box", "dishes": "dish",
@@ -156,7 +164,7 @@ def fold(word: str) -> str:
     w = word.lower()
     if w in IRREGULAR_PLURALS:
         return IRREGULAR_PLURALS[w]
-    if len(w) > 3 and w.endswith("s") and not w.endswith(("ss", "us")):
+    if len(w) > 3 and w.endswith("s") and not w.endswith(("ss", "us", "is")):
         return w[:-1]
     return w
 
@@ -190,7 +198,16 @@ def word_matches(token: str, lex_word: str, fuzzy_min_len: int = 6) -> bool:
 def _folded_match(t: str, lex_word: str, fuzzy_min_len: int) -> bool:
     if t == lex_word:
         return True
-    return len(lex_word) >= fuzzy_min_len and len(t) >= fuzzy_min_len - 1 and _within_one_edit(t, lex_word)
+    if max(len(t), len(lex_word)) < fuzzy_min_len or min(len(t), len(lex_word)) < fuzzy_min_len - 1:
+        return False
+    return _within_one_edit(t, lex_word) and not is_english_word(t)
+
+
+@lru_cache(maxsize=100_000)
+def is_english_word(word: str) -> bool:
+    """Is ``word`` (folded) a word WordNet knows in any part of speech? Such words are never typos."""
+    wn = _wordnet()
+    return wn is not None and bool(wn.synsets(word))
 
 
 @lru_cache(maxsize=1)
@@ -211,14 +228,21 @@ OBJECT_LEXNAMES = ("noun.artifact", "noun.food", "noun.plant")
 
 
 def wordnet_lemmas(phrase: str) -> list[str]:
-    """Lemmas of the first noun synset of ``phrase`` that names a physical object or food."""
+    """Lemmas of the first noun sense of ``phrase`` when it names a physical object or food, keeping
+    only lemmas whose own first noun sense is that synset ("can" is first a tin, not a toilet)."""
     wn = _wordnet()
     if wn is None:
         return []
-    for syn in wn.synsets(phrase.replace(" ", "_"), pos="n"):
-        if syn.lexname() in OBJECT_LEXNAMES:
-            return [lem.name().replace("_", " ").lower() for lem in syn.lemmas()]
-    return []
+    synsets = wn.synsets(phrase.replace(" ", "_"), pos="n")
+    if not synsets or synsets[0].lexname() not in OBJECT_LEXNAMES:
+        return []
+    syn = synsets[0]
+    out = []
+    for lem in syn.lemmas():
+        senses = wn.synsets(lem.name(), pos="n")
+        if senses and senses[0] == syn:
+            out.append(lem.name().replace("_", " ").lower())
+    return out
 
 
 @dataclass(frozen=True)
@@ -240,7 +264,7 @@ class Lexicon:
 
         Phrases are tried in priority order (the class's own name, then synonyms, then WordNet
         lemmas); the first occurrence of the first phrase found wins, grown to the longest phrase
-        starting at that word ("butter knife", not "knife"). Returns (start, end), end exclusive.
+        of the class that covers it ("butter knife", not "knife"). Returns (start, end), end exclusive.
         """
         blocked = set(taken)
         phrases = self.lookup(cls)
@@ -249,7 +273,7 @@ class Lexicon:
 
         def at(i: int, phrase: tuple[str, ...]) -> bool:
             n = len(phrase)
-            if i + n > len(folded):
+            if i < 0 or i + n > len(folded):
                 return False
             for k in range(n):
                 if i + k in blocked or not _folded_match(folded[i + k], phrase[k], fz):
@@ -259,7 +283,14 @@ class Lexicon:
         for phrase in phrases:
             for i in range(len(folded) - len(phrase) + 1):
                 if at(i, phrase):
-                    return (i, max(i + len(p) for p in phrases if at(i, p)))
+                    # Grow to the longest phrase of the class that covers this match, on either
+                    # side: "tennis racquet" rather than "racquet", "butter knife" not "knife".
+                    best = (i, i + len(phrase))
+                    for p in phrases:
+                        for k in range(i + len(phrase) - len(p), i + 1):
+                            if len(p) > best[1] - best[0] and at(k, p):
+                                best = (k, k + len(p))
+                    return best
         return None
 
 
@@ -282,18 +313,40 @@ def _phrases_for(cls: str, use_wordnet: bool) -> tuple[tuple[str, ...], ...]:
     if base is not None:
         parent = _phrases_for(base, use_wordnet)
         combos = [q for p in parent for s in SLICE_WORDS for q in ((s, "of", *p), (*p, s), (s, *p))]
-        return _ordered([*combos, *parent, *((s,) for s in SLICE_WORDS if s != "sliced")])
+        # "a slice of potato" for a tomato slice: the annotator's whole phrase, not just "slice".
+        others = [(s, "of", *_fold_phrase(" ".join(split_camel(o)))) for o in SLICEABLE if o != base
+                  for s in SLICE_WORDS]
+        return _ordered([*combos, *parent, *others, *((s,) for s in SLICE_WORDS if s != "sliced")])
     split = split_camel(cls)
-    raw = [" ".join(split), "".join(split), *SYNONYMS.get(cls, ())]
+    curated = [" ".join(split), "".join(split), *SYNONYMS.get(cls, ())]
+    lemmas: list[str] = []
     if use_wordnet:
         # Lemmas of the name's first noun synset, then of each one-word synonym's (lowest priority).
-        raw += wordnet_lemmas("".join(split))
+        lemmas += wordnet_lemmas("".join(split))
         if len(split) > 1:
-            raw += wordnet_lemmas(" ".join(split))
+            lemmas += wordnet_lemmas(" ".join(split))
         for syn in SYNONYMS.get(cls, ()):
             if " " not in syn:
-                raw += wordnet_lemmas(syn)
-    return _ordered(tuple(fold(w) for w in p.split()) for p in raw if p.strip())
+                lemmas += wordnet_lemmas(syn)
+    owners = _curated_owners()
+    lemma_phrases = [_fold_phrase(p) for p in lemmas if p.strip()]
+    lemma_phrases = [p for p in lemma_phrases if owners.get(p, {cls}) <= {cls}]
+    return _ordered([*(_fold_phrase(p) for p in curated if p.strip()), *lemma_phrases])
+
+
+def _fold_phrase(phrase: str) -> tuple[str, ...]:
+    return tuple(fold(w) for w in phrase.split())
+
+
+@lru_cache(maxsize=1)
+def _curated_owners() -> dict[tuple[str, ...], set[str]]:
+    """Folded curated phrase (class-name splits and synonyms) -> the classes it names."""
+    out: dict[tuple[str, ...], set[str]] = {}
+    for cls in set(CLASSES) | set(SYNONYMS):
+        split = split_camel(cls)
+        for p in (" ".join(split), "".join(split), *SYNONYMS.get(cls, ())):
+            out.setdefault(_fold_phrase(p), set()).add(cls)
+    return out
 
 
 def build_lexicon(classes: Iterable[str] = (), use_wordnet: bool = True, fuzzy_min_len: int = 6) -> Lexicon:

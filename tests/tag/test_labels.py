@@ -126,3 +126,21 @@ def test_nav_falls_back_to_where_the_object_stands_elsewhere_in_the_plan():
     t = _traj(plan, lows, ["Put it down.", "Go back to the counter.", "Slice the potato."], rec)
     ex = list(trajectory_examples(t, build_lexicon(use_wordnet=False)))
     assert [(e.type, e.cls, e.start) for e in ex[1].entities] == [("nav", "CounterTop", 4)]
+
+
+def test_interaction_target_falls_back_to_a_named_class_of_its_kind():
+    lex = build_lexicon(use_wordnet=False)
+    from stages.tag.labels import align, kin
+    from stages.tag.lexicon import words
+
+    assert "Shelf" in kin("Cart") and "Bowl" in kin("Cup") and "Cart" not in kin("Cart")
+    toks = words("Set the candle down on the second shelf of the cart rack.")
+    # The cart is named: no stand-in.
+    assert [(e.cls, e.start) for e in align(toks, [("inter", "Cart")], lex, held="Candle")] == [("Cart", 10)]
+    toks = words("Put the cup in the bowl.")
+    # The pot is not named: the dish of another kind that is not the held cup stands in.
+    assert [(e.cls, e.start) for e in align(toks, [("inter", "Pot")], lex, held="Cup")] == [("Pot", 5)]
+    # Nothing of the target's kind is named (a knife on a plate for a cabinet): unaligned.
+    assert align(words("Place the knife on the plate."), [("inter", "Cabinet")], lex, held="Knife") == []
+    # Navigation targets keep rule 2's fallbacks only.
+    assert align(words("Go to the shelf."), [("nav", "Cart")], lex) == []

@@ -55,3 +55,26 @@ def test_wordnet_lemmas_extend_the_lexicon():
     without = build_lexicon(use_wordnet=False)
     assert ("electric", "refrigerator") in with_wn.lookup("Fridge")
     assert ("electric", "refrigerator") not in without.lookup("Fridge")
+
+
+def test_spans_grow_over_the_whole_name_and_slices_of_other_food():
+    lex = build_lexicon(use_wordnet=False)
+    toks = words("Pick up the orange tennis racquet from the ground.")
+    assert lex.find(toks, "TennisRacket") == (4, 6)  # grown leftwards over "tennis"
+    assert lex.find(words("Pick up a slice of potato."), "TomatoSliced") == (3, 6)
+    assert fold("tennis") == "tennis"
+
+
+def test_no_typo_matches_for_english_words():
+    lex = build_lexicon(use_wordnet=True)
+    # "close" is a word, not a typo of WordNet's "closet" (a Cabinet lemma).
+    assert lex.find(words("open the door and close the door"), "Cabinet") is None
+    assert lex.find(words("pick up the laddle"), "Ladle") == (3, 4)  # not a word: a typo
+    assert not word_matches("form", "fork")
+
+
+def test_wordnet_lemmas_skip_other_senses_and_other_classes_names():
+    lex = build_lexicon(use_wordnet=True)
+    assert ("soap",) not in lex.lookup("Ladle")  # via "scoop"'s drug sense; and SoapBar's word
+    assert ("can",) not in lex.lookup("Toilet") and ("bathroom",) not in lex.lookup("Toilet")
+    assert ("spud",) in lex.lookup("Potato")
