@@ -8,11 +8,13 @@
     oracle = OracleDetector()
     dets = oracle.predict([rgb], [sim])[0]  # sim: the Simulator showing rgb, or a FrameTruth
 
-CPU training recipe (params.yaml ``detect``): frames from ``mtrack world render --split train``,
-then ``mtrack detect train``: the small ResNet-FPN (widths 24/48/96/160, FPN 64), AdamW 2e-3,
-batch 4, 3000 steps or 60 minutes, whichever comes first (the cosine schedule anneals by
-either); ``mtrack detect score --split valid_unseen`` scores it. The tiny recipe of the tests
-(tests/detect/conftest.py: 96x96 synthetic frames, widths 8/16/16/32) trains in seconds.
+CPU training recipe (params.yaml ``detect``): frames from ``mtrack world render --split train
+--every 8 --max-trajectories 1000``, then ``mtrack detect train``: the small ResNet-FPN (widths
+24/48/96/160, FPN 64) with 8- and 16-px anchors on the stride-4 level, AdamW 2e-3, batch 4,
+repeat-factor sampling of frames with rare classes, 2 threads, 60 minutes (the cosine schedule
+anneals by the time limit); ``mtrack detect score --split valid_unseen`` scores it. The tiny
+recipe of the tests (tests/detect/conftest.py: 96x96 synthetic frames, widths 8/16/16/32) trains
+in seconds.
 """
 
 from __future__ import annotations
