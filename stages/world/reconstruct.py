@@ -542,7 +542,8 @@ def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4, s
 
 
 def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = 0.35) -> None:
-    """Cut furniture boxes back where they run into a movable object that is not on or in them.
+    """Cut furniture boxes back where they run into (or, for counters, sinks, drawers and shelves,
+    hang over) a movable object or a free-standing receptacle that is not on or in them.
 
     AI2-THOR's objects never interpenetrate, so a cabinet box that holds part of a cup standing in
     the neighbouring cabinet (one interior, two doors), or a drawer box around what lies in the
@@ -550,14 +551,17 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
     least volume, just enough to clear the object, unless less than ``min_keep`` of it would stay."""
     statics = [o for o in objects.values() if o.static]
     for o in objects.values():
-        if o.static or o.removed:
+        if (o.static and o.object_type not in FREE_STANDING) or o.removed:
             continue
         keep = _support_chain(objects, o)
         for s in statics:
-            if s.object_id in keep or not _overlaps(o, s):
+            if s.object_id in keep:
+                continue
+            column = s.object_type in OVERHANGING and _overhangs(s, o)
+            if not (column or _overlaps(o, s)):
                 continue
             best = None
-            for axis in range(3):
+            for axis in ((0, 2) if column else range(3)):
                 # Keep the part of s below / above (or either side of) the object on this axis.
                 for lo_side in (True, False):
                     if lo_side:
@@ -570,9 +574,27 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             if best is None:
                 continue
             _, axis, new_lo, new_hi = best
+            if column and any(c.parent == s.object_id and not (new_lo <= c.center[axis] <= new_hi)
+                              for c in objects.values()):
+                continue  # it would strand what stands on it
             c, z = s.center.copy(), s.size.copy()
             c[axis], z[axis] = (new_lo + new_hi) / 2, new_hi - new_lo
             s.center, s.size = c, z
+
+
+# Static receptacles that stand free on the floor, not built into the furniture around them.
+FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
+# Furniture whose guessed box overhangs what ALFRED's views show below its front edge.
+OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink"})
+
+
+def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:
+    """``s`` hangs over ``o``: above it (within ``reach``) with overlapping footprints. AI2-THOR's
+    counters, sinks and shelves do not reach over what stands below them the way a box guessed
+    from their id does; the agent looking down past their front edge sees it."""
+    gap = s.lo[1] - o.hi[1]
+    return (-0.02 <= gap <= reach and s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0]
+            and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2])
 
 
 def _support_chain(objects: dict[str, WorldObject], o: WorldObject) -> set[str]:

@@ -52,3 +52,15 @@ def test_a_spoon_leaning_in_a_cup_is_in_the_cup():
     infer_containment(objs)
     assert spoon.parent == cup.object_id
     assert beside.parent == table.object_id and cup.parent == table.object_id
+
+
+def test_a_counter_does_not_overhang_the_garbage_can_below_it():
+    counter = obj("CounterTop|+01.59|+00.95|+00.41", "CounterTop", (1.59, 0.925, 0.41), (1.6, 0.05, 0.7))
+    on_it = obj("Mug|+01.30|+00.95|+00.30", "Mug", (1.3, 1.0, 0.2), (0.1, 0.1, 0.1), parent=counter.object_id)
+    can = obj("GarbageCan|+01.65|+00.00|+00.68", "GarbageCan", (1.65, 0.22, 0.68), (0.36, 0.44, 0.3))
+    shelf = obj("Cabinet|+01.65|+01.80|+00.50", "Cabinet", (1.65, 1.8, 0.5), (0.45, 0.6, 0.45))
+    objs = {o.object_id: o for o in (counter, on_it, can, shelf)}
+    clear_furniture_from_objects(objs)
+    assert counter.hi[2] <= can.lo[2] + 1e-9 and counter.lo[2] == pytest.approx(0.06)  # cut back, not moved
+    assert counter.lo[2] <= on_it.center[2] <= counter.hi[2]  # what stands on it keeps its support
+    assert np.allclose(shelf.size, (0.45, 0.6, 0.45))  # only counters, sinks, drawers and shelves
