@@ -550,11 +550,23 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
     drawer below it, is too big there. Each such static box shrinks, from the side that costs it
     least volume, just enough to clear the object, unless less than ``min_keep`` of it would stay."""
     statics = [o for o in objects.values() if o.static]
+    if not statics:
+        return
+    # The furniture boxes as arrays: a vectorised pre-test per object, then the exact rule on the
+    # few candidates (rows are refreshed after each cut).
+    s_lo = np.array([s.lo for s in statics])
+    s_hi = np.array([s.hi for s in statics])
+    hangs = np.array([s.object_type in OVERHANGING for s in statics])
     for o in objects.values():
         if (o.static and o.object_type not in FREE_STANDING) or o.removed:
             continue
         keep = _support_chain(objects, o)
-        for s in statics:
+        olo, ohi = o.lo, o.hi
+        foot = (s_lo[:, 0] < ohi[0]) & (olo[0] < s_hi[:, 0]) & (s_lo[:, 2] < ohi[2]) & (olo[2] < s_hi[:, 2])
+        gap = s_lo[:, 1] - ohi[1]
+        near = foot & (((s_lo[:, 1] < ohi[1]) & (olo[1] < s_hi[:, 1])) | (hangs & (gap >= -0.02) & (gap <= 1.0)))
+        for k in np.flatnonzero(near):
+            s = statics[k]
             if s.object_id in keep:
                 continue
             column = s.object_type in OVERHANGING and _overhangs(s, o)
@@ -580,6 +592,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             c, z = s.center.copy(), s.size.copy()
             c[axis], z[axis] = (new_lo + new_hi) / 2, new_hi - new_lo
             s.center, s.size = c, z
+            s_lo[k], s_hi[k] = s.lo, s.hi
 
 
 # Static receptacles that stand free on the floor, not built into the furniture around them.
