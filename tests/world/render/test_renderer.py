@@ -35,8 +35,9 @@ POSE = AgentPose(0.0, 0.0, 0, 0, y=AGENT_Y)
 EYE = np.array([0.0, 1.5, 0.0])
 
 
-def reference(scene: Scene, right, up, fwd, eye, w=W, h=H, fov=60.0):
-    """Instance and z-depth by brute force: every box slab-tested for every pixel (front faces)."""
+def reference(scene: Scene, right, up, fwd, eye, w=W, h=H, fov=60.0, near=1e-3):
+    """Instance and z-depth by brute force: every box slab-tested for every pixel (front faces);
+    an entry nearer than ``near`` (the renderer's: the camera is at or in the box) is no hit."""
     f = (w / 2) / math.tan(math.radians(fov) / 2)
     u = (np.arange(w) + 0.5 - w / 2) / f
     v = (np.arange(h) + 0.5 - h / 2) / f
@@ -50,7 +51,7 @@ def reference(scene: Scene, right, up, fwd, eye, w=W, h=H, fov=60.0):
             t2 = (o.hi - eye) / d
             tn = np.nanmax(np.minimum(t1, t2), axis=-1)
             tf = np.nanmin(np.maximum(t1, t2), axis=-1)
-            hit = (tf >= tn) & (tn > 0) & (tn < best)
+            hit = (tf >= tn) & (tn > near) & (tn < best)
             best[hit] = tn[hit]
             ids[hit] = i
     return ids, best, [o.object_id for o in objs]
