@@ -3,7 +3,8 @@
 Usage: python bench/bench_tag.py [--model data/tag/model] [--root ../shared/alfred] [--split valid_unseen]
        [--n 4000] [--threads 2] [--precision bfloat16]
 Times MilestoneBuilder.tag (tokenize, encoder, head, CRF decode, marginals) over real step sentences,
-after one warm-up pass. Without a trained model it times a freshly initialised head of the default
+after one warm-up pass; prints wall-clock and CPU-time rates (the CPU rate is what one uncontended
+core manages). Without a trained model it times a freshly initialised head of the default
 configuration (the cost does not depend on the weights) and says so.
 """
 
@@ -58,14 +59,18 @@ def main() -> None:
                               args.batch_size or p.encode_batch_size)
         what = "untrained head of the default configuration (no model found)"
     mb.tag(sentences[:512])  # warm-up
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = mb.tag(sentences)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, time.process_time() - c0
     rate = len(sentences) / dt
     n_ms = sum(len(m) for m in out)
     print(f"bench_tag: {what}; {len(sentences)} sentences of {args.split}; threads {args.threads}; "
           f"precision {mb.precision}; batch {mb.batch_size}")
     print(f"  {dt:.2f} s -> {rate:.0f} sentences/s ({n_ms} milestones); bar 500/s -> ratio {rate / 500:.2f}")
+    # CPU seconds do not grow with other users' load: sentences per CPU-second is what one
+    # uncontended core would manage, a floor for two threads on a quiet machine.
+    print(f"  CPU {cpu:.2f} s (all threads) -> {len(sentences) / cpu:.0f} sentences per CPU-second; "
+          f"ratio to the bar {len(sentences) / cpu / 500:.2f}")
     print(f"  torch threads {torch.get_num_threads()}, load average {os.getloadavg()[0]:.1f} "
           "(figures taken on a shared machine are pessimistic)")
 
