@@ -216,6 +216,19 @@ def cmd_aligned(args) -> None:
     print(f"wrote {args.out}: {len(df)} step rows, {df['targets'].apply(len).sum()} targets")
 
 
+def _run_options(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of an evaluation run that the timing commands share."""
+    p.add_argument("--split", default="valid_unseen")
+    p.add_argument("--agent", default="perturbed")
+    p.add_argument("--tracker", default="proactive")
+    p.add_argument("--milestones", default="data/tag/milestones.parquet")
+    p.add_argument("--alfred", default=str(ALFRED))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
+    p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
+    return p
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -224,29 +237,13 @@ def main() -> None:
     p.add_argument("--alfred", default=str(ALFRED))
     p = sub.add_parser("compare")
     p.add_argument("runs", nargs="+")
-    p = sub.add_parser("time")
-    p.add_argument("--split", default="valid_unseen")
-    p.add_argument("--agent", default="perturbed")
-    p.add_argument("--tracker", default="proactive")
+    p = _run_options(sub.add_parser("time"))
     p.add_argument("--perception", default="oracle")
-    p.add_argument("--milestones", default="data/tag/milestones.parquet")
-    p.add_argument("--alfred", default=str(ALFRED))
-    p.add_argument("--workers", type=int, default=2)
     p.add_argument("--limit", type=int, default=None)
     p.add_argument("--sample", type=int, default=None, help="episodes spread over the split (projected to 821)")
-    p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
-    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
-    p = sub.add_parser("timings")
-    p.add_argument("--split", default="valid_unseen")
-    p.add_argument("--agent", default="perturbed")
-    p.add_argument("--tracker", default="proactive")
-    p.add_argument("--milestones", default="data/tag/milestones.parquet")
-    p.add_argument("--alfred", default=str(ALFRED))
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
+    p = _run_options(sub.add_parser("timings"))
     p.add_argument("--oracle-sample", type=int, default=0, help="0: all 821 episodes")
     p.add_argument("--detector-sample", type=int, default=20, help="0: all 821 episodes")
-    p.add_argument("--out", default="/tmp/mtrack_bench_evaluate")
     p = sub.add_parser("detector-speed")
     p.add_argument("--checkpoint", default="data/detect/model/checkpoint.pt")
     p.add_argument("--run", required=True, help="a finished run (its steps per episode)")

@@ -6,8 +6,9 @@ threshold. A label such as ``SinkBasin`` is first split into words; its WordNet 
 compound (``sink_basin``), the concatenation (``sinkbasin``) and the head word, whichever
 WordNet knows, plus a short lexicon for labels whose head word misleads (``SoapBar`` is soap,
 not a bar). The head word also stands for a compound WordNet files under it (a floor lamp is
-a lamp, a butter knife a knife; a garbage can is no tin can), so "lamp" grounds to FloorLamp. Only senses that are physical entities count, so "cd" does not match a candle
-through the candela unit.
+a lamp, a butter knife a knife; a garbage can is no tin can), so "lamp" grounds to FloorLamp.
+Only senses that are physical entities count, so "cd" does not match a candle through the
+candela unit.
 """
 
 from __future__ import annotations
