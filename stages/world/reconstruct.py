@@ -308,7 +308,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
                 if root not in objs:
                     objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
     del caught  # type_info warns once per process; say it for every floor plan instead
-    problems += [f"{floor_plan}: unknown object type '{o.object_type}' (objectId '{k}'): default extent {DEFAULT_EXTENT} m"
+    problems += [_unknown_type(floor_plan, o.object_type, f"objectId '{k}'")
                  for k, o in objs.items() if o.object_type not in TYPES]
     aliases = _merge_duplicates(objs, {k: len(v) for k, v in idx.static_ids.items()})
     separate_overlaps(objs, static=True)
@@ -351,6 +351,11 @@ def _open_up_furniture(objs: dict[str, WorldObject]) -> None:
                 b.center = b.center + np.array([0.0, c.hi[1] - b.lo[1] + 0.001, 0.0])
 
 
+def _unknown_type(where, object_type: str, what: str) -> str:
+    """The warning for a type the extent table lacks (it gets the default box)."""
+    return f"{where}: unknown object type '{object_type}' ({what}): default extent {DEFAULT_EXTENT} m"
+
+
 def _stand_faucets_on_sinks(objs: dict[str, WorldObject], reach: float = 0.6) -> None:
     """A faucet stands on the sink or tub it serves: its box reaches down to the rim of the
     nearest one below it (wall-mounted faucets have their id well above the rim)."""
@@ -361,8 +366,11 @@ def _stand_faucets_on_sinks(objs: dict[str, WorldObject], reach: float = 0.6) ->
         below = [s for s in sinks if s.hi[1] < f.lo[1]]
         if not below:
             continue
-        s = min(below, key=lambda s: float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]]))))
-        if float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]]))) > reach:
+        def floor_distance(s: WorldObject) -> float:
+            return float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]])))
+
+        s = min(below, key=floor_distance)
+        if floor_distance(s) > reach:
             continue
         lo, hi = f.lo.copy(), f.hi.copy()
         lo[1] = s.hi[1]
@@ -417,8 +425,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
             t = op.object_type
             if t not in TYPES:
                 # Said here as well as by type_info's warning (which Python shows once per process).
-                scene_warnings.append(f"{traj.path}: unknown object type '{t}' (object pose '{op.object_name}'): "
-                                      f"default extent {DEFAULT_EXTENT} m")
+                scene_warnings.append(_unknown_type(traj.path, t, f"object pose '{op.object_name}'"))
             info = type_info(t)
             oid = object_id(t, *op.position)
             if oid in objects:
