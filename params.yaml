@@ -90,6 +90,7 @@ detect:
     checkpoint_every: 200
     log_every: 50
     num_threads: 2
+    precision: bfloat16     # the backbone under autocast (1.2x the steps); heads stay float32
 
 world:
   # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -52,6 +53,21 @@ class WarmupCosine:
         return self.optimizer.param_groups[0]["lr"]
 
 
+PRECISION_DTYPES = {"float32": None, "bfloat16": torch.bfloat16}
+
+
+@contextlib.contextmanager
+def backbone_precision(model: torch.nn.Module, precision: str) -> Iterator[None]:
+    """Run ``model``'s backbone (a :class:`MixedPrecisionFPN`) at ``precision`` inside the block."""
+    backbone = model.backbone
+    saved = backbone.autocast_dtype
+    backbone.autocast_dtype = PRECISION_DTYPES[precision]
+    try:
+        yield
+    finally:
+        backbone.autocast_dtype = saved
+
+
 def train_one_epoch(
     model: torch.nn.Module,
     optimizer: torch.optim.Optimizer,
@@ -59,8 +75,12 @@ def train_one_epoch(
     device: torch.device,
     grad_clip: float = 10.0,
     on_step: Callable[[dict[str, float]], bool] | None = None,
+    precision: str = "float32",
 ) -> dict[str, float]:
     """One pass over ``batches``; returns the mean of each loss term.
+
+    ``precision="bfloat16"`` autocasts the backbone's convolutions; the heads, the losses and the
+    optimizer stay float32.
 
     ``on_step(losses)`` runs after every optimizer step; returning True stops the epoch early
     (the caller uses it for learning-rate schedules, checkpoints, step budgets and time limits).
@@ -68,25 +88,28 @@ def train_one_epoch(
     model.train()
     sums: dict[str, float] = {}
     n = 0
-    for images, targets in batches:
-        images = [im.to(device) for im in images]
-        targets = [{k: v.to(device) for k, v in t.items()} for t in targets]
-        loss_dict = model(images, targets)
-        loss = sum(loss_dict.values())
-        if not torch.isfinite(loss):
-            raise MtrackError(f"training diverged: loss is {loss.item()} ({ {k: v.item() for k, v in loss_dict.items()} })")
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
-        optimizer.step()
-        values = {k: float(v.detach()) for k, v in loss_dict.items()}
-        values["loss"] = float(loss.detach())
-        for k, v in values.items():
-            sums[k] = sums.get(k, 0.0) + v
-        n += 1
-        if on_step is not None and on_step(values):
-            break
+    with backbone_precision(model, precision):
+        for images, targets in batches:
+            images = [im.to(device) for im in images]
+            targets = [{k: v.to(device) for k, v in t.items()} for t in targets]
+            loss_dict = model(images, targets)
+            loss = sum(loss_dict.values())
+            if not torch.isfinite(loss):
+                raise MtrackError(
+                    f"training diverged: loss is {loss.item()} ({ {k: v.item() for k, v in loss_dict.items()} })"
+                )
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
+            optimizer.step()
+            values = {k: float(v.detach()) for k, v in loss_dict.items()}
+            values["loss"] = float(loss.detach())
+            for k, v in values.items():
+                sums[k] = sums.get(k, 0.0) + v
+            n += 1
+            if on_step is not None and on_step(values):
+                break
     return {k: v / max(n, 1) for k, v in sums.items()}
 
 

@@ -141,7 +141,25 @@ def _mobilenet_body() -> tuple[nn.Module, dict[str, str]]:
     return feats, {str(i): str(k) for k, i in enumerate(ends[-4:])}
 
 
-def build_backbone(cfg: MaskRCNNConfig) -> BackboneWithFPN:
+class MixedPrecisionFPN(BackboneWithFPN):
+    """BackboneWithFPN that can run its convolutions under autocast (``autocast_dtype``).
+
+    The feature maps come back as float32, so the RPN's box decoding and the RoI heads keep full
+    precision (box coordinates in bfloat16 would move by up to 2 px, a lot for a small object);
+    the body and FPN are where the time goes. None (the default) is plain float32.
+    """
+
+    autocast_dtype: torch.dtype | None = None
+
+    def forward(self, x: Tensor) -> dict[str, Tensor]:
+        if self.autocast_dtype is None:
+            return super().forward(x)
+        with torch.autocast(device_type=x.device.type, dtype=self.autocast_dtype):
+            out = super().forward(x)
+        return OrderedDict((k, v.float()) for k, v in out.items())
+
+
+def build_backbone(cfg: MaskRCNNConfig) -> MixedPrecisionFPN:
     """The configured body with a 4-level FPN (+ max-pool level): feature maps "0".."3", "pool"."""
     if cfg.backbone == "small_resnet":
         body: nn.Module = SmallResNet(cfg.small_widths, cfg.small_blocks)
@@ -152,7 +170,7 @@ def build_backbone(cfg: MaskRCNNConfig) -> BackboneWithFPN:
     else:
         body, return_layers = _mobilenet_body()
     in_channels = _probe_channels(body, return_layers)
-    return BackboneWithFPN(body, return_layers, in_channels, cfg.fpn_channels, extra_blocks=LastLevelMaxPool())
+    return MixedPrecisionFPN(body, return_layers, in_channels, cfg.fpn_channels, extra_blocks=LastLevelMaxPool())
 
 
 def _probe_channels(body: nn.Module, return_layers: dict[str, str]) -> list[int]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from stages.detect.model import MaskRCNNConfig
 
 OPTIMIZERS = ("adamw", "sgd")
+PRECISIONS = ("float32", "bfloat16")
 
 
 @dataclass
@@ -30,8 +31,13 @@ class TrainParams:
     log_every: int = 50
     time_limit_min: float = 0.0  # stop (and save) after this many minutes of training in all; 0 = none
     num_threads: int = 0  # torch intra-op threads; 0 = torch's default
+    # bfloat16 runs the backbone's convolutions under autocast (the heads, weights, gradients and
+    # optimizer stay float32): about 1.2x the steps per minute on a CPU with AVX-512 BF16 / AMX.
+    precision: str = "float32"
 
     def __post_init__(self) -> None:
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision is {self.precision!r}, expected one of {', '.join(PRECISIONS)}")
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer is {self.optimizer!r}, expected one of {', '.join(OPTIMIZERS)}")
         if self.steps < 1 or self.batch_size < 1:

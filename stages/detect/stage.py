@@ -245,7 +245,8 @@ def train(
         return out_of_time
 
     train_one_epoch(
-        model, opt, _batches(dataset, tp.batch_size, params.seed, step, tp.steps, repeats), device, tp.grad_clip, on_step
+        model, opt, _batches(dataset, tp.batch_size, params.seed, step, tp.steps, repeats), device, tp.grad_clip, on_step,
+        tp.precision,
     )
     save()
     return ckpt_path

@@ -112,3 +112,25 @@ def test_anchor_scales_add_small_anchors_and_rpn_settings_reach_torchvision():
     assert set(losses) == LOSSES and all(torch.isfinite(v) for v in losses.values())
     with pytest.raises(ValueError, match="anchor_scales"):
         MaskRCNNConfig(anchor_scales=[])
+
+
+def test_bfloat16_runs_the_backbone_only_and_hands_the_heads_float32():
+    from stages.detect.engine import backbone_precision
+
+    torch.manual_seed(0)
+    model = build_model(tiny_model(), 3).train()
+    seen: dict[str, torch.dtype] = {}
+    first_conv = next(m for m in model.backbone.body.modules() if isinstance(m, torch.nn.Conv2d))
+    first_conv.register_forward_hook(lambda m, i, o: seen.__setitem__("conv", o.dtype))
+    model.roi_heads.box_head.register_forward_hook(lambda m, i, o: seen.__setitem__("box_head", o.dtype))
+    with backbone_precision(model, "bfloat16"):
+        losses = model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
+        assert model.backbone.autocast_dtype == torch.bfloat16
+    assert seen == {"conv": torch.bfloat16, "box_head": torch.float32}
+    assert all(v.dtype == torch.float32 and torch.isfinite(v) for v in losses.values())
+    sum(losses.values()).backward()
+    assert first_conv.weight.grad.dtype == torch.float32 and first_conv.weight.grad.abs().sum() > 0
+    # Outside the block the backbone is float32 again (inference and scoring run in float32).
+    assert model.backbone.autocast_dtype is None
+    model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
+    assert seen["conv"] == torch.float32

@@ -12,6 +12,7 @@ from stages.artifacts import read_json, read_table
 from stages.detect import stage
 from stages.detect.checkpoint import load_model, read_checkpoint
 from stages.detect.metrics import decode_mask
+from stages.detect.params import TrainParams
 from stages.detect.shards import ShardFrames, write_shard
 from stages.detect.synthetic import SyntheticFrames
 from stages.errors import ArtifactError, MtrackError
@@ -49,6 +50,23 @@ def test_resumed_training_equals_an_uninterrupted_run(tmp_path: Path):
     a = read_checkpoint(tmp_path / "a" / "checkpoint.pt")["model"]
     b = read_checkpoint(tmp_path / "b" / "checkpoint.pt")["model"]
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_bfloat16_training_is_seeded_and_differs_from_float32(tmp_path: Path):
+    src = SyntheticFrames(8, seed=0, size=SIZE)
+    models = {}
+    for run, precision in (("a", "bfloat16"), ("b", "bfloat16"), ("c", "float32")):
+        p = tiny_params(3)
+        p.train.precision = precision
+        stage.train(p, src, tmp_path / run, log=lambda m: None)
+        ckpt = read_checkpoint(tmp_path / run / "checkpoint.pt")
+        assert ckpt["params"]["train"]["precision"] == precision
+        models[run] = ckpt["model"]
+    assert all(torch.equal(models["a"][k], models["b"][k]) for k in models["a"])
+    assert all(v.dtype != torch.bfloat16 for v in models["a"].values())  # weights stay float32
+    assert not all(torch.equal(models["a"][k], models["c"][k]) for k in models["a"])
+    with pytest.raises(ValueError, match="precision"):
+        TrainParams(precision="float16")
 
 
 def test_time_limit_stops_and_saves(tmp_path: Path):
