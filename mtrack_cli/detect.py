@@ -90,6 +90,9 @@ def train(
     backbone: str = typer.Option(None, "--backbone", help="small_resnet (CPU default), resnet18, resnet50 (paper), mobilenet_v3."),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
     device: str = typer.Option(None, "--device", help="Torch device (params detect.device, default cpu)."),
+    precision: str = typer.Option(
+        None, "--precision", help="bfloat16 (the backbone under autocast, faster on AVX-512 BF16 CPUs) or float32."
+    ),
     params: Path = PARAMS_OPTION,
 ) -> None:
     """Train the detector from scratch on rendered frames; resumes from --out unless --fresh.
@@ -106,10 +109,12 @@ def train(
             "model.backbone": backbone,
             "train.num_threads": threads,
             "device": device,
+            "train.precision": precision,
         },
     )
     source = _frames(frames, split)
-    console.print(f"training on {len(source)} frames of {frames / split} ({p.model.backbone}, {p.train.steps} steps)")
+    console.print(f"training on {len(source)} frames of {frames / split} ({p.model.backbone}, {p.train.steps} steps, "
+                  f"{p.train.precision})")
     path = stage.train(p, source, out, resume=not fresh, log=err_console.print, source_name=str(frames / split))
     console.print(f"checkpoint: {path}")
 

@@ -73,3 +73,16 @@ def test_class_mismatch_and_missing_checkpoint(setup, tmp_path: Path):
 def test_missing_split_directory(tmp_path: Path):
     res = runner.invoke(app, ["detect", "train", "--frames", str(tmp_path), "--split", "train"])
     assert res.exit_code == 2 and "frame directory not found" in res.output
+
+
+def test_precision_flag_reaches_the_checkpoint_and_bad_values_are_one_line(tmp_path: Path, frames_root: Path):
+    from stages.detect.checkpoint import read_checkpoint
+
+    params = tmp_path / "params.yaml"
+    params.write_text(TINY_YAML)
+    args = ["detect", "train", "--frames", str(frames_root), "--out", str(tmp_path / "m"), "--params", str(params)]
+    res = runner.invoke(app, [*args, "--precision", "float16"])
+    assert res.exit_code == 2 and "precision" in res.output and "Traceback" not in res.output
+    res = runner.invoke(app, [*args, "--precision", "bfloat16", "--steps", "1"])
+    assert res.exit_code == 0, res.output
+    assert read_checkpoint(tmp_path / "m" / "checkpoint.pt")["params"]["train"]["precision"] == "bfloat16"
