@@ -485,6 +485,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
             if type_info(o.object_type, warn=False).dirtyable:
                 o.is_dirty = True
     infer_containment(objects)
+    lower_containers_to_contents(objects)
     separate_overlaps(objects)
     clear_furniture_from_objects(objects)
 
@@ -604,8 +605,11 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
 
 # Static receptacles that stand free on the floor, not built into the furniture around them.
 FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
-# Furniture whose guessed box overhangs what ALFRED's views show below its front edge.
-OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink"})
+# Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,
+# sinks, shelves, drawers and the tops of tables and desks (an object under a table's edge that an
+# expert picks up is in view in AI2-THOR, so the top does not reach over it there).
+OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "Desk", "DiningTable", "SideTable",
+                         "CoffeeTable", "TVStand", "Dresser"})
 
 
 def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:
@@ -642,6 +646,34 @@ def _overlap_fraction(o: WorldObject, r: WorldObject) -> float:
     if np.any(d <= 0):
         return 0.0
     return float(np.prod(d) / max(np.prod(o.size), 1e-12))
+
+
+def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = 0.15) -> None:
+    """A loose object just below the floor of a cabinet, drawer or safe, over its footprint, lies
+    in it: our box's floor is guessed from the type table, the object's pose is AI2-THOR's. The
+    container's box reaches down to hold it (otherwise its floor would hide the object when it is
+    open) and the object is in it."""
+    boxes = [o for o in objects.values() if o.static and o.openable and TYPES.get(o.object_type) is not None
+             and TYPES[o.object_type].contained]
+    for o in objects.values():
+        if o.static or o.parent is not None:
+            continue
+        c = o.center
+        best = None
+        for b in boxes:
+            lo, hi = b.lo, b.hi
+            if not (lo[0] <= c[0] <= hi[0] and lo[2] <= c[2] <= hi[2]):
+                continue
+            drop = lo[1] - o.lo[1]
+            if 0.0 < drop <= reach and o.hi[1] < hi[1] and (best is None or drop < best[0]):
+                best = (drop, b)
+        if best is None:
+            continue
+        b = best[1]
+        blo, bhi = b.lo.copy(), b.hi
+        blo[1] = o.lo[1] - 0.01
+        b.center, b.size = (blo + bhi) / 2, bhi - blo
+        o.parent = b.object_id
 
 
 def infer_containment(objects: dict[str, WorldObject]) -> None:
