@@ -28,6 +28,9 @@ INTERACT_ACTIONS = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "T
 ACTIONS = NAV_ACTIONS + INTERACT_ACTIONS + ("Stop",)
 
 VISIBILITY_DISTANCE = 1.5
+# Openables that slide out when opened, and by which share of their depth.
+SLIDING = frozenset({"Drawer"})
+DRAWER_SLIDE = 0.8
 # AI2-THOR measures the 1.5 m from the agent's capsule (its vertical axis from 0.2 m above its
 # feet to 1.5 m above its head: Physics.OverlapCapsule in the visibility check), not from the
 # camera, so the reach of an object is essentially its horizontal distance from the agent.
@@ -366,7 +369,25 @@ class Simulator:
         if o.is_open:
             return f"'{o.object_id}' is already open"
         o.is_open = True
+        if o.object_type in SLIDING:
+            self._slide(o, self._slide_out(o))
         return ""
+
+    def _slide_out(self, o: WorldObject) -> np.ndarray:
+        """Where an opening drawer goes: out of its furniture towards the agent, along the
+        horizontal axis on which the agent is furthest from it, by DRAWER_SLIDE of its depth
+        (AI2-THOR's drawers slide out; their contents come out from under the top above)."""
+        d = np.array([self.pose.x - o.center[0], 0.0, self.pose.z - o.center[2]])
+        axis = 0 if abs(d[0]) >= abs(d[2]) else 2
+        out = np.zeros(3)
+        out[axis] = math.copysign(DRAWER_SLIDE * o.size[axis], d[axis])
+        return out
+
+    def _slide(self, o: WorldObject, delta: np.ndarray) -> None:
+        """Move a drawer and what lies in it by ``delta``; remembered so that closing undoes it."""
+        for c in self._carried(o):
+            c.center = c.center + delta
+        o.slid = None if o.slid is not None else delta
 
     def _CloseObject(self, o: WorldObject) -> str:
         if not o.openable:
@@ -374,6 +395,8 @@ class Simulator:
         if not o.is_open:
             return f"'{o.object_id}' is already closed"
         o.is_open = False
+        if o.slid is not None:
+            self._slide(o, -o.slid)
         if type_info(o.object_type, warn=False).cool_source:
             self.state.cooled |= set(self.receptacle_object_ids(o.object_id))
         return ""

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stages.world.sim import Simulator
-from tests.world.kitchen import kitchen
+from tests.world.kitchen import kitchen, obj
 
 APPLE = "Apple|+00.00|+00.95|+00.90"
 KNIFE = "Knife|+00.30|+00.91|+00.85"
@@ -108,3 +108,19 @@ def test_episode_ends_after_ten_failures(sim):
 def test_unknown_action_is_an_error(sim):
     with pytest.raises(ValueError, match="unknown action 'Jump'"):
         sim.step("Jump")
+
+
+def test_an_opened_drawer_slides_out_towards_the_agent_with_its_contents_and_back_when_closed():
+    s = kitchen()
+    drawer = "Drawer|+00.00|+00.70|+00.90"
+    s.objects[drawer] = obj(drawer, "Drawer", (0.0, 0.7, 0.9), (0.5, 0.18, 0.3))
+    s.objects["CD|+00.00|+00.62|+00.90"] = obj("CD|+00.00|+00.62|+00.90", "CD", (0.0, 0.625, 0.9), parent=drawer)
+    sim = Simulator(s, width=120, height=120)
+    before = {k: sim.obj(k).center.copy() for k in (drawer, "CD|+00.00|+00.62|+00.90")}
+    assert sim.step("OpenObject", object_id=drawer).success
+    for k, c in before.items():
+        # the agent stands at z = 0: out along -z by 0.8 of the drawer's 0.3 m depth
+        np.testing.assert_allclose(sim.obj(k).center - c, [0.0, 0.0, -0.24], atol=1e-9)
+    assert sim.step("CloseObject", object_id=drawer).success
+    for k, c in before.items():
+        np.testing.assert_allclose(sim.obj(k).center, c, atol=1e-9)
