@@ -233,6 +233,13 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
         if len(ys) >= 3:
             pos = (pos[0], float(np.percentile(ys, 10)), pos[2])
     center = _center_from_anchor(pos, size, anchor)
+    if t in FRONT_PIVOTED and poses:
+        # The id sits on the door's plane: the box goes back from it, away from the agent.
+        x, z = float(np.mean([p[0] for p in poses])), float(np.mean([p[1] for p in poses]))
+        axis = 0 if poses[0][2] % 180 == 90 else 2
+        away = center[axis] - (x if axis == 0 else z)
+        if abs(away) > 1e-6:
+            center[axis] += math.copysign(size[axis] / 2, away)
     obj = WorldObject(object_id=oid, object_type=t, center=center, size=size, pickupable=info.pickupable,
                       receptacle=info.receptacle, openable=info.openable, toggleable=info.toggleable,
                       sliceable=info.sliceable, static=True)
@@ -243,6 +250,9 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
             obj.center = np.array([pos[0], pos[1] + obj.size[1] / 2, pos[2]])
     return obj
 
+
+# Openables whose objectId (AI2-THOR's pivot) lies on their front, the plane of the door: cabinets.
+FRONT_PIVOTED = frozenset({"Cabinet"})
 
 LONG_SURFACES = frozenset({"CounterTop", "DiningTable", "Desk", "Dresser", "TVStand"})
 

@@ -6,7 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stages.world.reconstruct import _stand_faucets_on_sinks, clear_furniture_from_objects, infer_containment
+from stages.world.reconstruct import (
+    _make_static,
+    _stand_faucets_on_sinks,
+    clear_furniture_from_objects,
+    infer_containment,
+    lower_containers_to_contents,
+)
 from tests.world.kitchen import obj
 
 
@@ -64,3 +70,23 @@ def test_a_counter_does_not_overhang_the_garbage_can_below_it():
     assert counter.hi[2] <= can.lo[2] + 1e-9 and counter.lo[2] == pytest.approx(0.06)  # cut back, not moved
     assert counter.lo[2] <= on_it.center[2] <= counter.hi[2]  # what stands on it keeps its support
     assert np.allclose(shelf.size, (0.45, 0.6, 0.45))  # only counters, sinks, drawers and shelves
+
+
+def test_a_cabinet_box_goes_back_from_its_door_away_from_the_agent():
+    # opened from x = -1.5 facing -x (rotation 270): the door is at the id's x, the box behind it
+    cab = _make_static("Cabinet|-02.41|+00.37|+02.91", [(-1.5, 2.75, 270, 30)], np.zeros((0, 4)))
+    np.testing.assert_allclose(cab.hi[0], -2.41, atol=1e-9)
+    assert cab.lo[0] < -2.8 and cab.lo[2] < 2.91 < cab.hi[2]
+    # opened from z = 1.0 facing -z: it goes back along -z
+    cab = _make_static("Cabinet|-01.73|+00.39|+00.73", [(-1.75, 1.0, 180, 30)], np.zeros((0, 4)))
+    np.testing.assert_allclose(cab.hi[2], 0.73, atol=1e-9)
+
+
+def test_a_plate_just_below_a_cabinet_floor_lies_in_the_cabinet():
+    cab = obj("Cabinet|+00.00|+00.50|+00.00", "Cabinet", (0.0, 0.5, 0.0), (0.45, 0.6, 0.45))
+    plate = obj("Plate|+00.05|+00.13|+00.00", "Plate", (0.05, 0.135, 0.0), (0.24, 0.03, 0.24))
+    far = obj("Plate|+01.00|+00.13|+00.00", "Plate", (1.0, 0.135, 0.0), (0.24, 0.03, 0.24))
+    objs = {o.object_id: o for o in (cab, plate, far)}
+    lower_containers_to_contents(objs)
+    assert plate.parent == cab.object_id and cab.lo[1] < plate.lo[1] and cab.hi[1] == pytest.approx(0.8)
+    assert far.parent is None
