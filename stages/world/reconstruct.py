@@ -251,8 +251,8 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
     return obj
 
 
-# Openables whose objectId (AI2-THOR's pivot) lies on their front, the plane of the door: cabinets.
-FRONT_PIVOTED = frozenset({"Cabinet"})
+# Openables whose objectId (AI2-THOR's pivot) lies on their front (the door, the drawer front): cabinets, drawers.
+FRONT_PIVOTED = frozenset({"Cabinet", "Drawer"})
 
 LONG_SURFACES = frozenset({"CounterTop", "DiningTable", "Desk", "Dresser", "TVStand"})
 
