@@ -325,6 +325,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _reach_from_interactions(objs, idx.static_ids)
     _cut_sinks_out_of_counters(objs)
     _open_up_furniture(objs)
+    _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
@@ -385,6 +386,29 @@ def _stand_faucets_on_sinks(objs: dict[str, WorldObject], reach: float = 0.6) ->
         lo, hi = f.lo.copy(), f.hi.copy()
         lo[1] = s.hi[1]
         f.center, f.size = (lo + hi) / 2, hi - lo
+
+
+# Countertop appliances: they stand on the surface under them.
+APPLIANCES = frozenset({"Microwave", "CoffeeMachine", "Toaster"})
+
+
+def _stand_appliances_on_surfaces(objs: dict[str, WorldObject]) -> None:
+    """An appliance whose box bottom is sunk into the top of the surface under its centre stands
+    on that top instead: AI2-THOR's objects do not interpenetrate, and what is put into a sunk
+    microwave would be hidden inside the table."""
+    surfaces = [o for o in objs.values() if o.receptacle and o.object_type not in APPLIANCES
+                and not (TYPES.get(o.object_type) is not None and TYPES[o.object_type].contained)]
+    for a in objs.values():
+        if a.object_type not in APPLIANCES:
+            continue
+        c, bottom = a.center, a.lo[1]
+        lift = 0.0
+        for s in surfaces:
+            lo, hi = s.lo, s.hi
+            if lo[0] <= c[0] <= hi[0] and lo[2] <= c[2] <= hi[2] and lo[1] - 1e-6 <= bottom < hi[1] < a.hi[1]:
+                lift = max(lift, hi[1] - bottom)
+        if lift > 0.0:
+            a.center = a.center + np.array([0.0, lift + 0.001, 0.0])
 
 
 def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:
@@ -494,6 +518,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
         for o in objects.values():
             if type_info(o.object_type, warn=False).dirtyable:
                 o.is_dirty = True
+    lift_above_floor(objects)
     infer_containment(objects)
     lower_containers_to_contents(objects)
     separate_overlaps(objects)
@@ -585,7 +610,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
         near = foot & (((s_lo[:, 1] < ohi[1]) & (olo[1] < s_hi[:, 1])) | (hangs & (gap >= -0.02) & (gap <= 1.0)))
         for k in np.flatnonzero(near):
             s = statics[k]
-            if s.object_id in keep:
+            if s.object_id in keep or s.object_type in TUBS:
                 continue
             column = s.object_type in OVERHANGING and _overhangs(s, o)
             if not (column or _overlaps(o, s)):
@@ -613,6 +638,9 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             s_lo[k], s_hi[k] = s.lo, s.hi
 
 
+# Tubs stand on the floor and are open above: what overlaps them lies in them (drawn by their far
+# faces, it shows), so they are never cut back from it.
+TUBS = frozenset({"Bathtub", "BathtubBasin"})
 # Static receptacles that stand free on the floor, not built into the furniture around them.
 FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
 # Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,
@@ -656,6 +684,14 @@ def _overlap_fraction(o: WorldObject, r: WorldObject) -> float:
     if np.any(d <= 0):
         return 0.0
     return float(np.prod(d) / max(np.prod(o.size), 1e-12))
+
+
+def lift_above_floor(objects: dict[str, WorldObject]) -> None:
+    """Nothing movable lies under the floor: a cloth whose pose is its centre at y = 0 (its box
+    half sunk) lies on the floor, where the agent sees it."""
+    for o in objects.values():
+        if not o.static and o.lo[1] < 0.0:
+            o.center = o.center + np.array([0.0, 0.001 - o.lo[1], 0.0])
 
 
 def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = 0.15) -> None:

@@ -8,9 +8,11 @@ import pytest
 
 from stages.world.reconstruct import (
     _make_static,
+    _stand_appliances_on_surfaces,
     _stand_faucets_on_sinks,
     clear_furniture_from_objects,
     infer_containment,
+    lift_above_floor,
     lower_containers_to_contents,
 )
 from tests.world.kitchen import obj
@@ -90,3 +92,23 @@ def test_a_plate_just_below_a_cabinet_floor_lies_in_the_cabinet():
     lower_containers_to_contents(objs)
     assert plate.parent == cab.object_id and cab.lo[1] < plate.lo[1] and cab.hi[1] == pytest.approx(0.8)
     assert far.parent is None
+
+
+def test_a_tub_is_not_cut_back_from_the_cloth_lying_in_it():
+    tub = obj("Bathtub|-01.41|00.00|+00.56", "Bathtub", (-1.41, 0.275, 0.56), (0.8, 0.55, 1.6))
+    cloth = obj("Cloth|-01.72|+00.07|+00.34", "Cloth", (-1.72, 0.06, 0.34), (0.21, 0.02, 0.16))
+    objs = {o.object_id: o for o in (tub, cloth)}
+    clear_furniture_from_objects(objs)
+    assert tub.lo[1] == pytest.approx(0.0) and np.allclose(tub.size, (0.8, 0.55, 1.6))
+
+
+def test_a_microwave_stands_on_the_table_top_it_was_sunk_into_and_a_cloth_on_the_floor():
+    table = obj("SideTable|+01.02|+01.24|+00.87", "SideTable", (1.02, 1.215, 0.87), (0.5, 0.05, 0.6))
+    micro = obj("Microwave|+01.16|+01.19|+00.85", "Microwave", (1.16, 1.19 + 0.173, 0.85), (0.32, 0.346, 0.64))
+    objs = {o.object_id: o for o in (table, micro)}
+    _stand_appliances_on_surfaces(objs)
+    assert micro.lo[1] == pytest.approx(1.24, abs=0.002)
+    cloth = obj("Cloth|+00.71|00.00|-02.75", "Cloth", (0.71, 0.0, -2.75), (0.16, 0.02, 0.21))
+    cloth.static = False
+    lift_above_floor({cloth.object_id: cloth})
+    assert 0.0 < cloth.lo[1] < 0.01
