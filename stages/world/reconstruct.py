@@ -521,6 +521,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     lift_above_floor(objects)
     infer_containment(objects)
     lower_containers_to_contents(objects)
+    _free_what_is_taken_from_closed(objects, traj, aliases)
     separate_overlaps(objects)
     clear_furniture_from_objects(objects)
 
@@ -537,6 +538,23 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                   min(bounds[2], lo[2] - 0.05), max(bounds[3], hi[2] + 0.05)]
     return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=tuple(bounds), start=start,
                  warnings=scene_warnings, aliases=dict(aliases))
+
+
+def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Trajectory,
+                                    aliases: dict[str, str]) -> None:
+    """An object the trajectory picks up before it ever opens the closed container our boxes put
+    it in is not in that container (AI2-THOR does not let anything be taken out of a closed one):
+    it is freed, and the container's box is then cut back from it like any furniture."""
+    opened: set[str] = set()
+    for a in traj.low_actions:
+        oid = aliases.get(a.object_id, a.object_id) if a.object_id else None
+        if a.action == "OpenObject" and oid:
+            opened.add(oid)
+        elif a.action == "PickupObject" and oid in objects:
+            o = objects[oid]
+            p = objects.get(o.parent) if o.parent else None
+            if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
+                o.parent = None
 
 
 def _copy_obj(o: WorldObject) -> WorldObject:
@@ -646,7 +664,7 @@ FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
 # Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,
 # sinks, shelves, drawers and the tops of tables and desks (an object under a table's edge that an
 # expert picks up is in view in AI2-THOR, so the top does not reach over it there).
-OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "Desk", "DiningTable", "SideTable",
+OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "Desk", "DiningTable", "SideTable",
                          "CoffeeTable", "TVStand", "Dresser"})
 
 

@@ -3,10 +3,14 @@ it does not hold, faucets standing on their sinks, and holders' leaning contents
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 import pytest
 
+from stages.alfred.records import LowAction
 from stages.world.reconstruct import (
+    _free_what_is_taken_from_closed,
     _make_static,
     _stand_appliances_on_surfaces,
     _stand_faucets_on_sinks,
@@ -112,3 +116,19 @@ def test_a_microwave_stands_on_the_table_top_it_was_sunk_into_and_a_cloth_on_the
     cloth.static = False
     lift_above_floor({cloth.object_id: cloth})
     assert 0.0 < cloth.lo[1] < 0.01
+
+
+def test_what_is_picked_up_before_its_closed_cabinet_is_opened_was_not_in_it():
+    cab = obj("Cabinet|-00.79|+01.53|-01.92", "Cabinet", (-0.79, 1.53, -1.92), (0.3, 0.6, 0.45))
+    key = obj("KeyChain|-00.87|+01.35|-02.07", "KeyChain", (-0.87, 1.36, -2.07), parent=cab.object_id)
+    cup = obj("Cup|-00.75|+01.35|-01.90", "Cup", (-0.75, 1.4, -1.9), parent=cab.object_id)
+    objs = {o.object_id: o for o in (cab, key, cup)}
+
+    def act(name, oid):
+        return LowAction(high_idx=0, action=name, discrete=name, object_id=oid, receptacle_object_id=None)
+
+    traj = types.SimpleNamespace(low_actions=[act("PickupObject", key.object_id), act("OpenObject", cab.object_id),
+                                              act("PickupObject", cup.object_id)])
+    _free_what_is_taken_from_closed(objs, traj, {})
+    assert key.parent is None  # taken while the cabinet was closed
+    assert cup.parent == cab.object_id  # taken after opening it
