@@ -25,7 +25,8 @@ The rules (paper section 3.1.1 and its supplementary "Milestone Builder"):
 4. Each target class is aligned to the sentence's words through the lexicon
    (:mod:`stages.tag.lexicon`: class-name splits, curated synonyms, WordNet lemmas): the first
    occurrence of its highest-priority phrase, grown to the longest phrase of the class that covers
-   it ("tennis racquet", "bar of soap", "slice of potato"); targets never
+   it ("tennis racquet", "bar of soap", "slice of potato"), passing over occurrences inside another
+   class's phrase ("toilet" in "toilet paper") unless there is no other; targets never
    share a word. An *interaction* target the sentence does not name falls back to the first
    word naming another class of the same kind (:data:`KINDS`: furniture and fixed receptacles,
    appliances, dishes, food, utensils, ...) that is no other target and not the object the agent

@@ -8,7 +8,10 @@ Potato). WordNet is noisy for household words ("bar" -> saloon, "toilet" -> "can
 synonym) when it names an artifact, food or plant, only when that synset is also the lemma's *own*
 first noun sense, and never when it is a curated phrase of another class ("soap" stays SoapBar's).
 Sliced pieces ("AppleSliced") use their parent's phrases plus "slice"/"piece" forms ("slice of
-apple", then "slice of <another sliceable food>", then a bare "slice").
+apple", "slice of the apple", then "slice of <another sliceable food>", then a bare "slice").
+A class's word inside a longer phrase of another class ("toilet" in "toilet paper") is passed over
+for a free-standing one; with none, the annotator's whole phrase is the span ("salt shaker" for a
+pepper shaker), so one wording gets one span whichever class it stood for.
 Matching is on lower-case words with plurals folded. One typo is tolerated where the longer word
 has at least ``fuzzy_min_len`` letters and the shorter one letter less ("refridgerators" finds
 Fridge, "laddle" Ladle), but never for a sentence word that is itself an English word in WordNet
@@ -21,7 +24,7 @@ import re
 import unicodedata
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 # A word is a run of letters/digits (with an inner apostrophe); any other non-space character is a
 # word of its own, so spans index the same list whatever the punctuation.
@@ -62,13 +65,14 @@ CLASSES = (
 # Synonyms people use in ALFRED's instructions, by class (read off the training instructions).
 SYNONYMS: dict[str, tuple[str, ...]] = {
     "AlarmClock": ("alarm clock", "clock", "alarm"),
+    "Apple": ("apple", "pear"),
     "ArmChair": ("arm chair", "chair", "recliner", "armchair"),
     "BaseballBat": ("bat", "baseball bat"),
     "BasketBall": ("basketball", "basket ball", "ball"),
     "Bathtub": ("tub", "bathtub", "bath tub", "bath"),
     "BathtubBasin": ("tub", "bathtub", "bath tub", "bath", "basin"),
     "Bed": ("bed", "mattress"),
-    "Book": ("book", "textbook"),
+    "Book": ("book", "textbook", "magazine"),
     "Bowl": ("bowl",),
     "Box": ("box", "cardboard box", "carton", "lunch box"),
     "Bread": ("bread", "loaf", "loaf of bread"),
@@ -83,8 +87,8 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "CoffeeTable": ("coffee table", "table"),
     "CounterTop": ("counter", "counter top", "countertop", "counters", "island", "kitchen island", "bar"),
     "CreditCard": ("credit card", "card"),
-    "Cup": ("cup", "glass"),
-    "Desk": ("desk", "table", "desk top"),
+    "Cup": ("cup", "glass", "goblet"),
+    "Desk": ("desk", "table", "desk top", "desktop"),
     "DeskLamp": ("lamp", "desk lamp", "table lamp", "light"),
     "DiningTable": ("table", "dining table", "kitchen table", "dinner table"),
     "DishSponge": ("sponge", "dish sponge"),
@@ -117,7 +121,7 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Pencil": ("pencil",),
     "PepperShaker": ("pepper shaker", "pepper", "shaker", "pepper grinder", "grinder"),
     "Pillow": ("pillow", "cushion"),
-    "Plate": ("plate", "dish", "saucer", "platter"),
+    "Plate": ("plate", "dish", "saucer", "platter", "tray"),
     "Plunger": ("plunger",),
     "Pot": ("pot", "saucepan", "sauce pan", "pan"),
     "Potato": ("potato",),
@@ -129,18 +133,20 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Sink": ("sink", "basin"),
     "SinkBasin": ("sink", "basin", "sink basin", "wash basin"),
     "SoapBar": ("soap", "bar of soap", "soap bar"),
-    "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser", "soap container"),
+    "SoapBottle": ("soap bottle", "soap", "bottle", "dispenser", "soap dispenser", "soap container", "lotion",
+                   "lotion bottle", "bottle of lotion", "bottle of soap", "pump bottle", "soap pump"),
     "Sofa": ("sofa", "couch", "settee"),
     "Spatula": ("spatula", "turner"),
     "Spoon": ("spoon",),
     "SprayBottle": ("spray bottle", "bottle", "spray", "sprayer", "cleaner", "spray container"),
-    "Statue": ("statue", "figurine", "sculpture", "statuette"),
+    "Statue": ("statue", "figurine", "sculpture", "statuette", "trophy"),
     "StoveBurner": ("stove", "burner", "stove top", "stovetop", "range", "oven"),
     "TVStand": ("tv stand", "television stand", "stand", "tv table", "media console", "console"),
     "TennisRacket": ("racket", "tennis racket", "racquet", "tennis racquet", "tennis bat"),
     "TissueBox": ("tissue box", "tissues", "box of tissues", "tissue", "box"),
     "Toilet": ("toilet", "commode"),
-    "ToiletPaper": ("toilet paper", "roll", "paper", "toilet paper roll", "roll of toilet paper"),
+    "ToiletPaper": ("toilet paper", "roll", "paper", "toilet paper roll", "roll of toilet paper", "tube",
+                    "toilet paper tube"),
     "ToiletPaperHanger": ("toilet paper hanger", "toilet paper holder", "toilet paper dispenser", "holder", "hanger",
                           "roll holder"),
     "Tomato": ("tomato",),
@@ -149,11 +155,13 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "Vase": ("vase", "bottle", "jar"),
     "Watch": ("watch", "wristwatch", "wrist watch"),
     "WateringCan": ("watering can", "can", "water can"),
-    "WineBottle": ("wine bottle", "bottle", "wine"),
+    "WineBottle": ("wine bottle", "bottle", "wine", "bottle of wine"),
 }
 
 SLICEABLE = tuple(c[: -len("Sliced")] for c in CLASSES if c.endswith("Sliced"))
 SLICE_WORDS = ("slice", "piece", "wedge", "chunk", "half", "sliced")
+SLICE_VERBS = ("slice", "cut")  # slice words that are also imperatives
+ARTICLES = ("the", "a", "an")  # "a slice of the apple" is the same phrase as "a slice of apple"
 IRREGULAR_PLURALS = {"knives": "knife", "shelves": "shelf", "loaves": "loaf", "halves": "half",
                      "potatoes": "potato", "tomatoes": "tomato", "boxes": "box", "dishes": "dish",
                      "glasses": "glass", "benches": "bench", "couches": "couch"}
@@ -264,9 +272,14 @@ class Lexicon:
 
         Phrases are tried in priority order (the class's own name, then synonyms, then WordNet
         lemmas); the first occurrence of the first phrase found wins, grown to the longest phrase
-        of the class that covers it ("butter knife", not "knife"). Returns (start, end), end exclusive.
+        of the class that covers it ("butter knife", not "knife"). An occurrence inside a longer
+        phrase of another class ("toilet" in "toilet paper") is passed over for a free-standing
+        one; where there is none, the first such occurrence is taken grown over that whole phrase
+        (the words the annotator used: "salt shaker" for a pepper shaker, "frying pan" for a pot).
+        Returns (start, end), end exclusive.
         """
         blocked = set(taken)
+        key = canonical_class(cls, self.phrases)
         phrases = self.lookup(cls)
         folded = [fold(t) for t in tokens]
         fz = self.fuzzy_min_len
@@ -280,18 +293,46 @@ class Lexicon:
                     return False
             return True
 
+        embedded: tuple[int, int] | None = None
         for phrase in phrases:
             for i in range(len(folded) - len(phrase) + 1):
-                if at(i, phrase):
-                    # Grow to the longest phrase of the class that covers this match, on either
-                    # side: "tennis racquet" rather than "racquet", "butter knife" not "knife".
-                    best = (i, i + len(phrase))
-                    for p in phrases:
-                        for k in range(i + len(phrase) - len(p), i + 1):
-                            if len(p) > best[1] - best[0] and at(k, p):
-                                best = (k, k + len(p))
+                if not at(i, phrase):
+                    continue
+                # Grow to the longest phrase of the class that covers this match, on either
+                # side: "tennis racquet" rather than "racquet", "butter knife" not "knife".
+                best = (i, i + len(phrase))
+                for p in phrases:
+                    for k in range(i + len(phrase) - len(p), i + 1):
+                        if len(p) > best[1] - best[0] and at(k, p):
+                            best = (k, k + len(p))
+                cover = best
+                for q, j, owner in self._containing(phrase):
+                    k = i - j
+                    # "Slice tomato on the table" is a verb and its object, not the piece "slice tomato".
+                    verb = j > 0 and q[0] in SLICE_VERBS and q[1] != "of"
+                    if owner != key and not verb and len(q) > cover[1] - cover[0] and at(k, q):
+                        cover = (k, k + len(q))
+                if cover == best:
                     return best
-        return None
+                if embedded is None:
+                    embedded = cover
+        return embedded
+
+    @cached_property
+    def _by_word(self) -> dict[str, list[tuple[tuple[str, ...], int, str]]]:
+        """Lexicon word -> every (phrase, position of the word in it, class) of the whole lexicon."""
+        out: dict[str, list[tuple[tuple[str, ...], int, str]]] = {}
+        for c, phrases in self.phrases.items():
+            for q in phrases:
+                for j, w in enumerate(q):
+                    out.setdefault(w, []).append((q, j, c))
+        return out
+
+    def _containing(self, phrase: tuple[str, ...]) -> list[tuple[tuple[str, ...], int, str]]:
+        """(longer phrase, offset, class) of every lexicon phrase that contains ``phrase``."""
+        n = len(phrase)
+        return [(q, j, c) for q, j, c in self._by_word.get(phrase[0], ())
+                if len(q) > n and q[j:j + n] == phrase]
 
 
 def canonical_class(cls: str, known: Iterable[str]) -> str:
@@ -312,10 +353,11 @@ def _phrases_for(cls: str, use_wordnet: bool) -> tuple[tuple[str, ...], ...]:
     base = cls[: -len("Sliced")] if cls.endswith("Sliced") and len(cls) > len("Sliced") else None
     if base is not None:
         parent = _phrases_for(base, use_wordnet)
-        combos = [q for p in parent for s in SLICE_WORDS for q in ((s, "of", *p), (*p, s), (s, *p))]
+        combos = [q for p in parent for s in SLICE_WORDS
+                  for q in ((s, "of", *p), *((s, "of", a, *p) for a in ARTICLES), (*p, s), (s, *p))]
         # "a slice of potato" for a tomato slice: the annotator's whole phrase, not just "slice".
-        others = [(s, "of", *_fold_phrase(" ".join(split_camel(o)))) for o in SLICEABLE if o != base
-                  for s in SLICE_WORDS]
+        others = [(s, "of", *a, *_fold_phrase(" ".join(split_camel(o)))) for o in SLICEABLE if o != base
+                  for s in SLICE_WORDS for a in ((), *((x,) for x in ARTICLES))]
         return _ordered([*combos, *parent, *others, *((s,) for s in SLICE_WORDS if s != "sliced")])
     split = split_camel(cls)
     curated = [" ".join(split), "".join(split), *SYNONYMS.get(cls, ())]

@@ -78,3 +78,22 @@ def test_wordnet_lemmas_skip_other_senses_and_other_classes_names():
     assert ("soap",) not in lex.lookup("Ladle")  # via "scoop"'s drug sense; and SoapBar's word
     assert ("can",) not in lex.lookup("Toilet") and ("bathroom",) not in lex.lookup("Toilet")
     assert ("spud",) in lex.lookup("Potato")
+
+
+def test_names_inside_another_class_phrase_are_passed_over_or_taken_whole():
+    lex = build_lexicon(use_wordnet=True)
+    # "toilet" inside "toilet paper" names the paper, not the toilet: the free-standing one is taken.
+    assert lex.find(words("put the toilet paper on the back of the toilet"), "Toilet") == (9, 10)
+    # No free-standing name: the annotator's whole phrase, as it is tagged for its own class.
+    assert lex.find(words("pick up the salt shaker"), "PepperShaker") == (3, 5)
+    assert lex.find(words("Pick up the frying pan from the oven."), "Pot") == (3, 5)
+    assert lex.find(words("pick up the butter knife"), "Knife") == (3, 5)
+    # "Slice tomato ..." is the verb and its object, not the piece "slice tomato".
+    assert lex.find(words("Slice tomato on the table"), "Tomato") == (1, 2)
+    assert lex.find(words("Pick up the slice tomato"), "TomatoSliced") == (3, 5)
+
+
+def test_slice_phrases_take_an_article():
+    lex = build_lexicon(use_wordnet=False)
+    assert lex.find(words("grab a slice of the apple"), "AppleSliced") == (2, 6)
+    assert lex.find(words("grab a piece of the apple"), "PotatoSliced") == (2, 6)  # another food's slice, whole
