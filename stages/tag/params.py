@@ -33,6 +33,8 @@ class TagParams:
     min_steps: int = 1500
     batch_size: int = 128
     lr: float = 3e-3
+    # "constant", or "linear": every learning rate falls linearly to zero over the epoch budget.
+    lr_schedule: str = "constant"
     encoder_lr: float = 3e-5  # used when freeze_encoder is false
     weight_decay: float = 0.0
     max_train_sentences: int = 0  # 0 = all; else a seeded sample (tiny recipes for tests)
@@ -50,6 +52,8 @@ class TagParams:
             raise ValueError(f"head must be 'bilstm' or 'linear', got {self.head!r}")
         if self.precision not in ("bfloat16", "float32"):
             raise ValueError(f"precision must be 'bfloat16' or 'float32', got {self.precision!r}")
+        if self.lr_schedule not in ("constant", "linear"):
+            raise ValueError(f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}")
         if self.train_on not in ("all", "aligned"):
             raise ValueError(f"train_on must be 'all' or 'aligned', got {self.train_on!r}")
         if self.max_tokens < 8:

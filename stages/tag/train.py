@@ -2,8 +2,10 @@
 
 With a frozen encoder (the default) every sentence is encoded once and its first-subword vectors
 are cached under ``<out>/cache/`` (keyed by encoder, precision and sentences), so epochs only run
-the small head. The checkpoint ``<out>/checkpoint.pt`` (head, optimizer, epoch, rng, history,
-resolved params, labels, encoder name) is written after every epoch and a rerun resumes from it;
+the small head; with ``lr_schedule: linear`` the learning rates fall linearly to zero over the
+epoch budget (per optimizer step). The checkpoint ``<out>/checkpoint.pt`` (head, optimizer,
+epoch, rng, history, resolved params, labels, encoder name) is written after every epoch and a
+rerun resumes from it;
 ``<out>/model.pt`` is the epoch with the best entity F1 on ``valid_split`` (never valid_unseen).
 """
 
@@ -220,9 +222,9 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
                        dropout=params.dropout,
                        encoder_layers=params.encoder_layers, max_tokens=params.max_tokens)
     head = TaggerHead(cfg).to(device)
-    groups = [{"params": head.parameters(), "lr": params.lr}]
+    groups = [{"params": head.parameters(), "lr": params.lr, "base_lr": params.lr}]
     if not params.freeze_encoder:
-        groups.append({"params": encoder.bert.parameters(), "lr": params.encoder_lr})
+        groups.append({"params": encoder.bert.parameters(), "lr": params.encoder_lr, "base_lr": params.encoder_lr})
     opt = torch.optim.AdamW(groups, weight_decay=params.weight_decay)
 
     ckpt_path = out_dir / CHECKPOINT_FILE
@@ -276,6 +278,9 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
                     feats = encoder(enc, first.to(device))
             tags = _padded_tags(train_ids, idx, mask.size(1)).to(device)
             loss = head.loss(feats.to(device), mask.to(device), tags)
+            factor = lr_factor(params.lr_schedule, step, n_epochs * steps_per_epoch)
+            for g in opt.param_groups:
+                g["lr"] = g["base_lr"] * factor
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -310,6 +315,13 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     }
     write_json(summary, out_dir / "train.json", "tag.train")
     return summary
+
+
+def lr_factor(schedule: str, step: int, total_steps: int) -> float:
+    """The learning rate of optimizer step ``step`` (0-based) as a fraction of the base rate."""
+    if schedule == "linear":
+        return max(0.0, 1.0 - step / max(total_steps, 1))
+    return 1.0
 
 
 def _resumable(saved: dict | None, now: dict) -> bool:
