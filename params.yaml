@@ -24,7 +24,7 @@ generate:
 
 tag:
   # Milestone builder (stages/tag/params.py). The demo trains on the generated world; the full
-  # ALFRED recipe is `mtrack tag train --root ../shared/alfred --epochs 4` with these same settings.
+  # ALFRED recipe is `mtrack tag train --root ../shared/alfred --epochs 8` with these same settings.
   root: data/generated
   train_split: train
   valid_split: valid_seen      # model selection; valid_unseen is never looked at in training
@@ -40,6 +40,7 @@ tag:
   min_steps: 1500             # small corpora (the generated world) train more epochs
   batch_size: 128
   lr: 0.003
+  lr_schedule: linear          # falls to zero over the epochs (+0.5 interaction F1 on a train hold-out)
   max_train_sentences: 0       # 0 = all
   seed: 13
 
