@@ -296,8 +296,11 @@ def score(
     """Box/mask AP and reachability scores of the checkpoint on ``source``; writes them as JSON."""
     _set_threads(params.train.num_threads)
     predictor = _predictor(params, checkpoint, source, source_name, params.eval_score_thresh)
+    # AP is COCO's, which ranks up to 100 detections per image; the model's own cap serves agents.
+    predictor.model.roi_heads.detections_per_img = params.eval_max_detections
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
     scores = evaluate(predictor, dataset, params.batch_size)
+    scores["max_detections"] = params.eval_max_detections
     scores["checkpoint"] = str(checkpoint)
     scores["frames_source"] = source_name
     scores["min_pixels"] = params.min_pixels

@@ -165,3 +165,18 @@ def test_tiny_recipe_learns(tmp_path: Path):
     assert hist[-1]["loss"] < 0.75 * hist[0]["loss"]
     assert hist[-1]["loss_reachable"] < hist[0]["loss_reachable"]
     assert np.isfinite([h["loss"] for h in hist]).all()
+
+
+def test_score_ranks_up_to_eval_max_detections_per_frame(trained, tmp_path: Path):
+    root, ckpt = trained
+    counts = {}
+    for k in (1, 100):
+        p = tiny_params()
+        p.eval_score_thresh = 0.0
+        p.eval_max_detections = k
+        s = stage.score(p, ckpt, ShardFrames(root / "valid_unseen"), tmp_path / f"score{k}.json")
+        counts[k] = s["detections"]
+        assert s["max_detections"] == k
+    assert counts[1] <= 4 < counts[100]  # 4 frames
+    # The checkpoint's own cap (what agents get) is untouched.
+    assert load_model(ckpt)[0].roi_heads.detections_per_img == tiny_params().model.box_detections_per_img
