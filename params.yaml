@@ -66,6 +66,7 @@ detect:
   min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
   score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
   eval_score_thresh: 0.05 # detections kept for AP
+  eval_max_detections: 100  # per frame, for AP (COCO's maxDets; the model keeps 50 for agents)
   features: false         # write RoI feature vectors to detections.parquet
   model:
     backbone: small_resnet  # resnet50 = the paper's ResNet-50-FPN
