@@ -233,7 +233,7 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
         if len(ys) >= 3:
             pos = (pos[0], float(np.percentile(ys, 10)), pos[2])
     center = _center_from_anchor(pos, size, anchor)
-    if t in FRONT_PIVOTED and poses:
+    if t in FRONT_PIVOTED and poses and center[1] - size[1] / 2 < WALL_CABINET:
         # The id sits on the door's plane: the box goes back from it, away from the agent.
         x, z = float(np.mean([p[0] for p in poses])), float(np.mean([p[1] for p in poses]))
         axis = 0 if poses[0][2] % 180 == 90 else 2
@@ -251,8 +251,10 @@ def _make_static(oid: str, poses: list[tuple[float, float, int, int]], pts: np.n
     return obj
 
 
-# Openables whose objectId (AI2-THOR's pivot) lies on their front (the door, the drawer front): cabinets, drawers.
-FRONT_PIVOTED = frozenset({"Cabinet", "Drawer"})
+# Openables whose objectId (AI2-THOR's pivot) lies on their front, the plane of the door: base cabinets
+# (those standing below WALL_CABINET m; wall cabinets' boxes stay centred on their ids).
+FRONT_PIVOTED = frozenset({"Cabinet"})
+WALL_CABINET = 1.0
 
 LONG_SURFACES = frozenset({"CounterTop", "DiningTable", "Desk", "Dresser", "TVStand"})
 
@@ -324,6 +326,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     separate_overlaps(objs, static=True)
     _reach_from_interactions(objs, idx.static_ids)
     _cut_sinks_out_of_counters(objs)
+    _end_cabinets_below_basins(objs)
     _open_up_furniture(objs)
     _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
@@ -409,6 +412,22 @@ def _stand_appliances_on_surfaces(objs: dict[str, WorldObject]) -> None:
                 lift = max(lift, hi[1] - bottom)
         if lift > 0.0:
             a.center = a.center + np.array([0.0, lift + 0.001, 0.0])
+
+
+def _end_cabinets_below_basins(objs: dict[str, WorldObject]) -> None:
+    """A vanity cabinet under a sink ends where the basin begins: its box top comes down to the
+    basin's floor, so what lies in the basin is not inside the cabinet."""
+    basins = [o for o in objs.values() if o.object_type == "SinkBasin"]
+    for c in objs.values():
+        if c.object_type != "Cabinet":
+            continue
+        for b in basins:
+            lo, hi = c.lo.copy(), c.hi.copy()
+            if not (b.lo[0] < hi[0] and lo[0] < b.hi[0] and b.lo[2] < hi[2] and lo[2] < b.hi[2]):
+                continue
+            if lo[1] + 0.2 < b.lo[1] < hi[1]:
+                hi[1] = b.lo[1]
+                c.center, c.size = (lo + hi) / 2, hi - lo
 
 
 def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:
@@ -542,16 +561,20 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
 
 def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Trajectory,
                                     aliases: dict[str, str]) -> None:
-    """An object the trajectory picks up before it ever opens the closed container our boxes put
-    it in is not in that container (AI2-THOR does not let anything be taken out of a closed one):
+    """An object the trajectory picks up (or slices) before it ever opens the closed container our
+    boxes put it in is not in that container (AI2-THOR does not let anything be taken out of a closed one):
     it is freed, and the container's box is then cut back from it like any furniture."""
     opened: set[str] = set()
     for a in traj.low_actions:
         oid = aliases.get(a.object_id, a.object_id) if a.object_id else None
         if a.action == "OpenObject" and oid:
             opened.add(oid)
-        elif a.action == "PickupObject" and oid in objects:
-            o = objects[oid]
+        elif a.action in ("PickupObject", "SliceObject") and oid:
+            if "Sliced_" in oid:
+                oid = "|".join(oid.split("|")[:4])  # a piece was in whatever its whole was in
+            o = objects.get(oid)
+            if o is None:
+                continue
             p = objects.get(o.parent) if o.parent else None
             if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
                 o.parent = None

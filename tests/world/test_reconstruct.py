@@ -10,6 +10,7 @@ import pytest
 
 from stages.alfred.records import LowAction
 from stages.world.reconstruct import (
+    _end_cabinets_below_basins,
     _free_what_is_taken_from_closed,
     _make_static,
     _stand_appliances_on_surfaces,
@@ -127,8 +128,19 @@ def test_what_is_picked_up_before_its_closed_cabinet_is_opened_was_not_in_it():
     def act(name, oid):
         return LowAction(high_idx=0, action=name, discrete=name, object_id=oid, receptacle_object_id=None)
 
-    traj = types.SimpleNamespace(low_actions=[act("PickupObject", key.object_id), act("OpenObject", cab.object_id),
-                                              act("PickupObject", cup.object_id)])
+    apple = obj("Apple|-00.75|+01.35|-02.00", "Apple", (-0.75, 1.4, -2.0), parent=cab.object_id)
+    objs[apple.object_id] = apple
+    traj = types.SimpleNamespace(low_actions=[act("PickupObject", key.object_id),
+                                              act("PickupObject", apple.object_id + "|AppleSliced_2"),
+                                              act("OpenObject", cab.object_id), act("PickupObject", cup.object_id)])
     _free_what_is_taken_from_closed(objs, traj, {})
-    assert key.parent is None  # taken while the cabinet was closed
+    assert key.parent is None and apple.parent is None  # taken (a piece of it) while the cabinet was closed
     assert cup.parent == cab.object_id  # taken after opening it
+
+
+def test_a_vanity_cabinet_ends_below_the_sink_basin_above_it():
+    basin = obj("Sink|-01.83|+00.69|+02.78|SinkBasin", "SinkBasin", (-1.83, 0.58, 2.6), (0.5, 0.18, 0.45))
+    cab = obj("Cabinet|-01.61|+00.31|+02.49", "Cabinet", (-1.84, 0.31, 2.56), (0.45, 0.6, 0.32))
+    objs = {o.object_id: o for o in (basin, cab)}
+    _end_cabinets_below_basins(objs)
+    assert cab.hi[1] == pytest.approx(basin.lo[1]) and cab.lo[1] == pytest.approx(0.01)
