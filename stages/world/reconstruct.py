@@ -654,6 +654,8 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             if s.object_id in keep or s.object_type in TUBS:
                 continue
             column = s.object_type in OVERHANGING and _overhangs(s, o)
+            # A table top is what things are put on: it loses at most 40% to what stands below it.
+            keep_at_least = max(min_keep, TABLE_TOP_KEEP) if s.object_type in TABLE_TOPS else min_keep
             if not (column or _overlaps(o, s)):
                 continue
             best = None
@@ -665,7 +667,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
                     else:
                         new_lo, new_hi = o.hi[axis], s.hi[axis]
                     frac = (new_hi - new_lo) / s.size[axis]
-                    if frac >= min_keep and (best is None or frac > best[0]):
+                    if frac >= keep_at_least and (best is None or frac > best[0]):
                         best = (frac, axis, new_lo, new_hi)
             if best is None:
                 continue
@@ -682,6 +684,8 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
 # Tubs stand on the floor and are open above: what overlaps them lies in them (drawn by their far
 # faces, it shows), so they are never cut back from it.
 TUBS = frozenset({"Bathtub", "BathtubBasin"})
+TABLE_TOPS = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable", "TVStand", "Dresser"})
+TABLE_TOP_KEEP = 0.6
 # Static receptacles that stand free on the floor, not built into the furniture around them.
 FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
 # Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,

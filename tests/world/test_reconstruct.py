@@ -144,3 +144,15 @@ def test_a_vanity_cabinet_ends_below_the_sink_basin_above_it():
     objs = {o.object_id: o for o in (basin, cab)}
     _end_cabinets_below_basins(objs)
     assert cab.hi[1] == pytest.approx(basin.lo[1]) and cab.lo[1] == pytest.approx(0.01)
+
+
+def test_a_table_top_is_cut_back_from_what_stands_below_its_edge_but_not_halved():
+    desk = obj("Desk|+01.58|00.00|+00.39", "Desk", (1.58, 0.69, 0.39), (0.7, 0.05, 1.4))
+    ball = obj("BasketBall|+01.51|+00.12|-00.11", "BasketBall", (1.51, 0.12, -0.11), (0.21, 0.21, 0.2))
+    mid = obj("Box|+01.58|+00.12|+00.39", "Box", (1.58, 0.15, 0.39), (0.3, 0.3, 0.3))
+    ball.static = mid.static = False
+    clear_furniture_from_objects({o.object_id: o for o in (desk, ball)})
+    assert desk.lo[2] == pytest.approx(ball.hi[2]) and desk.hi[2] == pytest.approx(1.09)  # its front edge
+    table = obj("SideTable|+00.00|+00.70|+00.00", "SideTable", (1.58, 0.69, 0.39), (0.7, 0.05, 1.4))
+    clear_furniture_from_objects({o.object_id: o for o in (table, mid)})
+    assert np.allclose(table.size, (0.7, 0.05, 1.4))  # a cut would leave less than 60% of it
