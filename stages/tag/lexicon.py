@@ -262,10 +262,21 @@ class Lexicon:
 
     def lookup(self, cls: str) -> tuple[tuple[str, ...], ...]:
         """Phrases for ``cls`` (any case, e.g. 'sinkbasin' or 'SinkBasin'); unknown classes by their split name."""
-        key = canonical_class(cls, self.phrases)
+        key = self._key(cls)
         if key in self.phrases:
             return self.phrases[key]
         return _phrases_for(key, use_wordnet=False)
+
+    @cached_property
+    def _keys(self) -> dict[str, str]:
+        """Lower-case class name -> its spelling here (what :func:`canonical_class` finds, as a dict)."""
+        out: dict[str, str] = {}
+        for k in self.phrases:
+            out.setdefault(k.lower(), k)
+        return out
+
+    def _key(self, cls: str) -> str:
+        return self._keys.get(cls.lower(), cls)
 
     def find(self, tokens: Sequence[str], cls: str, taken: Iterable[int] = ()) -> tuple[int, int] | None:
         """Where ``cls`` is named in ``tokens``, avoiding the word indices in ``taken``.
@@ -279,7 +290,7 @@ class Lexicon:
         Returns (start, end), end exclusive.
         """
         blocked = set(taken)
-        key = canonical_class(cls, self.phrases)
+        key = self._key(cls)
         phrases = self.lookup(cls)
         folded = [fold(t) for t in tokens]
         fz = self.fuzzy_min_len
