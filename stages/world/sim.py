@@ -374,11 +374,12 @@ class Simulator:
         return ""
 
     def _slide_out(self, o: WorldObject) -> np.ndarray:
-        """Where an opening drawer goes: out of its furniture towards the agent, along the
-        horizontal axis on which the agent is furthest from it, by DRAWER_SLIDE of its depth
-        (AI2-THOR's drawers slide out; their contents come out from under the top above)."""
+        """Where an opening drawer goes: out of its furniture towards the agent along its depth
+        (the shorter horizontal side of its box; a drawer is wider than deep), by DRAWER_SLIDE of
+        that depth (AI2-THOR's drawers slide out; their contents come out from under the top above).
+        The depth axis, not the agent's offset: an agent standing off to a side would pull it sideways."""
         d = np.array([self.pose.x - o.center[0], 0.0, self.pose.z - o.center[2]])
-        axis = 0 if abs(d[0]) >= abs(d[2]) else 2
+        axis = 0 if o.size[0] <= o.size[2] else 2
         out = np.zeros(3)
         out[axis] = math.copysign(DRAWER_SLIDE * o.size[axis], d[axis])
         return out

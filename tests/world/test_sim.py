@@ -124,3 +124,15 @@ def test_an_opened_drawer_slides_out_towards_the_agent_with_its_contents_and_bac
     assert sim.step("CloseObject", object_id=drawer).success
     for k, c in before.items():
         np.testing.assert_allclose(sim.obj(k).center, c, atol=1e-9)
+
+
+def test_a_drawer_slides_along_its_depth_even_when_the_agent_faces_its_wide_side():
+    # 0.3 m deep along x, 0.5 m wide along z, in front of an agent looking down +z: the agent's
+    # offset is mostly along z, but a drawer only moves along its depth (never by its width)
+    s = kitchen()
+    drawer = "Drawer|+00.20|+00.70|+00.90"
+    s.objects[drawer] = obj(drawer, "Drawer", (0.2, 0.7, 0.9), (0.3, 0.18, 0.5))
+    sim = Simulator(s, width=120, height=120)
+    c = sim.obj(drawer).center.copy()
+    assert sim.step("OpenObject", object_id=drawer).success
+    np.testing.assert_allclose(sim.obj(drawer).center - c, [-0.24, 0.0, 0.0], atol=1e-9)
