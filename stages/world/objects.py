@@ -95,7 +95,7 @@ _ROWS = [
     _t("Mug", (0.10, 0.11, 0.10), "PRD"),
     _t("Newspaper", (0.30, 0.03, 0.40), "P"),
     _t("Pan", (0.45, 0.07, 0.28), "PRD"),
-    _t("PaperTowelRoll", (0.11, 0.26, 0.11), "P"),
+    _t("PaperTowelRoll", (0.11, 0.26, 0.11), "P", CENTER),  # its pose is its middle: rolls on counters sit 0.1 m above mugs
     _t("Pen", (0.14, 0.015, 0.015), "P"),
     _t("Pencil", (0.18, 0.015, 0.015), "P"),
     _t("PepperShaker", (0.05, 0.11, 0.05), "P"),
