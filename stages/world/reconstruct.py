@@ -543,6 +543,8 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     _free_what_is_taken_from_closed(objects, traj, aliases)
     separate_overlaps(objects)
     clear_furniture_from_objects(objects)
+    basins_hold_what_lies_in_sinks(objects)
+    settle_unsupported(objects)
 
     init = traj.scene.init_action
     start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
@@ -771,6 +773,7 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
     """Set each movable object's ``parent``: the container whose box holds its centre, else the
     highest receptacle whose footprint is under it and whose top is just below its bottom."""
     recs = [o for o in objects.values() if o.receptacle]
+    placed: list[WorldObject] = []
     for o in objects.values():
         if o.static or o.parent is not None:
             continue
@@ -812,9 +815,60 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
                 best = (score, r)
         if best is not None:
             o.parent = best[1].object_id
-            r = best[1]
-            info = TYPES.get(r.object_type)
-            if not (info is not None and info.contained) and r.hi[1] - 0.06 <= o.lo[1] < r.hi[1]:
-                # Rest it on the surface: pose heights are a few cm off our box tops, and an object
-                # sunk into its support would be hidden by it (deeper means our top is wrong).
-                o.center = o.center + np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])
+            placed.append(o)
+    # Then rest each on its surface (parents decided first, from the poses as they are: a mug raised
+    # onto its table before the spoon in it was looked at would leave the spoon behind), carrying
+    # what is in or on it.
+    children: dict[str, list[WorldObject]] = {}
+    for o in placed:
+        children.setdefault(o.parent, []).append(o)
+    for o in placed:
+        r = objects[o.parent]
+        info = TYPES.get(r.object_type)
+        if not (info is not None and info.contained) and r.hi[1] - 0.06 <= o.lo[1] < r.hi[1]:
+            # Rest it on the surface: pose heights are a few cm off our box tops, and an object
+            # sunk into its support would be hidden by it (deeper means our top is wrong).
+            lift = np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])
+            todo, seen = [o], set()
+            while todo:
+                x = todo.pop()
+                if x.object_id in seen:
+                    continue
+                seen.add(x.object_id)
+                x.center = x.center + lift
+                todo.extend(children.get(x.object_id, []))
+
+
+def basins_hold_what_lies_in_sinks(objects: dict[str, WorldObject]) -> None:
+    """What lies in a sink or a tub lies in its basin (AI2-THOR's receptacle there is the basin,
+    ``Sink|...|SinkBasin``; our sink box's top is a guess a few cm off the basin's)."""
+    for o in objects.values():
+        p = objects.get(o.parent) if o.parent else None
+        if o.static or p is None or p.object_type not in ("Sink", "Bathtub"):
+            continue
+        basin = f"{p.object_id}|{p.object_type}Basin"
+        if basin in objects:
+            o.parent = basin
+
+
+def settle_unsupported(objects: dict[str, WorldObject], reach: float = 0.3, gap: float = 0.12) -> None:
+    """Nothing movable floats in AI2-THOR: a loose object above the floor that our boxes left without
+    a support lies on the surface (a fixed, non-openable receptacle) whose top is at its bottom's
+    height and whose footprint is nearest to it, within ``reach`` (our surfaces are cut-back guesses)."""
+    surfaces = [r for r in objects.values() if r.static and r.receptacle and not r.openable
+                and not (TYPES.get(r.object_type) is not None and TYPES[r.object_type].contained)]
+    for o in objects.values():
+        if o.static or o.parent is not None or o.lo[1] < 0.1:
+            continue
+        c = o.center
+        best = None
+        for r in surfaces:
+            if abs(o.lo[1] - r.hi[1]) > gap:
+                continue
+            dx = max(r.lo[0] - c[0], c[0] - r.hi[0], 0.0)
+            dz = max(r.lo[2] - c[2], c[2] - r.hi[2], 0.0)
+            d = math.hypot(dx, dz)
+            if d <= reach and (best is None or (d, abs(o.lo[1] - r.hi[1])) < best[0]):
+                best = ((d, abs(o.lo[1] - r.hi[1])), r)
+        if best is not None:
+            o.parent = best[1].object_id

@@ -9,16 +9,20 @@ import numpy as np
 import pytest
 
 from stages.alfred.records import LowAction
+from stages.world.objects import CENTER, type_info
 from stages.world.reconstruct import (
+    _center_from_anchor,
     _end_cabinets_below_basins,
     _free_what_is_taken_from_closed,
     _make_static,
     _stand_appliances_on_surfaces,
     _stand_faucets_on_sinks,
+    basins_hold_what_lies_in_sinks,
     clear_furniture_from_objects,
     infer_containment,
     lift_above_floor,
     lower_containers_to_contents,
+    settle_unsupported,
 )
 from tests.world.kitchen import obj
 
@@ -156,3 +160,55 @@ def test_a_table_top_is_cut_back_from_what_stands_below_its_edge_but_not_halved(
     table = obj("SideTable|+00.00|+00.70|+00.00", "SideTable", (1.58, 0.69, 0.39), (0.7, 0.05, 1.4))
     clear_furniture_from_objects({o.object_id: o for o in (table, mid)})
     assert np.allclose(table.size, (0.7, 0.05, 1.4))  # a cut would leave less than 60% of it
+
+
+def test_a_spoon_leaning_in_a_mug_sunk_into_its_table_rises_with_the_mug():
+    # FloorPlan28's numbers: the mug's pose is 4 cm below our side-table top; the mug comes first
+    # (raised onto the table before the spoon is looked at, the spoon would be left behind).
+    table = obj("SideTable|-04.07|+00.73|-00.31", "SideTable", (-4.07, 0.38, -0.31), (0.6, 0.7, 0.5))
+    mug = obj("Mug|-04.06|+00.69|-00.13", "Mug", (-4.0625, 0.732, -0.126), (0.101, 0.092, 0.09))
+    spoon = obj("Spoon|-04.12|+00.69|-00.13", "Spoon", (-4.122, 0.698, -0.126), (0.18, 0.012, 0.03))
+    mug.static = spoon.static = False
+    objs = {o.object_id: o for o in (table, mug, spoon)}
+    infer_containment(objs)
+    assert spoon.parent == mug.object_id and mug.parent == table.object_id
+    assert mug.lo[1] == pytest.approx(0.732, abs=1e-3)  # rests on the table top
+    assert spoon.lo[1] - mug.lo[1] == pytest.approx(0.692 - 0.686, abs=1e-6)  # lifted with it
+
+
+def test_a_paper_towel_roll_pose_is_its_middle_so_it_stands_on_the_counter():
+    counter = obj("CounterTop|-00.33|+00.95|+04.62", "CounterTop", (-0.33, 0.875, 4.62), (1.6, 0.05, 0.7))
+    info = type_info("PaperTowelRoll")
+    assert info.anchor == CENTER
+    centre = _center_from_anchor((-0.33, 1.03, 4.62), np.array(info.extent), info.anchor)
+    roll = obj("PaperTowelRoll|-00.33|+01.03|+04.62", "PaperTowelRoll", centre)
+    roll.static = False
+    objs = {o.object_id: o for o in (counter, roll)}
+    infer_containment(objs)
+    assert roll.parent == counter.object_id and roll.lo[1] == pytest.approx(0.90, abs=0.01)
+
+
+def test_what_lies_on_a_sink_lies_in_its_basin():
+    sink = obj("Sink|-01.84|+00.73|+00.34", "Sink", (-1.84, 0.605, 0.34), (0.7, 0.25, 0.55))
+    basin = obj("Sink|-01.84|+00.73|+00.34|SinkBasin", "SinkBasin", (-1.79, 0.61, 0.34), (0.22, 0.18, 0.45))
+    potato = obj("Potato|-01.86|+00.74|+00.21", "Potato", (-1.857, 0.752, 0.21), parent=sink.object_id)
+    cup = obj("Cup|+00.00|+00.90|+00.00", "Cup", (0.0, 0.97, 0.0), parent=None)
+    potato.static = cup.static = False
+    objs = {o.object_id: o for o in (sink, basin, potato, cup)}
+    basins_hold_what_lies_in_sinks(objs)
+    assert potato.parent == basin.object_id and cup.parent is None
+
+
+def test_a_loose_object_just_past_a_cut_back_table_edge_lies_on_the_table():
+    table = obj("SideTable|+01.02|+01.24|+00.87", "SideTable", (1.02, 1.215, 0.87), (0.5, 0.05, 0.6))
+    tomato = obj("Tomato|+01.28|+01.24|+01.25", "Tomato", (1.276, 1.241, 1.254), (0.104, 0.057, 0.104))
+    far = obj("Apple|+02.00|+01.24|+01.25", "Apple", (2.0, 1.28, 1.25))
+    floor = obj("Cloth|+01.20|+00.00|+01.20", "Cloth", (1.2, 0.01, 1.2))
+    for o in (tomato, far, floor):
+        o.static = False
+    objs = {o.object_id: o for o in (table, tomato, far, floor)}
+    before = tomato.center.copy()
+    settle_unsupported(objs)
+    assert tomato.parent == table.object_id and np.array_equal(tomato.center, before)  # held, not moved
+    assert far.parent is None and floor.parent is None  # too far away; on the floor
+
