@@ -642,7 +642,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
     # few candidates (rows are refreshed after each cut).
     s_lo = np.array([s.lo for s in statics])
     s_hi = np.array([s.hi for s in statics])
-    hangs = np.array([s.object_type in OVERHANGING for s in statics])
+    hangs = np.array([_hangs_over(s) for s in statics])
     for o in objects.values():
         if (o.static and o.object_type not in FREE_STANDING) or o.removed:
             continue
@@ -655,7 +655,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             s = statics[k]
             if s.object_id in keep or s.object_type in TUBS:
                 continue
-            column = s.object_type in OVERHANGING and _overhangs(s, o)
+            column = _hangs_over(s) and _overhangs(s, o)
             # A table top is what things are put on: it loses at most 40% to what stands below it.
             keep_at_least = max(min_keep, TABLE_TOP_KEEP) if s.object_type in TABLE_TOPS else min_keep
             if not (column or _overlaps(o, s)):
@@ -695,6 +695,12 @@ FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
 # expert picks up is in view in AI2-THOR, so the top does not reach over it there).
 OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "Desk", "DiningTable", "SideTable",
                          "CoffeeTable", "TVStand", "Dresser"})
+
+
+def _hangs_over(s: WorldObject) -> bool:
+    """Furniture whose box may reach over what stands below its front edge: the OVERHANGING types and
+    wall cabinets (hung above the counter, their boxes guessed around their door ids)."""
+    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and s.lo[1] >= WALL_CABINET)
 
 
 def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:

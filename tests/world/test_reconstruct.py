@@ -212,3 +212,17 @@ def test_a_loose_object_just_past_a_cut_back_table_edge_lies_on_the_table():
     assert tomato.parent == table.object_id and np.array_equal(tomato.center, before)  # held, not moved
     assert far.parent is None and floor.parent is None  # too far away; on the floor
 
+
+
+def test_a_wall_cabinet_is_cut_back_from_what_stands_on_the_counter_below_its_front_edge():
+    # FloorPlan30's numbers: a wall cabinet's box, centred on its door id, reaches over the potato
+    wall = obj("Cabinet|+02.82|+01.77|-01.05", "Cabinet", (2.82, 1.77, -1.05), (0.45, 0.6, 0.45))
+    base = obj("Cabinet|+02.82|+00.37|-01.05", "Cabinet", (2.82, 0.37, -1.05), (0.45, 0.6, 0.45))
+    counter = obj("CounterTop|+02.80|+00.95|-01.00", "CounterTop", (2.8, 0.885, -1.0), (0.7, 0.05, 1.6))
+    potato = obj("Potato|+03.04|+00.94|-00.90", "Potato", (3.04, 0.94, -0.90), (0.066, 0.041, 0.102),
+                 parent=counter.object_id)
+    potato.static = False
+    objs = {o.object_id: o for o in (wall, base, counter, potato)}
+    clear_furniture_from_objects(objs)
+    assert wall.hi[0] <= potato.lo[0] + 1e-9 or wall.lo[2] >= potato.hi[2] - 1e-9  # no longer over it
+    assert np.allclose(base.size, (0.45, 0.6, 0.45))  # a base cabinet below the counter is not cut
