@@ -416,18 +416,22 @@ def _stand_appliances_on_surfaces(objs: dict[str, WorldObject]) -> None:
 
 def _end_cabinets_below_basins(objs: dict[str, WorldObject]) -> None:
     """A vanity cabinet under a sink ends where the basin begins: its box top comes down to the
-    basin's floor, so what lies in the basin is not inside the cabinet."""
+    basin's floor, so what lies in the basin is not inside the cabinet; a drawer there (too shallow
+    to cut) goes down below the basin's floor instead."""
     basins = [o for o in objs.values() if o.object_type == "SinkBasin"]
     for c in objs.values():
-        if c.object_type != "Cabinet":
+        if c.object_type not in ("Cabinet", "Drawer"):
             continue
         for b in basins:
             lo, hi = c.lo.copy(), c.hi.copy()
             if not (b.lo[0] < hi[0] and lo[0] < b.hi[0] and b.lo[2] < hi[2] and lo[2] < b.hi[2]):
                 continue
-            if lo[1] + 0.2 < b.lo[1] < hi[1]:
+            if c.object_type == "Cabinet" and lo[1] + 0.2 < b.lo[1] < hi[1]:
                 hi[1] = b.lo[1]
                 c.center, c.size = (lo + hi) / 2, hi - lo
+            elif c.object_type == "Drawer" and lo[1] < b.lo[1] < hi[1] and hi[1] - b.lo[1] <= lo[1]:
+                # A vanity drawer is below the basin, not around its floor: it goes down by the overlap.
+                c.center = c.center - np.array([0.0, hi[1] - b.lo[1], 0.0])
 
 
 def _cut_sinks_out_of_counters(objs: dict[str, WorldObject]) -> None:

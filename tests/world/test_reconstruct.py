@@ -226,3 +226,12 @@ def test_a_wall_cabinet_is_cut_back_from_what_stands_on_the_counter_below_its_fr
     clear_furniture_from_objects(objs)
     assert wall.hi[0] <= potato.lo[0] + 1e-9 or wall.lo[2] >= potato.hi[2] - 1e-9  # no longer over it
     assert np.allclose(base.size, (0.45, 0.6, 0.45))  # a base cabinet below the counter is not cut
+
+
+def test_a_vanity_drawer_goes_down_below_the_sink_basin_floor():
+    # FloorPlan421's numbers: the soap put in the basin lay inside the drawer's box
+    basin = obj("Sink|-00.30|+00.81|+01.73|SinkBasin", "SinkBasin", (-0.30, 0.69, 1.8), (0.45, 0.18, 0.41))
+    drawer = obj("Drawer|-00.32|+00.62|+01.98", "Drawer", (-0.32, 0.62, 1.98), (0.5, 0.18, 0.3))
+    objs = {o.object_id: o for o in (basin, drawer)}
+    _end_cabinets_below_basins(objs)
+    assert drawer.hi[1] == pytest.approx(basin.lo[1]) and drawer.size[1] == pytest.approx(0.18)
