@@ -547,6 +547,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     _free_what_is_taken_from_closed(objects, traj, aliases)
     separate_overlaps(objects)
     clear_furniture_from_objects(objects)
+    open_tables_above_what_stands_under(objects)
     basins_hold_what_lies_in_sinks(objects)
     settle_unsupported(objects)
 
@@ -882,3 +883,29 @@ def settle_unsupported(objects: dict[str, WorldObject], reach: float = 0.3, gap:
                 best = ((d, abs(o.lo[1] - r.hi[1])), r)
         if best is not None:
             o.parent = best[1].object_id
+
+
+# Furniture that is a top on legs: what stands under it is seen between the legs.
+OPEN_BELOW = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable"})
+TOP_SLAB = 0.06
+
+
+def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None:
+    """A table or desk is a top on legs: when a movable object stands under its top (a ball under a
+    desk, AI2-THOR shows it between the legs), its box is only the top, TOP_SLAB thick."""
+    movables = [o for o in objects.values() if not o.static and not o.removed]
+    for s in objects.values():
+        if not s.static or s.object_type not in OPEN_BELOW:
+            continue
+        top = s.hi[1] - TOP_SLAB
+        if s.lo[1] >= top:
+            continue
+        for o in movables:
+            if o.parent == s.object_id or o.hi[1] > top:
+                continue
+            if s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0] and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2]:
+                lo, hi = s.lo.copy(), s.hi.copy()
+                lo[1] = top
+                s.center, s.size = (lo + hi) / 2, hi - lo
+                break
+

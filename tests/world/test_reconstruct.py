@@ -22,6 +22,7 @@ from stages.world.reconstruct import (
     infer_containment,
     lift_above_floor,
     lower_containers_to_contents,
+    open_tables_above_what_stands_under,
     settle_unsupported,
 )
 from tests.world.kitchen import obj
@@ -235,3 +236,16 @@ def test_a_vanity_drawer_goes_down_below_the_sink_basin_floor():
     objs = {o.object_id: o for o in (basin, drawer)}
     _end_cabinets_below_basins(objs)
     assert drawer.hi[1] == pytest.approx(basin.lo[1]) and drawer.size[1] == pytest.approx(0.18)
+
+
+def test_a_desk_is_only_its_top_where_a_ball_stands_under_it():
+    # FloorPlan320's numbers: the ball under the desk's front is seen between its legs
+    desk = obj("Desk|+01.58|00.00|+00.39", "Desk", (1.58, 0.4925, 0.39), (0.7, 0.439, 1.4))
+    ball = obj("BasketBall|+01.51|+00.12|-00.11", "BasketBall", (1.51, 0.065, -0.106), (0.209, 0.111, 0.198))
+    dresser = obj("Dresser|+03.00|00.00|+00.39", "Dresser", (3.0, 0.45, 0.39), (0.7, 0.9, 0.6))
+    under = obj("Box|+03.00|+00.10|+00.39", "Box", (3.0, 0.1, 0.39), (0.3, 0.2, 0.3))
+    ball.static = under.static = False
+    objs = {o.object_id: o for o in (desk, ball, dresser, under)}
+    open_tables_above_what_stands_under(objs)
+    assert desk.hi[1] == pytest.approx(0.712) and desk.size[1] == pytest.approx(0.06)
+    assert np.allclose(dresser.size, (0.7, 0.9, 0.6))  # a chest of drawers is closed below
