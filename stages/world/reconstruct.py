@@ -542,6 +542,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
             if type_info(o.object_type, warn=False).dirtyable:
                 o.is_dirty = True
     lift_above_floor(objects)
+    grow_tubs_to_what_lies_at_their_floor(objects)
     infer_containment(objects)
     lower_containers_to_contents(objects)
     _free_what_is_taken_from_closed(objects, traj, aliases)
@@ -908,4 +909,30 @@ def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None
                 lo[1] = top
                 s.center, s.size = (lo + hi) / 2, hi - lo
                 break
+
+
+def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = 0.3,
+                                          floor: float = 0.25) -> None:
+    """A loose object lying low just outside a bathtub's guessed box lies on the tub's floor (nothing is
+    dropped behind a tub in AI2-THOR's scenes; our box is the type's size around the id): the tub and
+    its basin grow horizontally to hold it, and it is in the basin."""
+    for basin in [o for o in objects.values() if o.static and o.object_type == "BathtubBasin"]:
+        tub = objects.get("|".join(basin.object_id.split("|")[:4]))
+        for o in objects.values():
+            if o.static or o.parent is not None or o.lo[1] >= floor:
+                continue
+            c = o.center
+            dx = max(basin.lo[0] - c[0], c[0] - basin.hi[0], 0.0)
+            dz = max(basin.lo[2] - c[2], c[2] - basin.hi[2], 0.0)
+            if (dx == 0.0 and dz == 0.0) or math.hypot(dx, dz) > reach:
+                continue
+            for b in (basin, tub):
+                if b is None:
+                    continue
+                lo, hi = b.lo.copy(), b.hi.copy()
+                for a in (0, 2):
+                    lo[a] = min(lo[a], o.lo[a] - 0.02)
+                    hi[a] = max(hi[a], o.hi[a] + 0.02)
+                b.center, b.size = (lo + hi) / 2, hi - lo
+            o.parent = basin.object_id
 

@@ -19,6 +19,7 @@ from stages.world.reconstruct import (
     _stand_faucets_on_sinks,
     basins_hold_what_lies_in_sinks,
     clear_furniture_from_objects,
+    grow_tubs_to_what_lies_at_their_floor,
     infer_containment,
     lift_above_floor,
     lower_containers_to_contents,
@@ -249,3 +250,16 @@ def test_a_desk_is_only_its_top_where_a_ball_stands_under_it():
     open_tables_above_what_stands_under(objs)
     assert desk.hi[1] == pytest.approx(0.712) and desk.size[1] == pytest.approx(0.06)
     assert np.allclose(dresser.size, (0.7, 0.9, 0.6))  # a chest of drawers is closed below
+
+
+def test_a_cloth_lying_low_just_past_a_tubs_guessed_box_lies_in_the_grown_tub():
+    # FloorPlan415's numbers
+    tub = obj("Bathtub|-02.10|+00.53|-00.83", "Bathtub", (-2.1, 0.275, -0.83), (0.8, 0.55, 1.6))
+    basin = obj("Bathtub|-02.10|+00.53|-00.83|BathtubBasin", "BathtubBasin", (-2.1, 0.25, -0.83), (0.65, 0.5, 1.4))
+    cloth = obj("Cloth|-02.59|+00.09|-00.39", "Cloth", (-2.5875, 0.0775, -0.392), (0.161, 0.017, 0.212))
+    far = obj("Cloth|-03.50|+00.09|-00.39", "Cloth", (-3.5, 0.0775, -0.39), (0.161, 0.017, 0.212))
+    cloth.static = far.static = False
+    objs = {o.object_id: o for o in (tub, basin, cloth, far)}
+    grow_tubs_to_what_lies_at_their_floor(objs)
+    assert cloth.parent == basin.object_id and far.parent is None
+    assert basin.lo[0] <= cloth.lo[0] and tub.lo[0] <= cloth.lo[0] and basin.hi[0] == pytest.approx(-1.775)
