@@ -705,8 +705,12 @@ OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "
 
 def _hangs_over(s: WorldObject) -> bool:
     """Furniture whose box may reach over what stands below its front edge: the OVERHANGING types and
-    wall cabinets (hung above the counter, their boxes guessed around their door ids)."""
-    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and s.lo[1] >= WALL_CABINET)
+    cabinets hung above counter height (their boxes guessed around their door ids)."""
+    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and s.lo[1] >= HUNG_CABINET)
+
+
+# A cabinet whose box starts above a counter top's height is hung on the wall over it.
+HUNG_CABINET = 0.9
 
 
 def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:

@@ -263,3 +263,14 @@ def test_a_cloth_lying_low_just_past_a_tubs_guessed_box_lies_in_the_grown_tub():
     grow_tubs_to_what_lies_at_their_floor(objs)
     assert cloth.parent == basin.object_id and far.parent is None
     assert basin.lo[0] <= cloth.lo[0] and tub.lo[0] <= cloth.lo[0] and basin.hi[0] == pytest.approx(-1.775)
+
+
+def test_a_cabinet_hung_just_above_a_counter_is_cut_back_from_the_sponge_below_it():
+    # FloorPlan414's numbers: a mirror cabinet whose box starts 3 cm above what lies under it
+    cab = obj("Cabinet|-02.41|+01.26|+02.91", "Cabinet", (-2.635, 1.26, 2.91), (0.45, 0.6, 0.45))
+    sponge = obj("DishSponge|-02.53|+00.93|+02.82", "DishSponge", (-2.53, 0.938, 2.82), (0.071, 0.017, 0.136))
+    sponge.static = False
+    objs = {o.object_id: o for o in (cab, sponge)}
+    clear_furniture_from_objects(objs)
+    assert cab.hi[0] <= sponge.lo[0] + 1e-9 or cab.lo[0] >= sponge.hi[0] - 1e-9 \
+        or cab.hi[2] <= sponge.lo[2] + 1e-9 or cab.lo[2] >= sponge.hi[2] - 1e-9
