@@ -493,7 +493,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
                 object_id=oid, object_type=t, center=_center_from_anchor(op.position, size, info.anchor), size=size,
                 pickupable=info.pickupable or not info.static, receptacle=info.receptacle, openable=info.openable,
                 toggleable=info.toggleable, sliceable=info.sliceable, static=False,
-                appearance=len(objects),
+                appearance=len(objects), yaw=float(op.rotation[1]),
             )
     del caught  # unknown types are reported above, once per scene
 

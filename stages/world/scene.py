@@ -41,6 +41,7 @@ class WorldObject:
     held: bool = False
     removed: bool = False  # e.g. the whole object after slicing, replaced by its pieces
     parent: str | None = None  # objectId of the receptacle it is in or on
+    yaw: float = 0.0  # degrees about y from its object pose (which way its own axes point)
     slid: np.ndarray | None = None  # (3,) how far an open drawer has slid out (None when closed)
     appearance: int = 0  # per-instance seed for colour/texture variation
 

@@ -31,6 +31,8 @@ VISIBILITY_DISTANCE = 1.5
 # Openables that slide out when opened, and by which share of their depth.
 SLIDING = frozenset({"Drawer"})
 DRAWER_SLIDE = 0.8
+# A sliceable type this much longer than wide (a loaf of bread) is cut across its own length.
+LOAF = 1.7
 # AI2-THOR measures the 1.5 m from the agent's capsule (its vertical axis from 0.2 m above its
 # feet to 1.5 m above its head: Physics.OverlapCapsule in the visibility check), not from the
 # camera, so the reach of an object is essentially its horizontal distance from the agent.
@@ -437,8 +439,16 @@ class Simulator:
         piece = type_info(info.sliced_type, warn=False)
         n = max(info.slices, 1)
         # Pieces side by side across the agent's view (AI2-THOR cuts across the object's own
-        # axis; laying them across the view keeps each piece visible from where it was cut).
+        # axis; laying them across the view keeps each piece visible from where it was cut),
+        # except a loaf: it is cut across its own length (its pose's z), from that axis's far end.
         axis = 0 if self.pose.rotation % 180 == 0 else 2
+        forward = True
+        ex = info.extent
+        if max(ex[0], ex[2]) >= LOAF * min(ex[0], ex[2]):
+            r = math.radians(o.yaw)
+            dx, dz = math.sin(r), math.cos(r)
+            axis = 0 if abs(dx) > abs(dz) else 2
+            forward = (dx if axis == 0 else dz) < 0
         length = o.size[axis]
         size = np.array(piece.extent, dtype=np.float64)
         size[axis] = max(length / n, 0.01)
@@ -447,7 +457,8 @@ class Simulator:
         size[1] = min(size[1], o.size[1])
         for i in range(n):
             c = o.center.copy()
-            c[axis] = o.lo[axis] + (i + 0.5) * length / n
+            k = i if forward else n - 1 - i
+            c[axis] = o.lo[axis] + (k + 0.5) * length / n
             c[1] = o.lo[1] + size[1] / 2
             pid = f"{o.object_id}|{info.sliced_type}_{i}"
             self.scene.objects[pid] = WorldObject(

@@ -87,6 +87,22 @@ def test_slice_needs_a_knife_and_makes_alfred_ids(sim):
     assert all(sim.obj(p).parent == sim.obj(APPLE).parent for p in pieces)
 
 
+def test_a_loaf_is_cut_across_its_own_length_not_across_the_view(sim):
+    # a loaf turned 90 degrees lies along x; the agent looks along +z, so across the view is x as
+    # well: turn the agent instead so that across the view is z, and the pieces still run along x
+    bread = "Bread|+00.10|+00.95|+00.80"
+    s = sim.scene
+    s.objects[bread] = obj(bread, "Bread", (0.1, 0.95, 0.8), (0.251, 0.091, 0.139), yaw=90.0,
+                           parent="CounterTop|+00.00|+00.90|+01.00")
+    assert sim.step("PickupObject", object_id=KNIFE).success
+    sim.step("RotateRight")
+    assert sim.pose.rotation == 90
+    assert sim._SliceObject(sim.obj(bread)) == ""  # the rule itself (the loaf is now out of view)
+    xs = [sim.obj(f"{bread}|BreadSliced_{i}").center for i in range(10)]
+    assert all(abs(c[2] - 0.8) < 1e-9 for c in xs)  # all at the loaf's z
+    assert all(np.diff([c[0] for c in xs]) < 0)  # numbered from its pose's far (+x) end
+
+
 def test_clean_under_running_faucet(sim):
     assert sim.step("PickupObject", object_id=MUG).success
     sim.obj(MUG).is_dirty = True
