@@ -705,12 +705,15 @@ OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "
 
 def _hangs_over(s: WorldObject) -> bool:
     """Furniture whose box may reach over what stands below its front edge: the OVERHANGING types and
-    cabinets hung above counter height (their boxes guessed around their door ids)."""
-    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and s.lo[1] >= HUNG_CABINET)
+    cabinets hung just above counter height (their boxes guessed around their door ids)."""
+    lo, hi = HUNG_CABINET
+    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and lo <= s.lo[1] < hi)
 
 
-# A cabinet whose box starts above a counter top's height is hung on the wall over it.
-HUNG_CABINET = 0.9
+# A cabinet whose box starts between a counter top's height and 1.5 m is hung over the counter, where
+# the agent looks past its front edge; higher wall cabinets are above its view of the counter (cutting
+# them back from what stands a metre below hid them from where experts open them).
+HUNG_CABINET = (0.9, 1.5)
 
 
 def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:

@@ -224,10 +224,12 @@ def test_a_wall_cabinet_is_cut_back_from_what_stands_on_the_counter_below_its_fr
     potato = obj("Potato|+03.04|+00.94|-00.90", "Potato", (3.04, 0.94, -0.90), (0.066, 0.041, 0.102),
                  parent=counter.object_id)
     potato.static = False
-    objs = {o.object_id: o for o in (wall, base, counter, potato)}
+    high = obj("Cabinet|+02.82|+01.95|-00.95", "Cabinet", (2.82, 1.95, -0.95), (0.45, 0.6, 0.45))
+    objs = {o.object_id: o for o in (wall, base, counter, potato, high)}
     clear_furniture_from_objects(objs)
     assert wall.hi[0] <= potato.lo[0] + 1e-9 or wall.lo[2] >= potato.hi[2] - 1e-9  # no longer over it
     assert np.allclose(base.size, (0.45, 0.6, 0.45))  # a base cabinet below the counter is not cut
+    assert np.allclose(high.size, (0.45, 0.6, 0.45))  # nor one hung high above the agent's view
 
 
 def test_a_vanity_drawer_goes_down_below_the_sink_basin_floor():
