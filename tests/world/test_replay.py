@@ -80,13 +80,15 @@ def test_scene_reconstruction(alfred_root):
     assert (round(scene.start.x / 0.25), round(scene.start.z / 0.25)) in scene.reachable
     movable = [o for o in scene.objects.values() if not o.static]
     assert len(movable) == len(traj.scene.object_poses)
-    # Containment: a parent is a receptacle right under (or around) its child.
+    # Containment: a parent is a receptacle right under (or around) its child; a fixed surface may be
+    # up to 0.3 m off (what our cut-back boxes left unsupported lies on the nearest one).
     parented = [o for o in movable if o.parent is not None]
     assert parented
     for o in parented:
         r = scene.objects[o.parent]
         assert r.receptacle
-        assert r.lo[0] - 0.07 <= o.center[0] <= r.hi[0] + 0.07 and r.lo[2] - 0.07 <= o.center[2] <= r.hi[2] + 0.07
+        tol = 0.31 if (r.static and not r.openable) else 0.07
+        assert r.lo[0] - tol <= o.center[0] <= r.hi[0] + tol and r.lo[2] - tol <= o.center[2] <= r.hi[2] + tol
         assert o.center[1] >= r.lo[1] - 0.06
     # Built once per floor plan: a second load reuses the static objects' geometry.
     again = load_alfred_scene(traj, alfred_root)
