@@ -210,11 +210,14 @@ def parse_trajectory(doc: Any, path: str | os.PathLike, split: str, task: str) -
         w = f"plan.high_pddl[{i}]"
         da = _get(h, "discrete_action", dict, p, f"{w}.discrete_action")
         args = _get(da, "args", list, p, f"{w}.discrete_action.args")
+        pa_ = _get(h, "planner_action", dict, p, f"{w}.planner_action")
+        for key in ("objectId", "receptacleObjectId"):  # they become string columns and scene lookups
+            _opt_str(pa_, key, p, f"{w}.planner_action.{key}")
         subgoals.append(Subgoal(
             high_idx=_get(h, "high_idx", int, p, f"{w}.high_idx"),
             action=_get(da, "action", str, p, f"{w}.discrete_action.action"),
             args=tuple(str(a) for a in args),
-            planner_action=dict(_get(h, "planner_action", dict, p, f"{w}.planner_action")),
+            planner_action=dict(pa_),
         ))
     if not subgoals:
         raise TrajectoryError(p, "plan.high_pddl", "empty")

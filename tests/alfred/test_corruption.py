@@ -109,5 +109,18 @@ def test_good_files_beside_a_bad_one_are_still_read(tmp_path_factory, text):
 
 
 @pytest.mark.alfred
+@pytest.mark.parametrize("key", ["objectId", "receptacleObjectId"])
+def test_planner_action_ids_must_be_strings(tmp_path: Path, key: str):
+    """A number where a planner action's object id belongs is a clean error, not a pyarrow crash."""
+    doc = trajectory()
+    step = next(h for h in doc["plan"]["high_pddl"] if key in h["planner_action"])
+    step["planner_action"][key] = 3
+    path = tmp_path / "task-x" / "trial_T1" / "traj_data.json"
+    _write(path, json.dumps(doc))
+    with pytest.raises(TrajectoryError, match=f"planner_action.{key}") as exc:
+        load_trajectory(path, "train")
+    assert str(path) in str(exc.value)
+
+
 def test_real_sources_were_used(alfred_root):
     assert len(SOURCES) == 4
