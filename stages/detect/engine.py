@@ -14,6 +14,7 @@ from torch import Tensor
 from stages.detect.data import DetectionDataset, instances
 from stages.detect.detection import Detection, Predictor
 from stages.detect.metrics import DetectionScorer, binary_scores
+from stages.detect.model import PRECISION_DTYPES
 from stages.detect.transforms import Target
 from stages.errors import MtrackError
 from stages.progress import track
@@ -51,9 +52,6 @@ class WarmupCosine:
     @property
     def lr(self) -> float:
         return self.optimizer.param_groups[0]["lr"]
-
-
-PRECISION_DTYPES = {"float32": None, "bfloat16": torch.bfloat16}
 
 
 @contextlib.contextmanager

@@ -141,6 +141,10 @@ def _mobilenet_body() -> tuple[nn.Module, dict[str, str]]:
     return feats, {str(i): str(k) for k, i in enumerate(ends[-4:])}
 
 
+# Training precisions (detect.train.precision) and the backbone's autocast dtype for each.
+PRECISION_DTYPES: dict[str, torch.dtype | None] = {"float32": None, "bfloat16": torch.bfloat16}
+
+
 class MixedPrecisionFPN(BackboneWithFPN):
     """BackboneWithFPN that can run its convolutions under autocast (``autocast_dtype``).
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from stages.detect.model import MaskRCNNConfig
+from stages.detect.model import PRECISION_DTYPES, MaskRCNNConfig
 
 OPTIMIZERS = ("adamw", "sgd")
-PRECISIONS = ("float32", "bfloat16")
+PRECISIONS = tuple(PRECISION_DTYPES)
 
 
 @dataclass
