@@ -36,17 +36,25 @@ def fail(message: str) -> None:
     raise typer.Exit(EXIT_USER_ERROR)
 
 
-def handle_errors(fn: F) -> F:
-    """Decorate a command so user errors print one line and exit 2."""
+def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE") -> Any:
+    """Decorate a command so user errors print one line and exit 2.
+
+    ``omp_wait_policy`` is set (unless the user set one) before the command imports torch:
+    PASSIVE suits inference and scoring on a busy 2-core machine, where spinning OpenMP
+    threads cost ~10x CPU per frame. ``None`` keeps libgomp's default (spin briefly, then
+    sleep), which training needs: its many small ops lost a third of their parallelism
+    when idle threads slept (0.56 against 0.37 s per detector step on 2 cores).
+    """
+    if fn is None:
+        return functools.partial(handle_errors, omp_wait_policy=omp_wait_policy)
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
         os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
         use_project_nltk_data()
-        # Spinning OpenMP threads cost ~10x CPU per frame on a busy 2-core machine; torch is
-        # imported inside command bodies, so this still takes effect.
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        if omp_wait_policy:  # torch is imported inside command bodies, so this still takes effect
+            os.environ.setdefault("OMP_WAIT_POLICY", omp_wait_policy)
         try:
             return fn(*args, **kwargs)
         except MtrackError as exc:

@@ -77,7 +77,7 @@ def detect(
 
 
 @app.command()
-@handle_errors
+@handle_errors(omp_wait_policy=None)
 def train(
     split: str = typer.Option("train", "--split", help="Split whose rendered frames to train on."),
     frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),

@@ -1,0 +1,64 @@
+"""mtrack_cli._common: the error convention and the OpenMP wait policy set before torch loads."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import typer
+
+from mtrack_cli._common import EXIT_USER_ERROR, handle_errors
+from stages.errors import MtrackError
+
+
+def _policy_seen(decorated) -> str | None:
+    seen = {}
+
+    def body() -> None:
+        seen["policy"] = os.environ.get("OMP_WAIT_POLICY")
+
+    decorated(body)()
+    return seen["policy"]
+
+
+def test_commands_default_to_passive_openmp_threads(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    assert _policy_seen(handle_errors) == "PASSIVE"
+
+
+def test_training_keeps_libgomps_default_wait_policy(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    assert _policy_seen(handle_errors(omp_wait_policy=None)) is None
+
+
+def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    assert _policy_seen(handle_errors) == "ACTIVE"
+
+
+def test_detector_training_command_does_not_force_passive(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mtrack_cli import detect
+
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    seen = {}
+
+    def params_then_stop(*args, **kwargs):
+        seen["policy"] = os.environ.get("OMP_WAIT_POLICY")
+        raise MtrackError("stop before training")
+
+    monkeypatch.setattr(detect, "_params", params_then_stop)
+    with pytest.raises(typer.Exit) as exc:
+        detect.train(split="train", frames=None, out=None, fresh=True, steps=None, time_limit=None, backbone=None,
+                     threads=None, device=None, precision=None, params=None)
+    assert exc.value.exit_code == EXIT_USER_ERROR
+    assert seen["policy"] is None
+
+
+def test_user_errors_exit_2() -> None:
+    @handle_errors
+    def body() -> None:
+        raise MtrackError("params.yaml: field 'x' is wrong")
+
+    with pytest.raises(typer.Exit) as exc:
+        body()
+    assert exc.value.exit_code == EXIT_USER_ERROR
