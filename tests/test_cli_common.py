@@ -36,22 +36,27 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
     assert _policy_seen(handle_errors) == "ACTIVE"
 
 
-def test_detector_training_command_does_not_force_passive(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(("argv", "policy"), [(["detect", "train"], None), (["detect", "score", "--split", "x"], "PASSIVE")])
+def test_the_detect_group_leaves_the_policy_to_its_subcommand(
+    monkeypatch: pytest.MonkeyPatch, argv: list[str], policy: str | None
+) -> None:
+    from typer.testing import CliRunner
+
     from mtrack_cli import detect
+    from mtrack_cli.main import app
 
     monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
     seen = {}
 
     def params_then_stop(*args, **kwargs):
         seen["policy"] = os.environ.get("OMP_WAIT_POLICY")
-        raise MtrackError("stop before training")
+        raise MtrackError("stop before torch")
 
     monkeypatch.setattr(detect, "_params", params_then_stop)
-    with pytest.raises(typer.Exit) as exc:
-        detect.train(split="train", frames=None, out=None, fresh=True, steps=None, time_limit=None, backbone=None,
-                     threads=None, device=None, precision=None, params=None)
-    assert exc.value.exit_code == EXIT_USER_ERROR
-    assert seen["policy"] is None
+    res = CliRunner().invoke(app, argv)
+    assert res.exit_code == EXIT_USER_ERROR, res.output
+    assert "stop before torch" in res.stderr
+    assert seen["policy"] == policy
 
 
 def test_user_errors_exit_2() -> None:
