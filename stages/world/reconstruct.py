@@ -40,6 +40,7 @@ from stages.world.objects import (
     type_info,
     type_of_id,
 )
+from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
 NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}
@@ -58,6 +59,8 @@ class FloorPlanIndex:
     static_ids: dict[str, list[tuple[float, float, int, int]]]  # id -> agent poses (x, z, rot, hor)
     pose_points: np.ndarray  # (N, 4) movable objects over all its trajectories: x, bottom y, z, half width
     sources: list[str] = field(default_factory=list)
+    # (N, 6) expert camera x, y, z and the centre of the not-yet-moved movable object it interacted with
+    sight_lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
 
 def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
@@ -89,6 +92,37 @@ def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Itera
                 oid = api.get(key)
                 if oid:
                     yield oid, (x, z, rot, hor)
+
+
+def _sight_lines(doc: dict) -> Iterable[tuple[float, ...]]:
+    """(camera x, y, z, target centre x, y, z) for each interaction of one expert trajectory with a
+    movable object it has not moved yet (AI2-THOR only lets the expert act on what it sees, so
+    that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor."""
+    init = doc["scene"]["init_action"]
+    x, z, y = float(init["x"]), float(init["z"]), float(init.get("y", 0.9)) + CAMERA_HEIGHT
+    rot = int(round(init["rotation"])) % 360
+    moved: set[str] = set()
+    for a in doc["plan"]["low_actions"]:
+        api = a["api_action"]
+        act = api["action"]
+        if act == "MoveAhead":
+            x += GRID * round(math.sin(math.radians(rot)))
+            z += GRID * round(math.cos(math.radians(rot)))
+        elif act in NAV_TURNS:
+            rot = (rot + NAV_TURNS[act]) % 360
+        elif act not in LOOKS:
+            oid = api.get("receptacleObjectId") if act == "PutObject" else api.get("objectId")
+            info = TYPES.get(type_of_id(oid)) if isinstance(oid, str) else None
+            if info is not None and info.pickupable and "Sliced_" not in oid and oid not in moved:
+                try:
+                    pos = id_position(oid)
+                except ValueError:
+                    pos = None
+                if pos is not None:
+                    c = _center_from_anchor(pos, np.asarray(info.extent, dtype=np.float64), info.anchor)
+                    yield (x, y, z, float(c[0]), float(c[1]), float(c[2]))
+            if act in ("PickupObject", "SliceObject") and isinstance(api.get("objectId"), str):
+                moved.add(api["objectId"])
 
 
 @functools.lru_cache(maxsize=64)
@@ -125,6 +159,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             else:
                 static.setdefault(oid, [])
     points: list[tuple[float, float, float]] = []
+    lines: list[tuple[float, ...]] = []
     for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
         try:
             doc = json.loads(tp.read_bytes())
@@ -138,6 +173,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             ext = info.extent if info is not None else (0.2, 0.2, 0.2)
             yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
             points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
+        lines.extend(_sight_lines(doc))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
             info = TYPES.get(t)
@@ -157,7 +193,8 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             continue
         bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
     pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
-    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources)
+    sight = np.unique(np.round(np.asarray(lines, dtype=np.float64).reshape(-1, 6), 3), axis=0)
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight)
 
 
 def _oriented_extent(info_extent: tuple[float, float, float], yaw: float) -> np.ndarray:
@@ -330,6 +367,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _open_up_furniture(objs)
     _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
+    _clear_sight_lines(objs, idx.sight_lines)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
     for i, oid in enumerate(sorted(objs)):
@@ -363,6 +401,80 @@ def _open_up_furniture(objs: dict[str, WorldObject]) -> None:
         for c in counters:
             if _overlaps(b, c) and b.lo[1] < c.hi[1]:
                 b.center = b.center + np.array([0.0, c.hi[1] - b.lo[1] + 0.001, 0.0])
+
+
+def _segment_interval(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, axes=(0, 1, 2)) -> tuple[float, float] | None:
+    """The parameter range [t0, t1] within [0, 1] where a + t (b - a) lies inside the slabs of ``axes``."""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for k in axes:
+        if abs(d[k]) < 1e-12:
+            if not lo[k] < a[k] < hi[k]:
+                return None
+            continue
+        u, v = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+        if t0 >= t1:
+            return None
+    return t0, t1
+
+
+def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = 0.5) -> None:
+    """Every expert interaction saw its target: a fixture's box that the line from the expert's camera
+    to a not-yet-moved target crosses is too big there (boxes fill the gaps of AI2-THOR's meshes:
+    the space under a shelf, a cabinet's underside). Cut it back from a side, or its bottom up,
+    whichever frees the line at the least share of the box, at most ``max_cut``. A target inside an
+    openable (whose contents move when it opens) or inside the crossing box itself says nothing."""
+    fixtures = [objs[k] for k in sorted(objs)]
+    if not fixtures or len(lines) == 0:
+        return
+    openable = np.array([o.openable for o in fixtures])
+    los = np.array([o.lo for o in fixtures])
+    his = np.array([o.hi for o in fixtures])
+    for row in lines:
+        cam, tgt = row[:3], row[3:]
+        holds = np.all(los <= tgt, axis=1) & np.all(tgt <= his, axis=1)
+        if (holds & openable).any():
+            continue
+        ray = tgt - cam
+        length = float(np.linalg.norm(ray))
+        if length < 0.05:
+            continue
+        end = tgt - ray * (0.02 / length)  # stop short of the target itself
+        # Slab test of the segment against every box at once; the few it crosses are cut one by one.
+        d = np.where(np.abs(end - cam) < 1e-12, 1e-12, end - cam)
+        u, v = (los - cam) / d, (his - cam) / d
+        t0 = np.maximum(np.minimum(u, v).max(axis=1), 0.0)
+        t1 = np.minimum(np.maximum(u, v).min(axis=1), 1.0)
+        for i in np.flatnonzero((t0 < t1) & ~holds):
+            o = fixtures[i]
+            lo, hi = o.lo, o.hi
+            if _segment_interval(cam, end, lo, hi) is None:
+                continue
+            best = None
+            for k, side in ((0, 0), (0, 1), (2, 0), (2, 1), (1, 0)):
+                others = tuple(j for j in (0, 1, 2) if j != k)
+                iv = _segment_interval(cam, end, lo, hi, others)
+                if iv is None:
+                    continue
+                ka = cam[k] + iv[0] * (end[k] - cam[k])
+                kb = cam[k] + iv[1] * (end[k] - cam[k])
+                if side == 0:
+                    new = min(max(ka, kb), hi[k]) + 0.005
+                    cut = new - lo[k]
+                else:
+                    new = max(min(ka, kb), lo[k]) - 0.005
+                    cut = hi[k] - new
+                frac = cut / max(o.size[k], 1e-9)
+                if frac < 1.0 and (best is None or frac < best[0]):
+                    best = (frac, k, side, new)
+            if best is None or best[0] > max_cut:
+                continue
+            _, k, side, new = best
+            lo, hi = lo.copy(), hi.copy()
+            (lo if side == 0 else hi)[k] = new
+            o.center, o.size = (lo + hi) / 2, hi - lo
+            los[i], his[i] = lo, hi
 
 
 def _unknown_type(where, object_type: str, what: str) -> str:

@@ -12,9 +12,12 @@ from stages.alfred.records import LowAction
 from stages.world.objects import CENTER, type_info
 from stages.world.reconstruct import (
     _center_from_anchor,
+    _clear_sight_lines,
     _end_cabinets_below_basins,
     _free_what_is_taken_from_closed,
     _make_static,
+    _segment_interval,
+    _sight_lines,
     _stand_appliances_on_surfaces,
     _stand_faucets_on_sinks,
     basins_hold_what_lies_in_sinks,
@@ -276,3 +279,52 @@ def test_a_cabinet_hung_just_above_a_counter_is_cut_back_from_the_sponge_below_i
     clear_furniture_from_objects(objs)
     assert cab.hi[0] <= sponge.lo[0] + 1e-9 or cab.lo[0] >= sponge.hi[0] - 1e-9 \
         or cab.hi[2] <= sponge.lo[2] + 1e-9 or cab.lo[2] >= sponge.hi[2] - 1e-9
+
+
+def _crosses(o, cam, end) -> bool:
+    return _segment_interval(np.asarray(cam, float), np.asarray(end, float), o.lo, o.hi) is not None
+
+
+def test_a_shelf_under_a_cabinet_is_cleared_along_the_experts_line_of_sight():
+    # The expert stood 0.7 m in front of a hung cabinet and picked up a candle on the shelf below
+    # it: our 0.6 m cabinet box hides it; the box is cut back from its underside or its front, by
+    # the least share that clears the line, and the candle is seen.
+    cab = obj("Cabinet|-02.41|+01.26|+02.91", "Cabinet", (-2.635, 1.26, 2.91), (0.45, 0.6, 0.45))
+    cam, candle = np.array([-1.75, 1.575, 2.9]), np.array([-2.6, 0.94, 2.85])
+    objs = {cab.object_id: cab}
+    assert _crosses(cab, cam, candle)
+    before = cab.size.copy()
+    _clear_sight_lines(objs, np.array([[*cam, *candle]]))
+    assert not _crosses(cab, cam, candle - 0.02 * (candle - cam) / np.linalg.norm(candle - cam))
+    lost = 1 - np.prod(cab.size) / np.prod(before)
+    assert 0 < lost <= 0.5
+
+
+def test_a_line_of_sight_into_a_container_or_a_cut_of_more_than_half_changes_nothing():
+    # A mug inside a closed cabinet's box (its contents move when it opens) says nothing about it,
+    # nor about a counter in front; a line that only clears by cutting away most of a box leaves it.
+    cab = obj("Cabinet|+00.00|+00.40|+01.00", "Cabinet", (0.0, 0.4, 1.0), (0.5, 0.6, 0.5))
+    counter = obj("CounterTop|+00.00|+00.90|+00.50", "CounterTop", (0.0, 0.45, 0.5), (0.6, 0.9, 0.3))
+    objs = {o.object_id: o for o in (cab, counter)}
+    cam = np.array([0.0, 1.575, -0.5])
+    before = {k: (o.lo.copy(), o.hi.copy()) for k, o in objs.items()}
+    _clear_sight_lines(objs, np.array([[*cam, 0.0, 0.3, 1.0]]))  # the mug in the cabinet
+    _clear_sight_lines(objs, np.array([[*cam, 0.0, 0.05, 0.7]]))  # a ball low behind the counter's full height
+    for k, o in objs.items():
+        assert np.allclose(o.lo, before[k][0]) and np.allclose(o.hi, before[k][1])
+
+
+def test_sight_lines_come_from_interactions_with_objects_not_yet_moved():
+    # Init at (0, 0) facing +z; pick up the apple (line), put it down, pick it up again (moved: no
+    # line); a put onto a fixture and navigation give none.
+    act = lambda a, **kw: {"api_action": {"action": a, **kw}}
+    doc = {"scene": {"init_action": {"x": 0.0, "z": 0.0, "y": 0.9, "rotation": 0, "horizon": 30}},
+           "plan": {"low_actions": [act("MoveAhead"), act("PickupObject", objectId="Apple|+00.00|+00.95|+00.90"),
+                                    act("PutObject", objectId="Apple|+00.00|+00.95|+00.90",
+                                        receptacleObjectId="CounterTop|+00.00|+00.90|+01.00"),
+                                    act("RotateRight"), act("PickupObject", objectId="Apple|+00.00|+00.95|+00.90")]}}
+    lines = list(_sight_lines(doc))
+    assert len(lines) == 1
+    cx, cy, cz, tx, ty, tz = lines[0]
+    assert (cx, cz) == (0.0, 0.25) and cy == pytest.approx(0.9 + 0.675)
+    assert (tx, tz) == (0.0, 0.9) and ty == pytest.approx(0.95)  # an apple's pivot is its centre
