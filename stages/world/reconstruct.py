@@ -61,6 +61,7 @@ class FloorPlanIndex:
     sources: list[str] = field(default_factory=list)
     # (N, 6) expert camera x, y, z and the centre of the not-yet-moved movable object it interacted with
     sight_lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    agent_y: float = 0.9  # the agent's y in this floor plan (init_action's, median over its trajectories)
 
 
 def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
@@ -160,6 +161,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
                 static.setdefault(oid, [])
     points: list[tuple[float, float, float]] = []
     lines: list[tuple[float, ...]] = []
+    agent_ys: list[float] = []
     for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
         try:
             doc = json.loads(tp.read_bytes())
@@ -174,6 +176,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
             points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
         lines.extend(_sight_lines(doc))
+        agent_ys.append(float(doc["scene"]["init_action"].get("y", 0.9)))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
             info = TYPES.get(t)
@@ -194,7 +197,8 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
         bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
     pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
     sight = np.unique(np.round(np.asarray(lines, dtype=np.float64).reshape(-1, 6), 3), axis=0)
-    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight)
+    agent_y = float(np.median(agent_ys)) if agent_ys else 0.9
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y)
 
 
 def _oriented_extent(info_extent: tuple[float, float, float], yaw: float) -> np.ndarray:
@@ -368,6 +372,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
     _clear_sight_lines(objs, idx.sight_lines)
+    _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
     for i, oid in enumerate(sorted(objs)):
@@ -419,7 +424,25 @@ def _segment_interval(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return t0, t1
 
 
-def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = 0.5) -> None:
+def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tuple[float, float, int, int]]],
+                         agent_y: float) -> np.ndarray:
+    """(N, 6) lines from each pose an expert (or ALFRED's openable list) used a fixture from to the middle
+    of the fixture's face towards it (its height's middle): that face was in sight."""
+    rows = []
+    for oid in sorted(poses):
+        o = objs.get(oid)
+        if o is None:
+            continue
+        for x, z, _, _ in sorted(set(poses[oid])):
+            cam = np.array([x, agent_y + CAMERA_HEIGHT, z])
+            aim = np.clip(cam, o.lo, o.hi)
+            aim[1] = o.center[1]
+            rows.append((*cam, *aim))
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 6)
+
+
+def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = 0.5,
+                       skip_in_openable: bool = True) -> None:
     """Every expert interaction saw its target: a fixture's box that the line from the expert's camera
     to a not-yet-moved target crosses is too big there (boxes fill the gaps of AI2-THOR's meshes:
     the space under a shelf, a cabinet's underside). Cut it back from a side, or its bottom up,
@@ -434,7 +457,7 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
     for row in lines:
         cam, tgt = row[:3], row[3:]
         holds = np.all(los <= tgt, axis=1) & np.all(tgt <= his, axis=1)
-        if (holds & openable).any():
+        if skip_in_openable and (holds & openable).any():
             continue
         ray = tgt - cam
         length = float(np.linalg.norm(ray))

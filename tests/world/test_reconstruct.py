@@ -13,6 +13,7 @@ from stages.world.objects import CENTER, type_info
 from stages.world.reconstruct import (
     _center_from_anchor,
     _clear_sight_lines,
+    _fixture_sight_lines,
     _end_cabinets_below_basins,
     _free_what_is_taken_from_closed,
     _make_static,
@@ -328,3 +329,17 @@ def test_sight_lines_come_from_interactions_with_objects_not_yet_moved():
     cx, cy, cz, tx, ty, tz = lines[0]
     assert (cx, cz) == (0.0, 0.25) and cy == pytest.approx(0.9 + 0.675)
     assert (tx, tz) == (0.0, 0.9) and ty == pytest.approx(0.95)  # an apple's pivot is its centre
+
+
+def test_a_fixture_an_expert_opened_is_seen_past_the_dresser_top_above_it():
+    # A low drawer opened from 0.9 m away: the dresser's top slab reaches out over its front, so the
+    # line to the middle of the drawer's front crosses it; the slab goes back from the expert.
+    drawer = obj("Drawer|+00.00|+00.20|+00.00", "Drawer", (0.0, 0.2, 0.0), (0.5, 0.2, 0.4))
+    top = obj("Dresser|+00.00|+00.00|+00.00", "Dresser", (0.0, 0.33, -0.05), (0.9, 0.06, 0.6))
+    objs = {o.object_id: o for o in (drawer, top)}
+    lines = _fixture_sight_lines(objs, {drawer.object_id: [(0.0, -0.9, 0, 60)]}, 0.9)
+    assert lines.shape == (1, 6) and np.allclose(lines[0, 3:], (0.0, 0.2, -0.2))  # its face's middle
+    assert _crosses(top, lines[0, :3], lines[0, 3:])
+    _clear_sight_lines(objs, lines, skip_in_openable=False)
+    assert not _crosses(top, lines[0, :3], lines[0, 3:] - 0.02 * (lines[0, 3:] - lines[0, :3]) / np.linalg.norm(lines[0, 3:] - lines[0, :3]))
+    assert top.lo[2] > -0.35 and top.size[2] >= 0.3 and np.allclose(drawer.size, (0.5, 0.2, 0.4))
