@@ -95,10 +95,11 @@ def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Itera
                     yield oid, (x, z, rot, hor)
 
 
-def _sight_lines(doc: dict) -> Iterable[tuple[float, ...]]:
+def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
     """(camera x, y, z, target centre x, y, z) for each interaction of one expert trajectory with a
     movable object it has not moved yet (AI2-THOR only lets the expert act on what it sees, so
-    that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor."""
+    that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor.
+    ``with_moved``: each line comes with the ids the trajectory had moved before it."""
     init = doc["scene"]["init_action"]
     x, z, y = float(init["x"]), float(init["z"]), float(init.get("y", 0.9)) + CAMERA_HEIGHT
     rot = int(round(init["rotation"])) % 360
@@ -121,7 +122,8 @@ def _sight_lines(doc: dict) -> Iterable[tuple[float, ...]]:
                     pos = None
                 if pos is not None:
                     c = _center_from_anchor(pos, np.asarray(info.extent, dtype=np.float64), info.anchor)
-                    yield (x, y, z, float(c[0]), float(c[1]), float(c[2]))
+                    line = (x, y, z, float(c[0]), float(c[1]), float(c[2]))
+                    yield (line, frozenset(moved)) if with_moved else line
             if act in ("PickupObject", "SliceObject") and isinstance(api.get("objectId"), str):
                 moved.add(api["objectId"])
 
@@ -682,6 +684,7 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     lower_containers_to_contents(objects)
     _free_what_is_taken_from_closed(objects, traj, aliases)
     separate_overlaps(objects)
+    _clear_trajectory_sight_lines(objects, traj, aliases)
     clear_furniture_from_objects(objects)
     open_tables_above_what_stands_under(objects)
     basins_hold_what_lies_in_sinks(objects)
@@ -721,6 +724,18 @@ def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Traje
             p = objects.get(o.parent) if o.parent else None
             if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
                 o.parent = None
+
+
+def _clear_trajectory_sight_lines(objects: dict[str, WorldObject], traj: Trajectory, aliases: dict[str, str]) -> None:
+    """The trajectory's own interactions saw their targets past its movable objects too: a movable box
+    (not yet moved) that crosses such a line is cut back like a fixture's (our typical extents are
+    bigger than many a statue or bottle)."""
+    doc = {"scene": {"init_action": traj.scene.init_action},
+           "plan": {"low_actions": [{"api_action": a.api} for a in traj.low_actions]}}
+    for line, moved in _sight_lines(doc, with_moved=True):
+        moved = {aliases.get(m, m) for m in moved}
+        movables = {k: o for k, o in objects.items() if not o.static and k not in moved and o.parent not in moved}
+        _clear_sight_lines(movables, np.asarray([line], dtype=np.float64))
 
 
 def _copy_obj(o: WorldObject) -> WorldObject:

@@ -13,6 +13,7 @@ from stages.world.objects import CENTER, type_info
 from stages.world.reconstruct import (
     _center_from_anchor,
     _clear_sight_lines,
+    _clear_trajectory_sight_lines,
     _fixture_sight_lines,
     _end_cabinets_below_basins,
     _free_what_is_taken_from_closed,
@@ -343,3 +344,32 @@ def test_a_fixture_an_expert_opened_is_seen_past_the_dresser_top_above_it():
     _clear_sight_lines(objs, lines, skip_in_openable=False)
     assert not _crosses(top, lines[0, :3], lines[0, 3:] - 0.02 * (lines[0, 3:] - lines[0, :3]) / np.linalg.norm(lines[0, 3:] - lines[0, :3]))
     assert top.lo[2] > -0.35 and top.size[2] >= 0.3 and np.allclose(drawer.size, (0.5, 0.2, 0.4))
+
+
+def _traj(*actions):
+    lows = [types.SimpleNamespace(api={"action": a, **kw}) for a, kw in actions]
+    return types.SimpleNamespace(scene=types.SimpleNamespace(
+        init_action={"x": 0.0, "z": 0.0, "y": 0.9, "rotation": 0, "horizon": 45}), low_actions=lows)
+
+
+def test_a_statue_in_front_of_the_keychain_the_expert_picked_up_is_cut_back():
+    # The expert at (0, 0) picks up the keychain 0.7 m ahead; our typical statue box before it hides
+    # it and is cut back (at most by half); once the statue was moved, it says nothing about it.
+    info = type_info("KeyChain")
+    key = obj("KeyChain|+00.05|+00.90|+00.70", "KeyChain",
+              _center_from_anchor((0.05, 0.9, 0.7), np.array(info.extent), info.anchor))
+    key.static = False
+    statue = obj("Statue|+00.00|+00.90|+00.55", "Statue", (0.0, 1.045, 0.55), (0.17, 0.29, 0.15))
+    statue.static = False
+    objs = {o.object_id: o for o in (key, statue)}
+    picks = ("PickupObject", {"objectId": key.object_id})
+    cam = np.array([0.0, 0.9 + 0.675, 0.0])
+    assert _crosses(statue, cam, key.center)
+    before = statue.size.copy()
+    moved_first = _traj(("PickupObject", {"objectId": statue.object_id}),
+                        ("PutObject", {"objectId": statue.object_id, "receptacleObjectId": "Shelf|+00.00|+00.80|+01.00"}), picks)
+    _clear_trajectory_sight_lines(objs, moved_first, {})
+    assert np.allclose(statue.size, before)
+    _clear_trajectory_sight_lines(objs, _traj(picks), {})
+    assert not _crosses(statue, cam, key.center - 0.02 * (key.center - cam) / np.linalg.norm(key.center - cam))
+    assert 0 < 1 - np.prod(statue.size) / np.prod(before) <= 0.5
