@@ -14,8 +14,8 @@ from stages.world.reconstruct import (
     _center_from_anchor,
     _clear_sight_lines,
     _clear_trajectory_sight_lines,
-    _fixture_sight_lines,
     _end_cabinets_below_basins,
+    _fixture_sight_lines,
     _free_what_is_taken_from_closed,
     _make_static,
     _segment_interval,
@@ -319,7 +319,9 @@ def test_a_line_of_sight_into_a_container_or_a_cut_of_more_than_half_changes_not
 def test_sight_lines_come_from_interactions_with_objects_not_yet_moved():
     # Init at (0, 0) facing +z; pick up the apple (line), put it down, pick it up again (moved: no
     # line); a put onto a fixture and navigation give none.
-    act = lambda a, **kw: {"api_action": {"action": a, **kw}}
+    def act(a, **kw):
+        return {"api_action": {"action": a, **kw}}
+
     doc = {"scene": {"init_action": {"x": 0.0, "z": 0.0, "y": 0.9, "rotation": 0, "horizon": 30}},
            "plan": {"low_actions": [act("MoveAhead"), act("PickupObject", objectId="Apple|+00.00|+00.95|+00.90"),
                                     act("PutObject", objectId="Apple|+00.00|+00.95|+00.90",
