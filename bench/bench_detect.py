@@ -8,14 +8,58 @@ size); the model is the checkpoint when one exists (else an untrained default mo
 score cut lowered so the mask and reachability heads still run on a realistic number of boxes).
 Besides wall-clock frames/s it prints CPU seconds per frame (process time): on a shared machine
 wall time is pessimistic, and threads / CPU-s per frame estimates the rate on dedicated cores.
+
+OpenMP's wait policy is fixed when torch loads, so ``--wait-policy both`` (the default) times
+inference in two child processes side by side: PASSIVE (idle threads sleep; what the inference
+commands set) and libgomp's default (spin briefly, then sleep; what ``detect train`` keeps).
+Training steps are timed under the default policy only.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
+import subprocess
+import sys
 import time
 from pathlib import Path
+
+POLICIES = {"passive": "PASSIVE", "default": None}
+
+
+def side_by_side(argv: list[str], train_steps: int) -> None:
+    """Run this script once per wait policy in a fresh process and print both rates and their ratio."""
+    fps = {}
+    for name, value in POLICIES.items():
+        env = dict(os.environ)
+        env.pop("OMP_WAIT_POLICY", None)
+        if value is not None:
+            env["OMP_WAIT_POLICY"] = value
+        steps = train_steps if name == "default" else 0
+        out = subprocess.run(
+            [sys.executable, __file__, *argv, "--wait-policy", name, "--train-steps", str(steps)],
+            env=env, check=True, capture_output=True, text=True,
+        ).stdout
+        print(f"== OpenMP wait policy: {value or 'libgomp default'}")
+        print(out, end="")
+        m = re.search(r"inference: ([0-9.]+) frames/s", out)
+        fps[name] = float(m.group(1)) if m else float("nan")
+    print(f"inference frames/s, default / PASSIVE wait policy: {fps['default']:.1f} / {fps['passive']:.1f} "
+          f"= {fps['default'] / fps['passive']:.2f}x")
+
+
+def _drop_flag_values(argv: list[str], flags: tuple[str, ...]) -> list[str]:
+    """``argv`` without ``flags`` (as ``--flag value`` or ``--flag=value``)."""
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a in flags:
+            skip = True
+        elif not a.startswith(tuple(f + "=" for f in flags)):
+            out.append(a)
+    return out
 
 
 def main() -> None:
@@ -27,10 +71,18 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=1, help="frames per predict() call (agents call with 1)")
     ap.add_argument("--score-thresh", type=float, default=0.3)
     ap.add_argument("--train-steps", type=int, default=5, help="training steps to time (0 = skip)")
+    ap.add_argument("--wait-policy", choices=["both", *POLICIES], default="both",
+                    help="OpenMP wait policy: both side by side (child processes), passive, or libgomp's default")
     args = ap.parse_args()
-    # Idle OpenMP threads sleep instead of spinning: on a shared machine spinning threads burn the
-    # CPU share the working ones need (measured: 10x the CPU time per frame with 2 spinning threads).
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    if args.wait_policy == "both":
+        rest = _drop_flag_values(sys.argv[1:], ("--train-steps", "--wait-policy"))
+        side_by_side(rest, args.train_steps)
+        return
+    value = POLICIES[args.wait_policy]
+    if value is None:
+        os.environ.pop("OMP_WAIT_POLICY", None)
+    else:
+        os.environ["OMP_WAIT_POLICY"] = value
 
     import numpy as np
     import torch
