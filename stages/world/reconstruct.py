@@ -373,8 +373,10 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _open_up_furniture(objs)
     _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
-    _clear_sight_lines(objs, idx.sight_lines)
-    _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False)
+    # Where the movable objects stand (just above their bottoms) over all the floor plan's trajectories.
+    keep = idx.pose_points[:, :3] + np.array([0.0, 0.01, 0.0]) if len(idx.pose_points) else None
+    _clear_sight_lines(objs, idx.sight_lines, keep=keep)
+    _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False, keep=keep)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
     for i, oid in enumerate(sorted(objs)):
@@ -444,12 +446,16 @@ def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tup
 
 
 def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = 0.5,
-                       skip_in_openable: bool = True) -> None:
+                       skip_in_openable: bool = True, keep: np.ndarray | None = None) -> None:
     """Every expert interaction saw its target: a fixture's box that the line from the expert's camera
     to a not-yet-moved target crosses is too big there (boxes fill the gaps of AI2-THOR's meshes:
     the space under a shelf, a cabinet's underside). Cut it back from a side, or its bottom up,
-    whichever frees the line at the least share of the box, at most ``max_cut``. A target inside an
-    openable (whose contents move when it opens) or inside the crossing box itself says nothing."""
+    whichever frees the line at the least share of the box, at most ``max_cut``, and never so that one
+    of the points ``keep`` (where the floor plan's movable objects stand) falls out of an open-topped
+    holder: a garbage can or a basin goes on holding what the trajectories put in it (an openable's
+    contents are seen only once it is open, and its box is often what wrongly covers a shelf below).
+    A target inside an openable (whose contents move when it opens) or inside the crossing box itself
+    says nothing."""
     fixtures = [objs[k] for k in sorted(objs)]
     if not fixtures or len(lines) == 0:
         return
@@ -476,6 +482,9 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
             lo, hi = o.lo, o.hi
             if _segment_interval(cam, end, lo, hi) is None:
                 continue
+            held = None
+            if keep is not None and len(keep) and not o.openable:
+                held = keep[np.all((keep >= lo) & (keep <= hi), axis=1)]
             best = None
             for k, side in ((0, 0), (0, 1), (2, 0), (2, 1), (1, 0)):
                 others = tuple(j for j in (0, 1, 2) if j != k)
@@ -491,6 +500,8 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
                     new = max(min(ka, kb), lo[k]) - 0.005
                     cut = hi[k] - new
                 frac = cut / max(o.size[k], 1e-9)
+                if held is not None and len(held) and (held[:, k] < new if side == 0 else held[:, k] > new).any():
+                    continue  # it would no longer hold what stands in it
                 if frac < 1.0 and (best is None or frac < best[0]):
                     best = (frac, k, side, new)
             if best is None or best[0] > max_cut:
@@ -729,12 +740,16 @@ def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Traje
 def _clear_trajectory_sight_lines(objects: dict[str, WorldObject], traj: Trajectory, aliases: dict[str, str]) -> None:
     """The trajectory's own interactions saw their targets past its movable objects too: a movable box
     (not yet moved) that crosses such a line is cut back like a fixture's (our typical extents are
-    bigger than many a statue or bottle)."""
+    bigger than many a statue or bottle). What the trajectory handles itself, and what holds
+    something, keep their boxes (they are to be seen, or to go on holding)."""
     doc = {"scene": {"init_action": traj.scene.init_action},
            "plan": {"low_actions": [{"api_action": a.api} for a in traj.low_actions]}}
+    handled = {aliases.get(i, i) for i in _trajectory_ids(traj)}
+    holders = {o.parent for o in objects.values() if o.parent}
     for line, moved in _sight_lines(doc, with_moved=True):
         moved = {aliases.get(m, m) for m in moved}
-        movables = {k: o for k, o in objects.items() if not o.static and k not in moved and o.parent not in moved}
+        movables = {k: o for k, o in objects.items() if not o.static and k not in moved and o.parent not in moved
+                    and k not in handled and k not in holders}
         _clear_sight_lines(movables, np.asarray([line], dtype=np.float64))
 
 

@@ -349,7 +349,8 @@ def test_a_fixture_an_expert_opened_is_seen_past_the_dresser_top_above_it():
 
 
 def _traj(*actions):
-    lows = [types.SimpleNamespace(api={"action": a, **kw}) for a, kw in actions]
+    lows = [types.SimpleNamespace(api={"action": a, **kw}, action=a, object_id=kw.get("objectId"),
+                                  receptacle_object_id=kw.get("receptacleObjectId")) for a, kw in actions]
     return types.SimpleNamespace(scene=types.SimpleNamespace(
         init_action={"x": 0.0, "z": 0.0, "y": 0.9, "rotation": 0, "horizon": 45}), low_actions=lows)
 
@@ -375,3 +376,30 @@ def test_a_statue_in_front_of_the_keychain_the_expert_picked_up_is_cut_back():
     _clear_trajectory_sight_lines(objs, _traj(picks), {})
     assert not _crosses(statue, cam, key.center - 0.02 * (key.center - cam) / np.linalg.norm(key.center - cam))
     assert 0 < 1 - np.prod(statue.size) / np.prod(before) <= 0.5
+
+
+def test_a_garbage_can_is_not_cut_away_from_what_stands_in_it():
+    # The line to a ball behind a garbage can is cleared most cheaply by cutting the can's back; an
+    # egg lying at the back of the can in some trajectory keeps it (open-topped holders keep what
+    # the floor plan's objects stand in); without such a point the back goes.
+    line = np.array([[0.0, 1.575, -0.3, 0.02, 0.03, 0.9]])
+    egg = np.array([[0.05, 0.07, 0.65]])
+    for keep, holds in ((None, False), (egg, True)):
+        can = obj("GarbageCan|+00.00|+00.00|+00.50", "GarbageCan", (0.0, 0.2, 0.5), (0.35, 0.4, 0.35))
+        _clear_sight_lines({can.object_id: can}, line, keep=keep)
+        assert bool(np.all((egg >= can.lo) & (egg <= can.hi))) == holds
+
+
+def test_what_the_trajectory_handles_itself_keeps_its_box():
+    # The same statue as above, but the trajectory later picks it up: it is to be seen, not cut.
+    info = type_info("KeyChain")
+    key = obj("KeyChain|+00.05|+00.90|+00.70", "KeyChain",
+              _center_from_anchor((0.05, 0.9, 0.7), np.array(info.extent), info.anchor))
+    statue = obj("Statue|+00.00|+00.90|+00.55", "Statue", (0.0, 1.045, 0.55), (0.17, 0.29, 0.15))
+    key.static = statue.static = False
+    before = statue.size.copy()
+    traj = _traj(("PickupObject", {"objectId": key.object_id}),
+                 ("PutObject", {"objectId": key.object_id, "receptacleObjectId": "Shelf|+00.00|+00.80|+01.00"}),
+                 ("PickupObject", {"objectId": statue.object_id}))
+    _clear_trajectory_sight_lines({o.object_id: o for o in (key, statue)}, traj, {})
+    assert np.allclose(statue.size, before)
