@@ -103,6 +103,7 @@ world:
   max_steps: 1000
   max_fails: 10
   replay_workers: 1         # processes for `mtrack world replay` (--workers)
+  replay_own_sight_lines: true  # false (--leave-one-out): scenes without the replayed expert's own lines of sight
   # `mtrack world render` (the detector's frames): every n-th expert step plus interaction views
   render_every: 3
   frames_per_shard: 256

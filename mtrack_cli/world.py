@@ -30,6 +30,12 @@ def register(app: typer.Typer) -> None:
         limit: int = typer.Option(0, "--limit", help="Replay only the first N trajectories (0 = all)."),
         max_trajectories: int = typer.Option(None, "--max-trajectories", help="Subsample N trajectories (seeded)."),
         workers: int = typer.Option(None, "--workers", help="Processes (results do not depend on it)."),
+        leave_one_out: bool = typer.Option(
+            False, "--leave-one-out",
+            help="Build each scene without the replayed expert's own lines of sight (the other trajectories' "
+                 "only): how the reconstruction holds for a trajectory it has not seen. Writes "
+                 "replay_<split>_leave_one_out.parquet/.json.",
+        ),
         params: Path = PARAMS_OPTION,
     ) -> None:
         """Replay every expert trajectory of a split through the mask->instance resolution and
@@ -37,7 +43,8 @@ def register(app: typer.Typer) -> None:
         summary JSON. An interrupted run resumes."""
         from stages.world.stage import run_replay
 
-        p = _params(params, max_trajectories=max_trajectories, replay_workers=workers)
+        p = _params(params, max_trajectories=max_trajectories, replay_workers=workers,
+                    replay_own_sight_lines=False if leave_one_out else None)
         path, summary = run_replay(p, alfred, split, out, limit=limit)
         console.print(f"{split}: {summary['successes']}/{summary['n']} expert replays succeed "
                       f"({100 * summary['success_rate']:.2f}%) -> {path}")

@@ -16,6 +16,9 @@ class WorldParams:
     max_steps: int = 1000  # ALFRED's evaluation limits
     max_fails: int = 10
     replay_workers: int = 1  # processes for `world replay` (results do not depend on it)
+    # False: replay each trajectory in a scene built without its own expert's lines of sight
+    # (leave-one-out), to measure the reconstruction on trajectories it has not seen
+    replay_own_sight_lines: bool = True
     # world render: frames along expert trajectories for the detector
     render_every: int = 3  # keep every n-th expert step (the first and interaction frames always)
     frames_per_shard: int = 256

@@ -62,6 +62,15 @@ class FloorPlanIndex:
     # (N, 6) expert camera x, y, z and the centre of the not-yet-moved movable object it interacted with
     sight_lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     agent_y: float = 0.9  # the agent's y in this floor plan (init_action's, median over its trajectories)
+    # the same lines by the task_id of the trajectory they come from (for leave-one-out scenes)
+    sight_lines_by_task: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def sight_lines_without(self, task_id: str | None) -> np.ndarray:
+        """The sight lines of every trajectory of the floor plan except ``task_id``'s."""
+        if task_id is None or task_id not in self.sight_lines_by_task:
+            return self.sight_lines
+        rest = [v for k, v in self.sight_lines_by_task.items() if k != task_id]
+        return np.unique(np.concatenate(rest), axis=0) if rest else np.zeros((0, 6))
 
 
 def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
@@ -163,6 +172,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
                 static.setdefault(oid, [])
     points: list[tuple[float, float, float]] = []
     lines: list[tuple[float, ...]] = []
+    by_task: dict[str, list[tuple[float, ...]]] = {}
     agent_ys: list[float] = []
     for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
         try:
@@ -177,7 +187,9 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             ext = info.extent if info is not None else (0.2, 0.2, 0.2)
             yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
             points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
-        lines.extend(_sight_lines(doc))
+        own = list(_sight_lines(doc))
+        lines.extend(own)
+        by_task.setdefault(str(doc.get("task_id", tp.parent.name)), []).extend(own)
         agent_ys.append(float(doc["scene"]["init_action"].get("y", 0.9)))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
@@ -198,9 +210,13 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             continue
         bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
     pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
-    sight = np.unique(np.round(np.asarray(lines, dtype=np.float64).reshape(-1, 6), 3), axis=0)
+    def unique_lines(ls: list[tuple[float, ...]]) -> np.ndarray:
+        return np.unique(np.round(np.asarray(ls, dtype=np.float64).reshape(-1, 6), 3), axis=0)
+
+    sight = unique_lines(lines)
     agent_y = float(np.median(agent_ys)) if agent_ys else 0.9
-    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y)
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y,
+                          {k: unique_lines(v) for k, v in by_task.items()})
 
 
 def _oriented_extent(info_extent: tuple[float, float, float], yaw: float) -> np.ndarray:
@@ -344,7 +360,9 @@ def _merge_duplicates(objs: dict[str, WorldObject], uses: dict[str, int]) -> dic
 
 
 @functools.lru_cache(maxsize=64)
-def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
+def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int,
+                    leave_out: str | None = None) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
+    """The floor plan's fixtures; ``leave_out``: a task_id whose sight lines are not used."""
     idx = floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num)
     objs: dict[str, WorldObject] = {}
     problems: list[str] = []
@@ -375,7 +393,7 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _stand_faucets_on_sinks(objs)
     # Where the movable objects stand (just above their bottoms) over all the floor plan's trajectories.
     keep = idx.pose_points[:, :3] + np.array([0.0, 0.01, 0.0]) if len(idx.pose_points) else None
-    _clear_sight_lines(objs, idx.sight_lines, keep=keep)
+    _clear_sight_lines(objs, idx.sight_lines_without(leave_out), keep=keep)
     _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False, keep=keep)
     for o in objs.values():
         o.size = np.maximum(o.size, 0.01)  # never an inverted box
@@ -528,7 +546,7 @@ def _stand_faucets_on_sinks(objs: dict[str, WorldObject], reach: float = 0.6) ->
         below = [s for s in sinks if s.hi[1] < f.lo[1]]
         if not below:
             continue
-        def floor_distance(s: WorldObject) -> float:
+        def floor_distance(s: WorldObject, f: WorldObject = f) -> float:
             return float(np.hypot(*(s.center[[0, 2]] - f.center[[0, 2]])))
 
         s = min(below, key=floor_distance)
@@ -614,12 +632,19 @@ def _resolve_root(alfred_root: str | os.PathLike | None, traj: Trajectory) -> tu
     return root.json_dir, root.layouts_dir
 
 
-def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = None) -> Scene:
-    """The scene of ``traj``: its floor plan (cached) with its own objects, toggles and start pose."""
+def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = None,
+                      own_sight_lines: bool = True) -> Scene:
+    """The scene of ``traj``: its floor plan (cached) with its own objects, toggles and start pose.
+
+    ``own_sight_lines=False`` builds it without the lines of sight of ``traj``'s own expert (only
+    the other trajectories' cut the floor plan's boxes, and none cut its movables): a leave-one-out
+    scene, to measure how far the reconstruction holds for a trajectory it has not seen.
+    """
     json_dir, layouts_dir = _resolve_root(alfred_root, traj)
     fp = traj.scene.floor_plan
     idx = floor_plan_index(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
-    statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
+    leave_out = None if own_sight_lines else traj.task_id
+    statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num, leave_out)
     objects = {k: _copy_obj(v) for k, v in statics.items()}
     scene_warnings = list(problems)
 
@@ -695,7 +720,8 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     lower_containers_to_contents(objects)
     _free_what_is_taken_from_closed(objects, traj, aliases)
     separate_overlaps(objects)
-    _clear_trajectory_sight_lines(objects, traj, aliases)
+    if own_sight_lines:
+        _clear_trajectory_sight_lines(objects, traj, aliases)
     clear_furniture_from_objects(objects)
     open_tables_above_what_stands_under(objects)
     basins_hold_what_lies_in_sinks(objects)

@@ -53,13 +53,15 @@ def expert_mask(sim: Simulator, action: LowAction) -> tuple[np.ndarray | None, s
 
 
 def replay_trajectory(traj: Trajectory, alfred_root: str | os.PathLike | None = None,
-                      sim: Simulator | None = None, on_step=None, **sim_kwargs) -> ReplayResult:
+                      sim: Simulator | None = None, on_step=None, own_sight_lines: bool = True,
+                      **sim_kwargs) -> ReplayResult:
     """Replay ``traj``'s low actions in a fresh Simulator (or ``sim``, reset first).
 
-    ``on_step(sim, t, action, result)`` is called after each action (for rendering frames).
+    ``on_step(sim, t, action, result)`` is called after each action (for rendering frames);
+    ``own_sight_lines=False`` replays in the leave-one-out scene (see ``load_alfred_scene``).
     """
     if sim is None:
-        sim = Simulator(load_alfred_scene(traj, alfred_root), **sim_kwargs)
+        sim = Simulator(load_alfred_scene(traj, alfred_root, own_sight_lines), **sim_kwargs)
     else:
         sim.reset()
     first_step, first_action, reason = -1, "", ""

@@ -80,7 +80,9 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
     tasks = _select(split_tasks(root, split), params)
     if limit:
         tasks = tasks[:limit]
-    partial = out_dir / f".replay_{split}.partial.parquet"
+    # A leave-one-out replay has files of its own, so that it never mixes with the plain one.
+    stem = f"replay_{split}" + ("" if params.replay_own_sight_lines else "_leave_one_out")
+    partial = out_dir / f".{stem}.partial.parquet"
     rows: list[dict] = []
     if partial.exists():
         rows = read_table(partial, REPLAY_SCHEMA).to_dict("records")
@@ -92,32 +94,34 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
         # Chunks of a few hundred: each worker builds a floor plan's scene once per chunk, and a
         # partial table is saved after every chunk.
         chunks = [todo[k:k + 250] for k in range(0, len(todo), 250)]
-        jobs = [(str(root.root), split, c, _sim_kwargs(params)) for c in chunks]
+        jobs = [(str(root.root), split, c, _sim_kwargs(params), params.replay_own_sight_lines) for c in chunks]
         with ProcessPoolExecutor(max_workers=params.replay_workers) as ex:
             for res in track(ex.map(_replay_chunk, jobs), f"replay {split}", total=len(jobs)):
                 rows.extend(res)
                 write_table(_frame(rows), partial, REPLAY_SCHEMA, params)
     else:
         for i, task in enumerate(track(todo, f"replay {split}")):
-            rows.extend(_replay_chunk((str(root.root), split, [task], _sim_kwargs(params))))
+            rows.extend(_replay_chunk((str(root.root), split, [task], _sim_kwargs(params), params.replay_own_sight_lines)))
             if (i + 1) % 250 == 0:
                 write_table(_frame(rows), partial, REPLAY_SCHEMA, params)
     df = _frame(rows)
     order = {t: i for i, t in enumerate(tasks)}
     df = df[df["task"].isin(order)].sort_values("task", key=lambda s: s.map(order)).reset_index(drop=True)
-    path = write_table(df, out_dir / f"replay_{split}.parquet", REPLAY_SCHEMA, params, inputs=[root.json_dir / split])
+    path = write_table(df, out_dir / f"{stem}.parquet", REPLAY_SCHEMA, params, inputs=[root.json_dir / split])
     summary = replay_summary(df)
-    write_json({"split": split, **summary}, out_dir / f"replay_{split}.json", "world.replay_summary")
+    write_json({"split": split, "own_sight_lines": params.replay_own_sight_lines, **summary},
+               out_dir / f"{stem}.json", "world.replay_summary")
     if partial.exists():
         partial.unlink()
     return path, summary
 
 
-def _replay_chunk(job: tuple[str, str, list[str], dict]) -> list[dict]:
+def _replay_chunk(job: tuple[str, str, list[str], dict, bool]) -> list[dict]:
     """Replay a list of tasks of one split (a worker's unit; results do not depend on the split-up)."""
-    root_dir, split, tasks, kwargs = job
+    root_dir, split, tasks, kwargs, own = job
     root = locate(root_dir)
-    return [asdict(replay_trajectory(load_trajectory(root.traj_path(split, t), split, t), root.root, **kwargs))
+    return [asdict(replay_trajectory(load_trajectory(root.traj_path(split, t), split, t), root.root,
+                                     own_sight_lines=own, **kwargs))
             for t in tasks]
 
 

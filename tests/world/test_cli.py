@@ -62,3 +62,13 @@ def test_errors_are_one_line(alfred_root, tmp_path):
     assert r.exit_code == 2 and "no trajectory 'no-such-task'" in r.output
     r = runner.invoke(app, ["world", "replay", "--alfred", str(alfred_root), "--split", "bogus", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "bogus" in r.output
+
+
+def test_a_leave_one_out_replay_has_files_of_its_own(alfred_root, tmp_path):
+    r = runner.invoke(app, ["world", "replay", "--alfred", str(alfred_root), "--split", "valid_seen",
+                            "--out", str(tmp_path), "--limit", "2", "--leave-one-out"])
+    assert r.exit_code == 0, r.output
+    assert not (tmp_path / "replay_valid_seen.parquet").exists()
+    df = read_table(tmp_path / "replay_valid_seen_leave_one_out.parquet", REPLAY_SCHEMA)
+    s = read_json(tmp_path / "replay_valid_seen_leave_one_out.json", "world.replay_summary")
+    assert len(df) == 2 and s["n"] == 2 and s["own_sight_lines"] is False

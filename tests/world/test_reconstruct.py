@@ -403,3 +403,48 @@ def test_what_the_trajectory_handles_itself_keeps_its_box():
                  ("PickupObject", {"objectId": statue.object_id}))
     _clear_trajectory_sight_lines({o.object_id: o for o in (key, statue)}, traj, {})
     assert np.allclose(statue.size, before)
+
+
+def test_a_leave_one_out_index_drops_only_that_trajectorys_lines():
+    from stages.world.reconstruct import FloorPlanIndex
+
+    a, b = np.array([[0.0, 1.5, 0.0, 1.0, 0.9, 1.0]]), np.array([[0.0, 1.5, 0.0, -1.0, 0.9, 1.0]])
+    idx = FloorPlanIndex("FloorPlan1", frozenset(), (0, 1, 0, 1), {}, np.zeros((0, 4)),
+                         sight_lines=np.unique(np.concatenate([a, b]), axis=0),
+                         sight_lines_by_task={"trial_a": a, "trial_b": b})
+    np.testing.assert_array_equal(idx.sight_lines_without("trial_a"), b)
+    np.testing.assert_array_equal(idx.sight_lines_without("trial_b"), a)
+    assert len(idx.sight_lines_without(None)) == 2 and len(idx.sight_lines_without("trial_other")) == 2
+    lonely = FloorPlanIndex("FloorPlan1", frozenset(), (0, 1, 0, 1), {}, np.zeros((0, 4)), sight_lines=a,
+                            sight_lines_by_task={"trial_a": a})
+    assert lonely.sight_lines_without("trial_a").shape == (0, 6)
+
+
+def test_a_leave_one_out_scene_is_cut_only_by_the_other_trajectories(alfred_root, monkeypatch):
+    from stages.alfred.reader import iter_split, locate
+    from stages.world import reconstruct as R
+
+    root = locate(alfred_root)
+    traj = next(iter_split(root, "valid_seen"))
+    json_dir, layouts_dir = R._resolve_root(root.root, traj)
+    idx = R.floor_plan_index(str(json_dir), str(layouts_dir), traj.scene.floor_plan, traj.scene.scene_num)
+    own = idx.sight_lines_by_task[traj.task_id]
+    assert len(own) > 0
+    union = np.unique(np.concatenate(list(idx.sight_lines_by_task.values())), axis=0)
+    np.testing.assert_array_equal(union, idx.sight_lines)
+
+    seen: list[np.ndarray] = []
+    real = R._clear_sight_lines
+
+    def recording(objs, lines, *args, **kwargs):
+        seen.append(np.asarray(lines))
+        return real(objs, lines, *args, **kwargs)
+
+    monkeypatch.setattr(R, "_clear_sight_lines", recording)
+    R._static_objects.cache_clear()
+    R.load_alfred_scene(traj, root.root, own_sight_lines=False)
+    others = {tuple(r) for k, v in idx.sight_lines_by_task.items() if k != traj.task_id for r in v}
+    assert {tuple(r) for r in seen[0]} == others  # the floor plan's cut: every other trajectory's lines
+    only_own = {tuple(r) for r in own} - others
+    assert not any(tuple(r) in only_own for lines in seen for r in lines)
+    R._static_objects.cache_clear()
