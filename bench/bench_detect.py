@@ -49,19 +49,6 @@ def side_by_side(argv: list[str], train_steps: int) -> None:
           f"= {fps['default'] / fps['passive']:.2f}x")
 
 
-def _drop_flag_values(argv: list[str], flags: tuple[str, ...]) -> list[str]:
-    """``argv`` without ``flags`` (as ``--flag value`` or ``--flag=value``)."""
-    out, skip = [], False
-    for a in argv:
-        if skip:
-            skip = False
-        elif a in flags:
-            skip = True
-        elif not a.startswith(tuple(f + "=" for f in flags)):
-            out.append(a)
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", type=Path, default=Path("data/detect/model/checkpoint.pt"))
@@ -75,7 +62,7 @@ def main() -> None:
                     help="OpenMP wait policy: both side by side (child processes), passive, or libgomp's default")
     args = ap.parse_args()
     if args.wait_policy == "both":
-        rest = _drop_flag_values(sys.argv[1:], ("--train-steps", "--wait-policy"))
+        rest = [f"--{k.replace('_', '-')}={v}" for k, v in vars(args).items() if k not in ("train_steps", "wait_policy")]
         side_by_side(rest, args.train_steps)
         return
     value = POLICIES[args.wait_policy]

@@ -77,27 +77,37 @@ def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
     return layouts / f"{floor_plan}-{kind}"
 
 
-def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Iterable[tuple[str, tuple[float, float, int, int]]]:
-    """(objectId, agent pose) for each interaction of one expert trajectory, poses dead-reckoned
-    from init_action (expert navigation always succeeds); the cells it stands on go to ``cells``."""
+def _walk(doc: dict) -> Iterable[tuple[dict, float, float, int, int]]:
+    """(api_action, x, z, rotation, horizon) for each low action of one expert trajectory, with the
+    pose dead-reckoned from init_action (expert navigation always succeeds) after that action."""
     init = doc["scene"]["init_action"]
     x, z = float(init["x"]), float(init["z"])
     rot, hor = int(round(init["rotation"])) % 360, int(round(init["horizon"]))
-    if cells is not None:
-        cells.add((round(x / GRID), round(z / GRID)))
     for a in doc["plan"]["low_actions"]:
         api = a["api_action"]
         act = api["action"]
         if act == "MoveAhead":
             x += GRID * round(math.sin(math.radians(rot)))
             z += GRID * round(math.cos(math.radians(rot)))
-            if cells is not None:
-                cells.add((round(x / GRID), round(z / GRID)))
         elif act in NAV_TURNS:
             rot = (rot + NAV_TURNS[act]) % 360
         elif act in LOOKS:
             hor += LOOKS[act]
-        else:
+        yield api, x, z, rot, hor
+
+
+def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Iterable[tuple[str, tuple[float, float, int, int]]]:
+    """(objectId, agent pose) for each interaction of one expert trajectory; the cells it stands
+    on go to ``cells``."""
+    init = doc["scene"]["init_action"]
+    if cells is not None:
+        cells.add((round(float(init["x"]) / GRID), round(float(init["z"]) / GRID)))
+    for api, x, z, rot, hor in _walk(doc):
+        act = api["action"]
+        if act == "MoveAhead":
+            if cells is not None:
+                cells.add((round(x / GRID), round(z / GRID)))
+        elif act not in NAV_TURNS and act not in LOOKS:
             for key in ("objectId", "receptacleObjectId"):
                 oid = api.get(key)
                 if oid:
@@ -109,32 +119,25 @@ def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
     movable object it has not moved yet (AI2-THOR only lets the expert act on what it sees, so
     that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor.
     ``with_moved``: each line comes with the ids the trajectory had moved before it."""
-    init = doc["scene"]["init_action"]
-    x, z, y = float(init["x"]), float(init["z"]), float(init.get("y", 0.9)) + CAMERA_HEIGHT
-    rot = int(round(init["rotation"])) % 360
+    y = float(doc["scene"]["init_action"].get("y", 0.9)) + CAMERA_HEIGHT
     moved: set[str] = set()
-    for a in doc["plan"]["low_actions"]:
-        api = a["api_action"]
+    for api, x, z, _, _ in _walk(doc):
         act = api["action"]
-        if act == "MoveAhead":
-            x += GRID * round(math.sin(math.radians(rot)))
-            z += GRID * round(math.cos(math.radians(rot)))
-        elif act in NAV_TURNS:
-            rot = (rot + NAV_TURNS[act]) % 360
-        elif act not in LOOKS:
-            oid = api.get("receptacleObjectId") if act == "PutObject" else api.get("objectId")
-            info = TYPES.get(type_of_id(oid)) if isinstance(oid, str) else None
-            if info is not None and info.pickupable and "Sliced_" not in oid and oid not in moved:
-                try:
-                    pos = id_position(oid)
-                except ValueError:
-                    pos = None
-                if pos is not None:
-                    c = _center_from_anchor(pos, np.asarray(info.extent, dtype=np.float64), info.anchor)
-                    line = (x, y, z, float(c[0]), float(c[1]), float(c[2]))
-                    yield (line, frozenset(moved)) if with_moved else line
-            if act in ("PickupObject", "SliceObject") and isinstance(api.get("objectId"), str):
-                moved.add(api["objectId"])
+        if act == "MoveAhead" or act in NAV_TURNS or act in LOOKS:
+            continue
+        oid = api.get("receptacleObjectId") if act == "PutObject" else api.get("objectId")
+        info = TYPES.get(type_of_id(oid)) if isinstance(oid, str) else None
+        if info is not None and info.pickupable and "Sliced_" not in oid and oid not in moved:
+            try:
+                pos = id_position(oid)
+            except ValueError:
+                pos = None
+            if pos is not None:
+                c = _center_from_anchor(pos, np.asarray(info.extent, dtype=np.float64), info.anchor)
+                line = (x, y, z, float(c[0]), float(c[1]), float(c[2]))
+                yield (line, frozenset(moved)) if with_moved else line
+        if act in ("PickupObject", "SliceObject") and isinstance(api.get("objectId"), str):
+            moved.add(api["objectId"])
 
 
 @functools.lru_cache(maxsize=64)
@@ -171,8 +174,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             else:
                 static.setdefault(oid, [])
     points: list[tuple[float, float, float]] = []
-    lines: list[tuple[float, ...]] = []
-    by_task: dict[str, list[tuple[float, ...]]] = {}
+    by_task: dict[str, list[tuple[float, ...]]] = {}  # sight lines by the task_id they come from
     agent_ys: list[float] = []
     for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
         try:
@@ -187,9 +189,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
             ext = info.extent if info is not None else (0.2, 0.2, 0.2)
             yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
             points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
-        own = list(_sight_lines(doc))
-        lines.extend(own)
-        by_task.setdefault(str(doc.get("task_id", tp.parent.name)), []).extend(own)
+        by_task.setdefault(str(doc.get("task_id", tp.parent.name)), []).extend(_sight_lines(doc))
         agent_ys.append(float(doc["scene"]["init_action"].get("y", 0.9)))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
@@ -213,7 +213,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
     def unique_lines(ls: list[tuple[float, ...]]) -> np.ndarray:
         return np.unique(np.round(np.asarray(ls, dtype=np.float64).reshape(-1, 6), 3), axis=0)
 
-    sight = unique_lines(lines)
+    sight = unique_lines([line for ls in by_task.values() for line in ls])
     agent_y = float(np.median(agent_ys)) if agent_ys else 0.9
     return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y,
                           {k: unique_lines(v) for k, v in by_task.items()})

@@ -446,5 +446,6 @@ def test_a_leave_one_out_scene_is_cut_only_by_the_other_trajectories(alfred_root
     others = {tuple(r) for k, v in idx.sight_lines_by_task.items() if k != traj.task_id for r in v}
     assert {tuple(r) for r in seen[0]} == others  # the floor plan's cut: every other trajectory's lines
     only_own = {tuple(r) for r in own} - others
+    assert only_own  # this trajectory has lines of its own, so leaving them out is observable
     assert not any(tuple(r) in only_own for lines in seen for r in lines)
     R._static_objects.cache_clear()
