@@ -91,7 +91,7 @@ def train(
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
     device: str = typer.Option(None, "--device", help="Torch device (params detect.device, default cpu)."),
     precision: str = typer.Option(
-        None, "--precision", help="bfloat16 (the backbone under autocast, faster on AVX-512 BF16 CPUs) or float32."
+        None, "--precision", help="auto (bfloat16 where the CPU has AVX-512 BF16 or AMX, else float32), bfloat16 (the backbone under autocast) or float32."
     ),
     params: Path = PARAMS_OPTION,
 ) -> None:

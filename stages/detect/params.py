@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from stages.detect.model import PRECISION_DTYPES, MaskRCNNConfig
+from stages.detect.model import MaskRCNNConfig
+from stages.precision import resolve
 
 OPTIMIZERS = ("adamw", "sgd")
-PRECISIONS = tuple(PRECISION_DTYPES)
 
 
 @dataclass
@@ -32,12 +32,12 @@ class TrainParams:
     time_limit_min: float = 0.0  # stop (and save) after this many minutes of training in all; 0 = none
     num_threads: int = 0  # torch intra-op threads; 0 = torch's default
     # bfloat16 runs the backbone's convolutions under autocast (the heads, weights, gradients and
-    # optimizer stay float32): about 1.2x the steps per minute on a CPU with AVX-512 BF16 / AMX.
-    precision: str = "float32"
+    # optimizer stay float32): about 1.2x the steps per minute on a CPU with AVX-512 BF16 / AMX, but
+    # 6.5x fewer on an AVX2 CPU, which emulates it; "auto" picks by the CPU (stages/precision.py).
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"precision is {self.precision!r}, expected one of {', '.join(PRECISIONS)}")
+        resolve(self.precision, where="train.precision")  # validates; DetectParams resolves "auto" for its device
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer is {self.optimizer!r}, expected one of {', '.join(OPTIMIZERS)}")
         if self.steps < 1 or self.batch_size < 1:
@@ -63,3 +63,6 @@ class DetectParams:
     mask_thresh: float = 0.5  # mask probability -> binary mask
     batch_size: int = 4  # frames per inference batch
     features: bool = False  # write the RoI feature vector of each detection
+
+    def __post_init__(self) -> None:
+        self.train.precision = resolve(self.train.precision, self.device, "train.precision")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from stages.precision import resolve
+
 
 @dataclass
 class TagParams:
@@ -18,8 +20,9 @@ class TagParams:
     freeze_encoder: bool = True  # frozen: features cached once per sentence; false: fine-tune end to end
     encoder_layers: int = 0  # keep only the first N transformer layers (0 = all)
     max_tokens: int = 128  # subword limit per sentence; longer ones are truncated with a warning
-    # "bfloat16" runs the encoder under CPU autocast (fast on CPUs with AMX/AVX512-BF16); "float32" exact.
-    precision: str = "bfloat16"
+    # "bfloat16" runs the encoder under CPU autocast (fast only on CPUs with AMX/AVX512-BF16, emulated
+    # and several times slower elsewhere); "float32" exact; "auto" picks by the CPU (stages/precision.py).
+    precision: str = "auto"
     device: str = "cpu"
     threads: int = 2  # torch intra-op threads (0 = leave torch's default)
     # Head over first-subword word features: "bilstm" (1 layer) or "linear" emissions, then a CRF.
@@ -50,8 +53,7 @@ class TagParams:
     def __post_init__(self) -> None:
         if self.head not in ("bilstm", "linear"):
             raise ValueError(f"head must be 'bilstm' or 'linear', got {self.head!r}")
-        if self.precision not in ("bfloat16", "float32"):
-            raise ValueError(f"precision must be 'bfloat16' or 'float32', got {self.precision!r}")
+        self.precision = resolve(self.precision, self.device)
         if self.lr_schedule not in ("constant", "linear"):
             raise ValueError(f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}")
         if self.train_on not in ("all", "aligned"):
