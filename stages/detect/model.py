@@ -26,7 +26,7 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
-from torchvision.models.detection.roi_heads import RoIHeads
+from torchvision.models.detection.roi_heads import RoIHeads, project_masks_on_boxes
 from torchvision.models.resnet import BasicBlock
 from torchvision.ops import MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
@@ -225,7 +225,14 @@ class ReachRoIHeads(RoIHeads):
     feature of each final box, (N, representation_size)) to every result dict. Training adds
     ``loss_reachable``: positive proposals (IoU >= fg threshold, ground-truth boxes included)
     are sampled on their own, so the box and mask losses run exactly as in torchvision.
+
+    Masks are class-selective: torchvision computes every class's 28x28 mask logits and then
+    keeps the one of each RoI's class; here only that class's row of the last 1x1 convolution
+    is applied (same weights, same values). With 95 classes the full 1x1 convolution was a
+    sixth of a CPU training step. ``class_selective_masks = False`` runs torchvision's branch.
     """
+
+    class_selective_masks = True
 
     def __init__(self, reach_head: ReachabilityHead, reach_samples: int, reach_weight: float, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -240,6 +247,49 @@ class ReachRoIHeads(RoIHeads):
     def _geometry(self, boxes: list[Tensor], image_shapes) -> Tensor:
         return torch.cat([box_geometry(b, s) for b, s in zip(boxes, image_shapes, strict=True)])
 
+    def has_mask(self) -> bool:
+        # False hides the mask branch from RoIHeads.forward while the class-selective one runs instead.
+        return not self.class_selective_masks and super().has_mask()
+
+    def select_training_samples(self, proposals, targets):
+        # The sampled proposals, matches and labels, kept for the class-selective mask branch.
+        self._samples = super().select_training_samples(proposals, targets)
+        return self._samples
+
+    def class_mask_logits(self, mask_features: Tensor, labels: Tensor) -> Tensor:
+        """(N,L,14,14) mask-head features, (N,) classes -> (N,28,28) logits of each RoI's own class."""
+        pred = self.mask_predictor
+        x = F.relu(pred.conv5_mask(mask_features))  # (N,D,28,28)
+        weight = pred.mask_fcn_logits.weight[labels, :, 0, 0]  # (N,D): the 1x1 conv's rows of those classes
+        return torch.einsum("ndhw,nd->nhw", x, weight) + pred.mask_fcn_logits.bias[labels][:, None, None]
+
+    def _masks(self, features, image_shapes, result, targets) -> dict[str, Tensor]:
+        """The mask branch of RoIHeads.forward, on each RoI's class only; the loss when training."""
+        if self.training:
+            proposals, matched_idxs, labels, _ = self._samples
+            self._samples = None
+            pos = [torch.where(lab > 0)[0] for lab in labels]  # masks train on positive proposals only
+            boxes = [p[i] for p, i in zip(proposals, pos, strict=True)]
+            matched = [m[i] for m, i in zip(matched_idxs, pos, strict=True)]
+            classes = torch.cat([lab[i] for lab, i in zip(labels, pos, strict=True)])
+        else:
+            boxes = [r["boxes"] for r in result]
+            classes = torch.cat([r["labels"] for r in result])
+        feats = self.mask_head(self.mask_roi_pool(features, boxes, image_shapes))  # (N,L,14,14)
+        logits = self.class_mask_logits(feats, classes)  # (N,28,28)
+        if not self.training:
+            for r, prob in zip(result, logits.sigmoid()[:, None].split([len(b) for b in boxes]), strict=True):
+                r["masks"] = prob  # (n_i,1,28,28), as torchvision's maskrcnn_inference
+            return {}
+        size = logits.shape[-1]
+        mask_targets = [
+            project_masks_on_boxes(t["masks"], b, m, size) for t, b, m in zip(targets, boxes, matched, strict=True)
+        ]
+        mask_targets = torch.cat(mask_targets)  # (N,28,28)
+        if mask_targets.numel() == 0:
+            return {"loss_mask": logits.sum() * 0}
+        return {"loss_mask": F.binary_cross_entropy_with_logits(logits, mask_targets)}
+
     def forward(self, features, proposals, image_shapes, targets=None):
         if self.training and targets is not None:
             for t in targets:
@@ -248,6 +298,8 @@ class ReachRoIHeads(RoIHeads):
         # Sample the reachability proposals before the parent mutates nothing of ours.
         reach_batch = self._reach_samples(proposals, targets) if self.training else None
         result, losses = super().forward(features, proposals, image_shapes, targets)
+        if self.class_selective_masks:
+            losses.update(self._masks(features, image_shapes, result, targets))
         if self.training:
             boxes, labels, target = reach_batch
             n = sum(len(b) for b in boxes)

@@ -134,3 +134,45 @@ def test_bfloat16_runs_the_backbone_only_and_hands_the_heads_float32():
     assert model.backbone.autocast_dtype is None
     model([torch.rand(3, SIZE, SIZE)], [_target([1, 0])])
     assert seen["conv"] == torch.float32
+
+
+def _both_mask_branches(model, run):
+    """``run(model)`` with the class-selective mask branch, then with torchvision's, from the same seed."""
+    out = []
+    for selective in (True, False):
+        model.roi_heads.class_selective_masks = selective
+        torch.manual_seed(7)
+        out.append(run(model))
+    model.roi_heads.class_selective_masks = True
+    return out
+
+
+def test_class_selective_masks_equal_torchvisions_full_mask_branch():
+    torch.manual_seed(0)
+    cfg = tiny_model()
+    cfg.box_score_thresh = 0.0
+    model = build_model(cfg, 5)
+    images = [torch.rand(3, SIZE, SIZE), torch.rand(3, SIZE, SIZE)]
+    model.train()
+    targets = [_target([1, 0]), _target([0])]
+    ours, theirs = _both_mask_branches(model, lambda m: m(images, targets))
+    assert ours.keys() == theirs.keys() == LOSSES
+    assert float(theirs["loss_mask"]) > 0
+    for k in LOSSES:
+        torch.testing.assert_close(ours[k], theirs[k], rtol=1e-5, atol=1e-6)
+    model.eval()
+    with torch.no_grad():
+        ours, theirs = _both_mask_branches(model, lambda m: m(images))
+    assert sum(len(o["boxes"]) for o in ours) > 0
+    for a, b in zip(ours, theirs, strict=True):
+        torch.testing.assert_close(a["boxes"], b["boxes"])
+        torch.testing.assert_close(a["masks"], b["masks"], rtol=1e-5, atol=1e-6)
+
+
+def test_class_mask_logits_pick_each_rois_own_class():
+    model = build_model(tiny_model(), 5)
+    heads = model.roi_heads
+    feats = torch.rand(3, tiny_model().mask_layers[-1], 14, 14)
+    labels = torch.tensor([4, 1, 4])
+    full = heads.mask_predictor(feats)  # (3,5,28,28): every class
+    torch.testing.assert_close(heads.class_mask_logits(feats, labels), full[torch.arange(3), labels], rtol=1e-5, atol=1e-5)
