@@ -88,6 +88,7 @@ detect:
     lr: 0.002
     warmup_steps: 200
     repeat_thresh: 0.03     # repeat-factor sampling: frames with rare classes repeat
+    crop: 288               # random 288-px windows at the frame's scale: no padding to 320, 0.88x a step
     time_limit_min: 60
     checkpoint_every: 200
     log_every: 50

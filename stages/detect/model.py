@@ -27,9 +27,11 @@ from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads, project_masks_on_boxes
+from torchvision.models.detection.transform import GeneralizedRCNNTransform
 from torchvision.models.resnet import BasicBlock
 from torchvision.ops import MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
+from torchvision.ops.poolers import _setup_scales  # torchvision's own FPN level scales (pinned 0.29)
 
 BACKBONES = ("small_resnet", "resnet18", "resnet50", "mobilenet_v3")
 
@@ -191,6 +193,78 @@ def _probe_channels(body: nn.Module, return_layers: dict[str, str]) -> list[int]
 
 
 # ---------------------------------------------------------------------------------------------
+# RoIAlign by bilinear grid sampling
+
+
+def grid_roi_align(feat: Tensor, rois: Tensor, output_size: tuple[int, int], scale: float, sampling_ratio: int) -> Tensor:
+    """torchvision's ``roi_align(aligned=False)`` with a fixed ``sampling_ratio`` >= 1, as one ``grid_sample``.
+
+    feat (B,C,H,W), rois (K,5) [image index, x0, y0, x1, y1] -> (K,C,oh,ow). Each bin averages
+    sampling_ratio^2 bilinear samples at the same points as torchvision's kernel (borders clamp
+    as it does). Why: torchvision's CPU backward is a serial scalar loop, a seventh of a 2-thread
+    training step here; grid_sample's is vectorised and parallel over images (3x faster measured).
+    """
+    b_, c_, h_, w_ = feat.shape
+    oh, ow = output_size
+    k, s = len(rois), sampling_ratio
+    with torch.no_grad():  # sample positions: boxes get no gradient, as in torchvision
+        r = rois.detach().to(feat.dtype)
+        img = r[:, 0].long()
+        x0, y0 = r[:, 1] * scale, r[:, 2] * scale
+        w = (r[:, 3] * scale - x0).clamp(min=1.0)  # torchvision's minimum RoI size of one cell
+        h = (r[:, 4] * scale - y0).clamp(min=1.0)
+        fx = (torch.arange(ow * s, dtype=feat.dtype, device=feat.device) + 0.5) / (ow * s)
+        fy = (torch.arange(oh * s, dtype=feat.dtype, device=feat.device) + 0.5) / (oh * s)
+        xs = x0[:, None] + fx[None] * w[:, None]  # (K, ow*s) feature-map coordinates
+        ys = y0[:, None] + fy[None] * h[:, None]  # (K, oh*s)
+        # torchvision reads 0 for samples more than a cell outside the map.
+        inside = ((ys >= -1) & (ys <= h_))[:, :, None] & ((xs >= -1) & (xs <= w_))[:, None, :]
+        gx = xs * (2.0 / max(w_ - 1, 1)) - 1  # align_corners=True: cell i's centre at -1 + 2i/(W-1)
+        gy = ys * (2.0 / max(h_ - 1, 1)) - 1
+        grid = torch.stack([gx[:, None, :].expand(k, oh * s, ow * s), gy[:, :, None].expand(k, oh * s, ow * s)], -1)
+        # One grid per image, padded to the largest RoI count, so grid_sample runs the batch at once.
+        counts = torch.bincount(img, minlength=b_)
+        kmax = int(counts.max()) if k else 0
+        order = torch.argsort(img, stable=True)
+        slot = torch.empty_like(img)
+        slot[order] = torch.arange(k, device=img.device) - (torch.cumsum(counts, 0) - counts)[img[order]]
+        padded = grid.new_zeros((b_, kmax, oh * s, ow * s, 2))
+        padded[img, slot] = grid
+    out = F.grid_sample(
+        feat, padded.view(b_, kmax * oh * s, ow * s, 2), mode="bilinear", padding_mode="border", align_corners=True
+    )  # (B,C,kmax*oh*s,ow*s)
+    out = out.view(b_, c_, kmax, oh * s, ow * s).permute(0, 2, 1, 3, 4)[img, slot]  # (K,C,oh*s,ow*s)
+    out = out * inside[:, None].to(out.dtype)
+    return F.avg_pool2d(out, s) if s > 1 else out
+
+
+class GridRoIAlign(MultiScaleRoIAlign):
+    """torchvision's MultiScaleRoIAlign (same FPN level per box) with :func:`grid_roi_align` per level."""
+
+    def forward(self, x: dict[str, Tensor], boxes: list[Tensor], image_shapes: list[tuple[int, int]]) -> Tensor:
+        feats = [v for k, v in x.items() if k in self.featmap_names]
+        if self.scales is None or self.map_levels is None:
+            self.scales, self.map_levels = _setup_scales(feats, image_shapes, self.canonical_scale, self.canonical_level)
+        rois = torch.cat(
+            [torch.cat([torch.full_like(b[:, :1], i), b], dim=1) for i, b in enumerate(boxes)]
+        )  # (K,5)
+        levels = self.map_levels(boxes)
+        size = tuple(self.output_size)
+        result = feats[0].new_zeros((len(rois), feats[0].shape[1], *size))
+        for level, (feat, scale) in enumerate(zip(feats, self.scales, strict=True)):
+            idx = torch.where(levels == level)[0]
+            if len(idx):
+                result[idx] = grid_roi_align(feat, rois[idx], size, scale, self.sampling_ratio).to(result.dtype)
+        return result
+
+
+def roi_pool(levels: list[str], output_size: int, sampling_ratio: int) -> MultiScaleRoIAlign:
+    """The RoI pooler: :class:`GridRoIAlign` for a fixed sampling ratio, torchvision's for adaptive (<= 0)."""
+    cls = GridRoIAlign if sampling_ratio >= 1 else MultiScaleRoIAlign
+    return cls(featmap_names=levels, output_size=output_size, sampling_ratio=sampling_ratio)
+
+
+# ---------------------------------------------------------------------------------------------
 # The reachability head
 
 
@@ -347,6 +421,21 @@ class ReachRoIHeads(RoIHeads):
 # The whole detector
 
 
+class NativeSizeTransform(GeneralizedRCNNTransform):
+    """torchvision's normalise-resize-batch transform that never enlarges a frame.
+
+    A frame no larger than ``max_size`` keeps its size, so training crops of a frame stay at the
+    frame's scale (torchvision would scale a 288-px crop up to ``min_size``); larger frames are
+    scaled down exactly as torchvision does.
+    """
+
+    def resize(self, image: Tensor, target=None):
+        if max(image.shape[-2:]) <= self.max_size:
+            return image, target
+        return super().resize(image, target)
+
+
+
 class ReachMaskRCNN(MaskRCNN):
     """MaskRCNN whose RoI heads are :class:`ReachRoIHeads`; built from a :class:`MaskRCNNConfig`."""
 
@@ -358,8 +447,8 @@ class ReachMaskRCNN(MaskRCNN):
             aspect_ratios=(tuple(cfg.aspect_ratios),) * len(cfg.anchor_sizes),
         )
         levels, ratio = ["0", "1", "2", "3"], cfg.roi_sampling_ratio
-        box_pool = MultiScaleRoIAlign(featmap_names=levels, output_size=7, sampling_ratio=ratio)
-        mask_pool = MultiScaleRoIAlign(featmap_names=levels, output_size=14, sampling_ratio=ratio)
+        box_pool = roi_pool(levels, 7, ratio)
+        mask_pool = roi_pool(levels, 14, ratio)
         box_head = TwoMLPHead(ch * 7 * 7, cfg.representation_size)  # (N,ch,7,7) -> (N,R)
         box_predictor = FastRCNNPredictor(cfg.representation_size, num_classes)
         mask_head = MaskRCNNHeads(ch, list(cfg.mask_layers), 1)  # (N,ch,14,14) -> (N,L,14,14)
@@ -388,6 +477,8 @@ class ReachMaskRCNN(MaskRCNN):
             mask_head=mask_head,
             mask_predictor=mask_predictor,
         )
+        t = self.transform
+        self.transform = NativeSizeTransform(cfg.min_size, cfg.max_size, t.image_mean, t.image_std)
         base = self.roi_heads
         self.roi_heads = ReachRoIHeads(
             ReachabilityHead(cfg.representation_size, cfg.reach_hidden, num_classes),

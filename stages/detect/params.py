@@ -24,6 +24,9 @@ class TrainParams:
     grad_clip: float = 10.0
     flip: float = 0.5  # horizontal flip probability
     jitter: float = 0.2  # brightness/contrast jitter strength
+    # Train on random crop x crop windows of each frame at its own scale (0 = whole frames): a
+    # 288-px crop of a 300-px frame skips the padding to 320 (stride 32), 0.88x the cost of a step.
+    crop: int = 0
     # Repeat-factor sampling (LVIS): frames with classes seen in fewer than this fraction of
     # frames repeat sqrt(thresh / fraction) times per epoch; 0 = uniform sampling.
     repeat_thresh: float = 0.0
@@ -40,6 +43,8 @@ class TrainParams:
         resolve(self.precision, where="train.precision")  # validates; DetectParams resolves "auto" for its device
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer is {self.optimizer!r}, expected one of {', '.join(OPTIMIZERS)}")
+        if self.crop < 0:
+            raise ValueError(f"train.crop is {self.crop}: a crop size in pixels, or 0 for whole frames")
         if self.steps < 1 or self.batch_size < 1:
             raise ValueError("steps and batch_size must be at least 1")
 

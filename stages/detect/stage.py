@@ -194,7 +194,7 @@ def train(
     if step >= tp.steps:
         log(f"{ckpt_path}: already trained for {step} steps")
         return ckpt_path
-    dataset = DetectionDataset(source, classes, params.min_pixels, train_transforms(tp.flip, tp.jitter))
+    dataset = DetectionDataset(source, classes, params.min_pixels, train_transforms(tp.flip, tp.jitter, crop=tp.crop, min_pixels=params.min_pixels))
     repeats = None
     if tp.repeat_thresh > 0:
         repeats = repeat_factors(frame_types(source, params.min_pixels), tp.repeat_thresh)

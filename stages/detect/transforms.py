@@ -71,6 +71,50 @@ class ColorJitter:
         return image.clamp_(0.0, 1.0), target
 
 
-def train_transforms(flip: float, jitter: float, generator: torch.Generator | None = None) -> Compose:
-    """The training augmentation: horizontal flip and brightness/contrast jitter."""
-    return Compose([RandomHorizontalFlip(flip, generator), ColorJitter(jitter, generator)])
+class RandomCrop:
+    """A random ``size`` x ``size`` window of the frame at its own scale (frames no larger pass unchanged).
+
+    Boxes are recomputed from the cropped masks, and objects left with fewer than
+    ``min_pixels`` pixels are dropped, as they would be in a frame of that size. A 288-px crop of
+    a 300-px frame needs no padding to the backbone's stride of 32 (300 pads to 320), so a step
+    costs 0.88x, and the shifted window is itself an augmentation.
+    """
+
+    def __init__(self, size: int, min_pixels: int = 1, generator: torch.Generator | None = None) -> None:
+        self.size = size
+        self.min_pixels = max(1, min_pixels)
+        self.generator = generator
+
+    def __call__(self, image: Tensor, target: Target) -> tuple[Tensor, Target]:
+        h, w = image.shape[-2:]
+        if self.size <= 0 or (h <= self.size and w <= self.size):
+            return image, target
+        ch, cw = min(h, self.size), min(w, self.size)
+        y0 = int(torch.randint(0, h - ch + 1, (1,), generator=self.generator))
+        x0 = int(torch.randint(0, w - cw + 1, (1,), generator=self.generator))
+        image = image[:, y0 : y0 + ch, x0 : x0 + cw]
+        masks = target["masks"][:, y0 : y0 + ch, x0 : x0 + cw]
+        keep = masks.flatten(1).sum(1) >= self.min_pixels
+        masks = masks[keep]
+        rows, cols = masks.any(2), masks.any(1)  # (N,ch), (N,cw): where each object still has pixels
+        idx_y, idx_x = torch.arange(ch), torch.arange(cw)
+        boxes = torch.stack(
+            [
+                torch.where(cols, idx_x, cw).amin(1),
+                torch.where(rows, idx_y, ch).amin(1),
+                torch.where(cols, idx_x, -1).amax(1) + 1,
+                torch.where(rows, idx_y, -1).amax(1) + 1,
+            ],
+            dim=1,
+        ).to(torch.float32).reshape(-1, 4)  # (N,4) pixel edges, x1/y1 exclusive, as make_target
+        out = {k: (v[keep] if k in ("labels", "reachable") else v) for k, v in target.items()}
+        out["masks"], out["boxes"] = masks.contiguous(), boxes
+        return image.contiguous(), out
+
+
+def train_transforms(
+    flip: float, jitter: float, generator: torch.Generator | None = None, crop: int = 0, min_pixels: int = 1
+) -> Compose:
+    """The training augmentation: a random crop (``crop`` > 0), horizontal flip and brightness/contrast jitter."""
+    steps: list = [RandomCrop(crop, min_pixels, generator)] if crop > 0 else []
+    return Compose([*steps, RandomHorizontalFlip(flip, generator), ColorJitter(jitter, generator)])

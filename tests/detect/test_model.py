@@ -176,3 +176,48 @@ def test_class_mask_logits_pick_each_rois_own_class():
     labels = torch.tensor([4, 1, 4])
     full = heads.mask_predictor(feats)  # (3,5,28,28): every class
     torch.testing.assert_close(heads.class_mask_logits(feats, labels), full[torch.arange(3), labels], rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("ratio", [1, 2])
+def test_grid_roi_align_equals_torchvisions_multiscale_roi_align(ratio):
+    from collections import OrderedDict
+
+    from torchvision.ops import MultiScaleRoIAlign
+
+    from stages.detect.model import GridRoIAlign
+
+    torch.manual_seed(3)
+    size = 512  # FPN levels are chosen by box size against 224 px: large frames reach all four
+    feats = OrderedDict(
+        (str(i), torch.randn(3, 4, size // 2 ** (i + 2), size // 2 ** (i + 2), requires_grad=True)) for i in range(4)
+    )
+    feats["pool"] = torch.randn(3, 4, 8, 8)  # not pooled from, as in the FPN
+    boxes = []
+    for n in (7, 0, 12):  # an image with no boxes too
+        xy = torch.rand(n, 2) * size * 0.9
+        wh = torch.rand(n, 2) ** 2 * size * 0.9 + 0.3  # tiny boxes and large ones (every FPN level)
+        boxes.append(torch.cat([xy, (xy + wh).clamp(max=size)], 1))
+    shapes = [(size, size)] * 3
+    args = dict(featmap_names=["0", "1", "2", "3"], output_size=7, sampling_ratio=ratio)
+    ours, theirs = GridRoIAlign(**args)(feats, boxes, shapes), MultiScaleRoIAlign(**args)(feats, boxes, shapes)
+    assert ours.shape == theirs.shape == (19, 4, 7, 7)
+    torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-4)
+    weights = torch.randn_like(ours)
+    levels = list(feats.values())[:4]
+    g_ours = torch.autograd.grad((ours * weights).sum(), levels, allow_unused=True)  # a level no box maps to
+    g_theirs = torch.autograd.grad((theirs * weights).sum(), levels, allow_unused=True)
+    assert sum(g is not None for g in g_ours) >= 3
+    for a, b, f in zip(g_ours, g_theirs, levels, strict=True):
+        zero = torch.zeros_like(f)
+        torch.testing.assert_close(zero if a is None else a, zero if b is None else b, rtol=1e-4, atol=1e-4)
+
+
+def test_the_model_pools_with_grid_roi_align_for_a_fixed_sampling_ratio():
+    from stages.detect.model import GridRoIAlign
+
+    cfg = tiny_model()
+    cfg.roi_sampling_ratio = 1
+    heads = build_model(cfg, 3).roi_heads
+    assert isinstance(heads.box_roi_pool, GridRoIAlign) and isinstance(heads.mask_roi_pool, GridRoIAlign)
+    cfg.roi_sampling_ratio = 0  # adaptive: torchvision's own pooler
+    assert not isinstance(build_model(cfg, 3).roi_heads.box_roi_pool, GridRoIAlign)

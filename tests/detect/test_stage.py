@@ -69,6 +69,22 @@ def test_bfloat16_training_is_seeded_and_differs_from_float32(tmp_path: Path):
         TrainParams(precision="float16")
 
 
+def test_cropped_training_is_seeded_and_differs_from_whole_frames(tmp_path: Path):
+    src = SyntheticFrames(8, seed=0, size=SIZE)
+    models = {}
+    for run, crop in (("a", 64), ("b", 64), ("c", 0)):
+        p = tiny_params(3)
+        p.train.crop = crop
+        stage.train(p, src, tmp_path / run, log=lambda m: None)
+        ckpt = read_checkpoint(tmp_path / run / "checkpoint.pt")
+        assert ckpt["params"]["train"]["crop"] == crop
+        models[run] = ckpt["model"]
+    assert all(torch.equal(models["a"][k], models["b"][k]) for k in models["a"])
+    assert not all(torch.equal(models["a"][k], models["c"][k]) for k in models["a"])
+    with pytest.raises(ValueError, match="train.crop"):
+        TrainParams(crop=-1)
+
+
 def test_time_limit_stops_and_saves(tmp_path: Path):
     p = tiny_params(50)
     p.train.time_limit_min = 1e-6
@@ -155,15 +171,19 @@ def test_corrupt_or_foreign_checkpoint(tmp_path: Path):
 
 
 def test_tiny_recipe_learns(tmp_path: Path):
-    """The tiny recipe for tests: 40 steps on 96x96 synthetic frames cut the loss clearly."""
-    p = tiny_params(40)
+    """The tiny recipe for tests: 80 steps on 96x96 synthetic frames cut the loss clearly.
+
+    (The reachability loss only starts to fall after about 40 steps, once boxes are found.)
+    """
+    p = tiny_params(80)
     p.train.log_every = 10
     p.train.lr = 3e-3
     p.train.checkpoint_every = 100
     stage.train(p, SyntheticFrames(60, seed=7, size=SIZE), tmp_path, log=lambda m: None)
     hist = read_checkpoint(tmp_path / "checkpoint.pt")["history"]
     assert hist[-1]["loss"] < 0.75 * hist[0]["loss"]
-    assert hist[-1]["loss_reachable"] < hist[0]["loss_reachable"]
+    first, last = (sum(h["loss_reachable"] for h in part) / 2 for part in (hist[:2], hist[-2:]))
+    assert last < 0.9 * first
     assert np.isfinite([h["loss"] for h in hist]).all()
 
 
