@@ -96,7 +96,7 @@ class RandomCrop:
         masks = target["masks"][:, y0 : y0 + ch, x0 : x0 + cw]
         keep = masks.flatten(1).sum(1) >= self.min_pixels
         masks = masks[keep]
-        rows, cols = masks.any(2), masks.any(1)  # (N,ch), (N,cw): where each object still has pixels
+        rows, cols = masks.bool().any(2), masks.bool().any(1)  # (N,ch), (N,cw): where each object still has pixels
         idx_y, idx_x = torch.arange(ch), torch.arange(cw)
         boxes = torch.stack(
             [
