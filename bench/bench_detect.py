@@ -58,6 +58,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=1, help="frames per predict() call (agents call with 1)")
     ap.add_argument("--score-thresh", type=float, default=0.3)
     ap.add_argument("--train-steps", type=int, default=5, help="training steps to time (0 = skip)")
+    ap.add_argument("--params", default="params.yaml", help="params.yaml whose detect.train recipe the training steps use")
     ap.add_argument("--wait-policy", choices=["both", *POLICIES], default="both",
                     help="OpenMP wait policy: both side by side (child processes), passive, or libgomp's default")
     args = ap.parse_args()
@@ -120,17 +121,25 @@ def main() -> None:
 
     if args.train_steps > 0:
         from stages.detect.data import collate
+        from stages.detect.engine import backbone_precision
         from stages.detect.params import DetectParams
+        from stages.detect.transforms import train_transforms
+        from stages.params import load_section
 
-        p = DetectParams()
-        ds = DetectionDataset(source, classes, p.min_pixels)
+        # The recipe's own batch, crop, augmentation and precision (params.yaml detect.train).
+        p = load_section(DetectParams, "detect", args.params)
+        tp = p.train
+        ds = DetectionDataset(source, classes, p.min_pixels,
+                              train_transforms(tp.flip, tp.jitter, crop=tp.crop, min_pixels=p.min_pixels))
         model.train()
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
-        batches = [collate([ds[(s * 4 + k) * step % len(ds)] for k in range(4)]) for s in range(args.train_steps + 1)]
+        bs = tp.batch_size
+        batches = [collate([ds[(s * bs + k) * step % len(ds)] for k in range(bs)]) for s in range(args.train_steps + 1)]
         walls, cpus = [], []
         for s, (images, targets) in enumerate(batches):
             t0, c0 = time.perf_counter(), time.process_time()
-            loss = sum(model(images, targets).values())
+            with backbone_precision(model, tp.precision):
+                loss = sum(model(images, targets).values())
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -138,7 +147,7 @@ def main() -> None:
                 walls.append(time.perf_counter() - t0)
                 cpus.append(time.process_time() - c0)
         sw, sc = float(np.mean(walls)), float(np.mean(cpus))
-        print(f"training step (batch 4): {sw:.2f} s wall, {sc:.2f} CPU-s -> about "
+        print(f"training step (batch {bs}, crop {tp.crop}, {tp.precision}): {sw:.2f} s wall, {sc:.2f} CPU-s -> about "
               f"{int(3600 / max(sc / args.threads, 1e-9))} steps per hour on {args.threads} dedicated cores "
               f"(if the threads scale), {int(3600 / sw)} at this machine's current load")
 
