@@ -207,6 +207,8 @@ def grid_roi_align(feat: Tensor, rois: Tensor, output_size: tuple[int, int], sca
     b_, c_, h_, w_ = feat.shape
     oh, ow = output_size
     k, s = len(rois), sampling_ratio
+    if k == 0:
+        return feat.new_zeros((0, c_, oh, ow))
     with torch.no_grad():  # sample positions: boxes get no gradient, as in torchvision
         r = rois.detach().to(feat.dtype)
         img = r[:, 0].long()
@@ -224,7 +226,7 @@ def grid_roi_align(feat: Tensor, rois: Tensor, output_size: tuple[int, int], sca
         grid = torch.stack([gx[:, None, :].expand(k, oh * s, ow * s), gy[:, :, None].expand(k, oh * s, ow * s)], -1)
         # One grid per image, padded to the largest RoI count, so grid_sample runs the batch at once.
         counts = torch.bincount(img, minlength=b_)
-        kmax = int(counts.max()) if k else 0
+        kmax = int(counts.max())
         order = torch.argsort(img, stable=True)
         slot = torch.empty_like(img)
         slot[order] = torch.arange(k, device=img.device) - (torch.cumsum(counts, 0) - counts)[img[order]]

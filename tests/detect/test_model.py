@@ -221,3 +221,10 @@ def test_the_model_pools_with_grid_roi_align_for_a_fixed_sampling_ratio():
     assert isinstance(heads.box_roi_pool, GridRoIAlign) and isinstance(heads.mask_roi_pool, GridRoIAlign)
     cfg.roi_sampling_ratio = 0  # adaptive: torchvision's own pooler
     assert not isinstance(build_model(cfg, 3).roi_heads.box_roi_pool, GridRoIAlign)
+
+
+def test_grid_roi_align_of_no_boxes_is_empty():
+    from stages.detect.model import grid_roi_align
+
+    out = grid_roi_align(torch.randn(2, 4, 10, 10), torch.zeros((0, 5)), (7, 7), 0.25, 1)
+    assert out.shape == (0, 4, 7, 7)
