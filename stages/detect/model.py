@@ -304,8 +304,8 @@ class ReachRoIHeads(RoIHeads):
 
     Masks are class-selective: torchvision computes every class's 28x28 mask logits and then
     keeps the one of each RoI's class; here only that class's row of the last 1x1 convolution
-    is applied (same weights, same values). With 95 classes the full 1x1 convolution was a
-    sixth of a CPU training step. ``class_selective_masks = False`` runs torchvision's branch.
+    is applied (same weights, same values). With about 95 classes this saved 5-7% of a float32
+    CPU training step. ``class_selective_masks = False`` runs torchvision's branch.
     """
 
     class_selective_masks = True
