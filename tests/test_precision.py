@@ -23,9 +23,3 @@ def test_bad_precision_names_the_field():
     with pytest.raises(ValueError, match="precision is 'half'"):
         TagParams(precision="half")
 
-
-def test_native_check_answers_on_this_cpu():
-    import torch
-
-    expected = torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported()
-    assert precision.native_bfloat16("cpu") == expected

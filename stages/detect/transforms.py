@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import torch
 from torch import Tensor
+from torchvision.ops import masks_to_boxes
 
 Target = dict[str, Tensor]
 
@@ -96,17 +97,8 @@ class RandomCrop:
         masks = target["masks"][:, y0 : y0 + ch, x0 : x0 + cw]
         keep = masks.flatten(1).sum(1) >= self.min_pixels
         masks = masks[keep]
-        rows, cols = masks.bool().any(2), masks.bool().any(1)  # (N,ch), (N,cw): where each object still has pixels
-        idx_y, idx_x = torch.arange(ch), torch.arange(cw)
-        boxes = torch.stack(
-            [
-                torch.where(cols, idx_x, cw).amin(1),
-                torch.where(rows, idx_y, ch).amin(1),
-                torch.where(cols, idx_x, -1).amax(1) + 1,
-                torch.where(rows, idx_y, -1).amax(1) + 1,
-            ],
-            dim=1,
-        ).to(torch.float32).reshape(-1, 4)  # (N,4) pixel edges, x1/y1 exclusive, as make_target
+        # masks_to_boxes gives inclusive maxima; make_target's boxes are pixel edges (x1/y1 exclusive).
+        boxes = masks_to_boxes(masks) + torch.tensor([0.0, 0.0, 1.0, 1.0])  # (N,4)
         out = {k: (v[keep] if k in ("labels", "reachable") else v) for k, v in target.items()}
         out["masks"], out["boxes"] = masks.contiguous(), boxes
         return image.contiguous(), out

@@ -52,35 +52,37 @@ def test_resumed_training_equals_an_uninterrupted_run(tmp_path: Path):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
-def test_bfloat16_training_is_seeded_and_differs_from_float32(tmp_path: Path):
+def _three_runs(tmp_path: Path, field: str, same, other) -> dict:
+    """Tiny models trained with train.<field> = same, same, other: runs a, b, c; each checkpoint records it."""
     src = SyntheticFrames(8, seed=0, size=SIZE)
     models = {}
-    for run, precision in (("a", "bfloat16"), ("b", "bfloat16"), ("c", "float32")):
+    for run, value in (("a", same), ("b", same), ("c", other)):
         p = tiny_params(3)
-        p.train.precision = precision
+        setattr(p.train, field, value)
         stage.train(p, src, tmp_path / run, log=lambda m: None)
         ckpt = read_checkpoint(tmp_path / run / "checkpoint.pt")
-        assert ckpt["params"]["train"]["precision"] == precision
+        assert ckpt["params"]["train"][field] == value
         models[run] = ckpt["model"]
-    assert all(torch.equal(models["a"][k], models["b"][k]) for k in models["a"])
+    return models
+
+
+def _equal(a: dict, b: dict) -> bool:
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_bfloat16_training_is_seeded_and_differs_from_float32(tmp_path: Path):
+    models = _three_runs(tmp_path, "precision", "bfloat16", "float32")
+    assert _equal(models["a"], models["b"])
     assert all(v.dtype != torch.bfloat16 for v in models["a"].values())  # weights stay float32
-    assert not all(torch.equal(models["a"][k], models["c"][k]) for k in models["a"])
+    assert not _equal(models["a"], models["c"])
     with pytest.raises(ValueError, match="precision"):
         TrainParams(precision="float16")
 
 
 def test_cropped_training_is_seeded_and_differs_from_whole_frames(tmp_path: Path):
-    src = SyntheticFrames(8, seed=0, size=SIZE)
-    models = {}
-    for run, crop in (("a", 64), ("b", 64), ("c", 0)):
-        p = tiny_params(3)
-        p.train.crop = crop
-        stage.train(p, src, tmp_path / run, log=lambda m: None)
-        ckpt = read_checkpoint(tmp_path / run / "checkpoint.pt")
-        assert ckpt["params"]["train"]["crop"] == crop
-        models[run] = ckpt["model"]
-    assert all(torch.equal(models["a"][k], models["b"][k]) for k in models["a"])
-    assert not all(torch.equal(models["a"][k], models["c"][k]) for k in models["a"])
+    models = _three_runs(tmp_path, "crop", 64, 0)
+    assert _equal(models["a"], models["b"])
+    assert not _equal(models["a"], models["c"])
     with pytest.raises(ValueError, match="train.crop"):
         TrainParams(crop=-1)
 
