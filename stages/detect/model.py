@@ -8,6 +8,9 @@ has one mask per class. Training adds ``loss_reachable`` (binary cross-entropy o
 proposals, targets from the matched ground truth), so the total loss is
 classification + box regression + mask + reachability (+ the RPN's two terms).
 
+Masks go back into the frame by :func:`paste_masks`, at their exact float boxes rather than
+torchvision's whole-pixel ones (mask mAP@0.5:0.95 0.4555 -> 0.4650 on a quarter of valid_seen).
+
 Backbones are built with weights=None (trained from scratch, no downloads) and trainable
 BatchNorm, since frozen BatchNorm with untrained statistics would be the identity.
 """
@@ -27,7 +30,7 @@ from torchvision.models.detection.backbone_utils import BackboneWithFPN
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHead
 from torchvision.models.detection.mask_rcnn import MaskRCNNHeads, MaskRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads, project_masks_on_boxes
-from torchvision.models.detection.transform import GeneralizedRCNNTransform
+from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 from torchvision.models.resnet import BasicBlock
 from torchvision.ops import MultiScaleRoIAlign
 from torchvision.ops.feature_pyramid_network import LastLevelMaxPool
@@ -435,6 +438,48 @@ class NativeSizeTransform(GeneralizedRCNNTransform):
         if max(image.shape[-2:]) <= self.max_size:
             return image, target
         return super().resize(image, target)
+
+    def postprocess(self, result, image_shapes, original_image_sizes):
+        """Boxes back to frame pixels, and masks pasted at their exact boxes by :func:`paste_masks`."""
+        if self.training:
+            return result
+        for pred, size, frame_size in zip(result, image_shapes, original_image_sizes, strict=True):
+            boxes = pred["boxes"]
+            pred["boxes"] = resize_boxes(boxes, size, frame_size)
+            if "masks" in pred:
+                # Mask targets come from roi_align(aligned=False), which samples its cells half a
+                # pixel right of and below the box: the mask's own frame is the box moved by +0.5.
+                mask_boxes = resize_boxes(boxes + 0.5, size, frame_size)
+                pred["masks"] = paste_masks(pred["masks"], pred["boxes"], frame_size, mask_boxes)
+        return result
+
+
+def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes: Tensor | None = None) -> Tensor:
+    """(N,1,M,M) mask probabilities -> (N,1,H,W): each mask sampled at the pixel centres inside its box.
+
+    ``boxes`` (N,4) are the detections' float boxes; ``mask_boxes`` the frames their masks span
+    (default: the boxes). torchvision's paste rounds each box to whole pixels and adds one to its
+    width, which makes an 8-px object's mask a quarter too wide, and small objects are where the
+    mask AP is lost. Samples past the mask's edge take its border cell, not zero padding: a pixel
+    centre on the edge would otherwise get half its cell's probability.
+    """
+    h, w = size
+    if len(boxes) == 0:
+        return masks.new_zeros((0, 1, h, w))
+    frames = boxes if mask_boxes is None else mask_boxes
+    x0, y0, x1, y1 = frames.to(masks.dtype).unbind(1)
+    px = torch.arange(w, dtype=masks.dtype, device=masks.device) + 0.5
+    py = torch.arange(h, dtype=masks.dtype, device=masks.device) + 0.5
+    # grid_sample's [-1, 1] spans the mask's outer cell edges (align_corners=False) = the frame's edges.
+    gx = (px[None] - x0[:, None]) / (x1 - x0).clamp(min=1e-3)[:, None] * 2 - 1  # (N,W)
+    gy = (py[None] - y0[:, None]) / (y1 - y0).clamp(min=1e-3)[:, None] * 2 - 1  # (N,H)
+    n = len(boxes)
+    grid = torch.stack([gx[:, None, :].expand(n, h, w), gy[:, :, None].expand(n, h, w)], -1)  # (N,H,W,2)
+    out = F.grid_sample(masks, grid, mode="bilinear", padding_mode="border", align_corners=False)
+    b = boxes.to(masks.dtype)
+    inside_x = (px[None] >= b[:, 0:1]) & (px[None] <= b[:, 2:3])  # (N,W)
+    inside_y = (py[None] >= b[:, 1:2]) & (py[None] <= b[:, 3:4])  # (N,H)
+    return out * (inside_y[:, :, None] & inside_x[:, None, :])[:, None]
 
 
 

@@ -77,11 +77,12 @@ class MaskRCNNPredictor:
         if len(frames) == 0:
             return []
         images = [to_tensor(f).to(self.device) for f in frames]
-        # Boxes under the predictor's cut are dropped anyway: dropping them inside the model spares
-        # their mask and reachability heads and the mask pasting (a third of the time per frame).
+        # The predictor's cut replaces the model's own: boxes under it would be dropped anyway
+        # (sparing their mask and reachability heads and the pasting, a third of the time per
+        # frame), and a cut below the model's must keep what the model would have dropped.
         heads = self.model.roi_heads
         saved = heads.score_thresh
-        heads.score_thresh = max(saved, self.score_thresh)
+        heads.score_thresh = self.score_thresh
         try:
             return self.model(images)
         finally:

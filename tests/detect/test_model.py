@@ -228,3 +228,35 @@ def test_grid_roi_align_of_no_boxes_is_empty():
 
     out = grid_roi_align(torch.randn(2, 4, 10, 10), torch.zeros((0, 5)), (7, 7), 0.25, 1)
     assert out.shape == (0, 4, 7, 7)
+
+
+@pytest.mark.parametrize("rect", [(10, 12, 7, 5), (3, 40, 4, 9), (51, 7, 12, 12), (20, 20, 31, 17)])
+def test_paste_masks_inverts_the_mask_targets_of_small_objects(rect):
+    # A mask target is roi_align(aligned=False) of the object's mask over its box; pasting that
+    # target back at the box (moved +0.5, as the transform does) must give the object again.
+    from torchvision.ops import roi_align
+
+    from stages.detect.model import paste_masks
+
+    x, y, w, h = rect
+    gt = torch.zeros(64, 80)
+    gt[y : y + h, x : x + w] = 1
+    box = torch.tensor([[x, y, x + w, y + h]], dtype=torch.float32)  # pixel edges, as data.instances
+    target = roi_align(gt[None, None], torch.cat([torch.zeros(1, 1), box], 1), (28, 28), 1.0)  # (1,1,28,28)
+    pasted = paste_masks(target, box, (64, 80), box + 0.5)[0, 0] >= 0.5
+    assert pasted.shape == (64, 80)
+    assert torch.equal(pasted, gt.bool())
+
+
+def test_the_transform_pastes_masks_at_frame_scale():
+    from stages.detect.model import NativeSizeTransform, paste_masks
+
+    t = NativeSizeTransform(300, 300, [0.0] * 3, [1.0] * 3).eval()
+    masks = torch.rand(2, 1, 28, 28)
+    boxes = torch.tensor([[10.0, 20.0, 50.0, 60.0], [100.0, 50.0, 107.0, 58.0]])
+    # A 600-px frame was scaled to 300: boxes and masks go back to 600 px.
+    out = t.postprocess([{"boxes": boxes.clone(), "masks": masks}], [(300, 300)], [(600, 600)])[0]
+    assert torch.allclose(out["boxes"], boxes * 2)
+    assert out["masks"].shape == (2, 1, 600, 600)
+    assert torch.allclose(out["masks"], paste_masks(masks, boxes * 2, (600, 600), (boxes + 0.5) * 2))
+    assert paste_masks(masks[:0], boxes[:0], (5, 6)).shape == (0, 1, 5, 6)

@@ -202,3 +202,19 @@ def test_score_ranks_up_to_eval_max_detections_per_frame(trained, tmp_path: Path
     assert counts[1] <= 4 < counts[100]  # 4 frames
     # The checkpoint's own cap (what agents get) is untouched.
     assert load_model(ckpt)[0].roi_heads.detections_per_img == tiny_params().model.box_detections_per_img
+
+
+def test_the_predictors_cut_replaces_the_models_own(trained):
+    from stages.detect.predictor import MaskRCNNPredictor
+
+    # A cut below the model's box_score_thresh (eval_score_thresh for AP) must keep the boxes the
+    # model alone would have dropped, and the model's own cut comes back afterwards.
+    root, ckpt = trained
+    frames = [ShardFrames(root / "valid_unseen")[i].rgb for i in range(4)]
+    low = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0)
+    low.model.roi_heads.score_thresh = 0.9
+    scores = [d.score for dets in low.predict(frames) for d in dets]
+    assert low.model.roi_heads.score_thresh == 0.9
+    assert scores and min(scores) < 0.9
+    high = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.9)
+    assert all(d.score >= 0.9 for dets in high.predict(frames) for d in dets)
