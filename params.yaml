@@ -65,7 +65,7 @@ detect:
   seed: 0
   min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
   score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
-  eval_score_thresh: 0.05 # detections kept for AP
+  eval_score_thresh: 0.01 # detections kept for AP (0.01 vs 0.05: +0.006 mask AP50 on valid_seen)
   eval_max_detections: 100  # per frame, for AP (COCO's maxDets; the model keeps 50 for agents)
   features: false         # write RoI feature vectors to detections.parquet
   model:
