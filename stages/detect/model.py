@@ -17,6 +17,7 @@ BatchNorm, since frozen BatchNorm with untrained statistics would be the identit
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -464,22 +465,25 @@ def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes:
     centre on the edge would otherwise get half its cell's probability.
     """
     h, w = size
-    if len(boxes) == 0:
-        return masks.new_zeros((0, 1, h, w))
-    frames = boxes if mask_boxes is None else mask_boxes
-    x0, y0, x1, y1 = frames.to(masks.dtype).unbind(1)
-    px = torch.arange(w, dtype=masks.dtype, device=masks.device) + 0.5
-    py = torch.arange(h, dtype=masks.dtype, device=masks.device) + 0.5
-    # grid_sample's [-1, 1] spans the mask's outer cell edges (align_corners=False) = the frame's edges.
-    gx = (px[None] - x0[:, None]) / (x1 - x0).clamp(min=1e-3)[:, None] * 2 - 1  # (N,W)
-    gy = (py[None] - y0[:, None]) / (y1 - y0).clamp(min=1e-3)[:, None] * 2 - 1  # (N,H)
-    n = len(boxes)
-    grid = torch.stack([gx[:, None, :].expand(n, h, w), gy[:, :, None].expand(n, h, w)], -1)  # (N,H,W,2)
-    out = F.grid_sample(masks, grid, mode="bilinear", padding_mode="border", align_corners=False)
-    b = boxes.to(masks.dtype)
-    inside_x = (px[None] >= b[:, 0:1]) & (px[None] <= b[:, 2:3])  # (N,W)
-    inside_y = (py[None] >= b[:, 1:2]) & (py[None] <= b[:, 3:4])  # (N,H)
-    return out * (inside_y[:, :, None] & inside_x[:, None, :])[:, None]
+    out = masks.new_zeros((len(boxes), 1, h, w))
+    frames = (boxes if mask_boxes is None else mask_boxes).tolist()
+    # One small grid per box over just the pixels whose centres lie inside it (centre j + 0.5 in
+    # [x0, x1]): a frame-sized grid per detection cost inference 5% of its frames per second.
+    for i, ((bx0, by0, bx1, by1), (fx0, fy0, fx1, fy1)) in enumerate(zip(boxes.tolist(), frames, strict=True)):
+        xa, xb = max(math.ceil(bx0 - 0.5), 0), min(math.floor(bx1 - 0.5) + 1, w)
+        ya, yb = max(math.ceil(by0 - 0.5), 0), min(math.floor(by1 - 0.5) + 1, h)
+        if xb <= xa or yb <= ya:
+            continue
+        px = torch.arange(xa, xb, dtype=masks.dtype, device=masks.device) + 0.5
+        py = torch.arange(ya, yb, dtype=masks.dtype, device=masks.device) + 0.5
+        # grid_sample's [-1, 1] spans the mask's outer cell edges (align_corners=False) = the frame's edges.
+        gx = (px - fx0) / max(fx1 - fx0, 1e-3) * 2 - 1  # (w_i,)
+        gy = (py - fy0) / max(fy1 - fy0, 1e-3) * 2 - 1  # (h_i,)
+        grid = torch.stack([gx[None, :].expand(len(py), -1), gy[:, None].expand(-1, len(px))], -1)[None]
+        out[i, 0, ya:yb, xa:xb] = F.grid_sample(
+            masks[i : i + 1], grid, mode="bilinear", padding_mode="border", align_corners=False
+        )[0, 0]
+    return out
 
 
 
