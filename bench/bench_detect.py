@@ -10,8 +10,9 @@ Besides wall-clock frames/s it prints CPU seconds per frame (process time): on a
 wall time is pessimistic, and threads / CPU-s per frame estimates the rate on dedicated cores.
 
 OpenMP's wait policy is fixed when torch loads, so ``--wait-policy both`` (the default) times
-inference in two child processes side by side: PASSIVE (idle threads sleep; what the inference
-commands set) and libgomp's default (spin briefly, then sleep; what ``detect train`` keeps).
+inference in two child processes side by side: PASSIVE (idle threads sleep; what ``evaluate``
+sets, whose worker processes share the cores) and libgomp's default (spin briefly, then sleep;
+what ``detect``, ``detect score`` and ``detect train`` keep).
 Training steps are timed under the default policy only.
 """
 

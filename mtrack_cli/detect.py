@@ -46,7 +46,7 @@ MAX_FRAMES_HELP = "Use at most N frames, evenly spaced over the split (0 = all).
 
 
 @app.callback(invoke_without_command=True)
-@handle_errors
+@handle_errors(omp_wait_policy=None)  # inference in one process: libgomp's default was faster in 8 of 9 bench runs
 def detect(
     ctx: typer.Context,
     split: str = typer.Option(None, "--split", help="Split whose rendered frames to run the detector on."),
@@ -120,7 +120,7 @@ def train(
 
 
 @app.command()
-@handle_errors
+@handle_errors(omp_wait_policy=None)
 def score(
     split: str = typer.Option(..., "--split", help="Split whose rendered frames to score on (e.g. valid_unseen)."),
     frames: Path = typer.Option(RENDER_ROOT, "--frames", help=FRAMES_HELP),

@@ -36,7 +36,12 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
     assert _policy_seen(handle_errors) == "ACTIVE"
 
 
-@pytest.mark.parametrize(("argv", "policy"), [(["detect", "train"], None), (["detect", "score", "--split", "x"], "PASSIVE")])
+# Every detect command keeps libgomp's default: training loses steps when idle threads sleep, and
+# single-process inference ran faster with the default in 8 of 9 bench runs.
+@pytest.mark.parametrize(
+    ("argv", "policy"),
+    [(["detect", "train"], None), (["detect", "score", "--split", "x"], None), (["detect", "--split", "x"], None)],
+)
 def test_the_detect_group_leaves_the_policy_to_its_subcommand(
     monkeypatch: pytest.MonkeyPatch, argv: list[str], policy: str | None
 ) -> None:
