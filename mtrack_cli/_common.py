@@ -44,7 +44,7 @@ def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE
     threads cost ~10x CPU per frame. ``None`` keeps libgomp's default (spin briefly, then
     sleep), which training needs: its many small ops lost a third of their parallelism
     when idle threads slept (0.56 against 0.37 s per detector step on 2 cores); detector
-    inference in one process was also faster with it in 8 of 9 bench runs.
+    inference in one process was also faster with it in 13 of 14 bench runs.
     """
     if fn is None:
         return functools.partial(handle_errors, omp_wait_policy=omp_wait_policy)

@@ -37,7 +37,7 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 # Every detect command keeps libgomp's default: training loses steps when idle threads sleep, and
-# single-process inference ran faster with the default in 8 of 9 bench runs.
+# single-process inference ran faster with the default in 13 of 14 bench runs.
 @pytest.mark.parametrize(
     ("argv", "policy"),
     [(["detect", "train"], None), (["detect", "score", "--split", "x"], None), (["detect", "--split", "x"], None)],
