@@ -54,9 +54,7 @@ def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE
         os.environ.setdefault("HF_HUB_OFFLINE", "1")
         os.environ.setdefault("TRANSFORMERS_OFFLINE", "1")
         use_project_nltk_data()
-        # A group's callback that hands over to a subcommand leaves the policy to that command.
-        hands_over = getattr(kwargs.get("ctx"), "invoked_subcommand", None) is not None
-        if omp_wait_policy and not hands_over:  # torch is imported inside command bodies: still in time
+        if omp_wait_policy:  # torch is imported inside command bodies: still in time
             os.environ.setdefault("OMP_WAIT_POLICY", omp_wait_policy)
         try:
             return fn(*args, **kwargs)

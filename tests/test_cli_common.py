@@ -42,7 +42,7 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
     ("argv", "policy"),
     [(["detect", "train"], None), (["detect", "score", "--split", "x"], None), (["detect", "--split", "x"], None)],
 )
-def test_the_detect_group_leaves_the_policy_to_its_subcommand(
+def test_every_detect_command_keeps_libgomps_default(
     monkeypatch: pytest.MonkeyPatch, argv: list[str], policy: str | None
 ) -> None:
     from typer.testing import CliRunner

@@ -455,21 +455,21 @@ class NativeSizeTransform(GeneralizedRCNNTransform):
         return result
 
 
-def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes: Tensor | None = None) -> Tensor:
+def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes: Tensor) -> Tensor:
     """(N,1,M,M) mask probabilities -> (N,1,H,W): each mask sampled at the pixel centres inside its box.
 
-    ``boxes`` (N,4) are the detections' float boxes; ``mask_boxes`` the frames their masks span
-    (default: the boxes). torchvision's paste rounds each box to whole pixels and adds one to its
+    ``boxes`` (N,4) are the detections' float boxes; ``mask_boxes`` (N,4) the frames their masks
+    span. torchvision's paste rounds each box to whole pixels and adds one to its
     width, which makes an 8-px object's mask a quarter too wide, and small objects are where the
     mask AP is lost. Samples past the mask's edge take its border cell, not zero padding: a pixel
     centre on the edge would otherwise get half its cell's probability.
     """
     h, w = size
     out = masks.new_zeros((len(boxes), 1, h, w))
-    frames = (boxes if mask_boxes is None else mask_boxes).tolist()
     # One small grid per box over just the pixels whose centres lie inside it (centre j + 0.5 in
-    # [x0, x1]): a frame-sized grid per detection cost inference 5% of its frames per second.
-    for i, ((bx0, by0, bx1, by1), (fx0, fy0, fx1, fy1)) in enumerate(zip(boxes.tolist(), frames, strict=True)):
+    # [x0, x1]): a frame-sized grid per detection ran 11.1 against torchvision's 11.7 frames/s.
+    pairs = zip(boxes.tolist(), mask_boxes.tolist(), strict=True)
+    for i, ((bx0, by0, bx1, by1), (fx0, fy0, fx1, fy1)) in enumerate(pairs):
         xa, xb = max(math.ceil(bx0 - 0.5), 0), min(math.floor(bx1 - 0.5) + 1, w)
         ya, yb = max(math.ceil(by0 - 0.5), 0), min(math.floor(by1 - 0.5) + 1, h)
         if xb <= xa or yb <= ya:

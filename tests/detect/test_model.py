@@ -259,4 +259,4 @@ def test_the_transform_pastes_masks_at_frame_scale():
     assert torch.allclose(out["boxes"], boxes * 2)
     assert out["masks"].shape == (2, 1, 600, 600)
     assert torch.allclose(out["masks"], paste_masks(masks, boxes * 2, (600, 600), (boxes + 0.5) * 2))
-    assert paste_masks(masks[:0], boxes[:0], (5, 6)).shape == (0, 1, 5, 6)
+    assert paste_masks(masks[:0], boxes[:0], (5, 6), boxes[:0]).shape == (0, 1, 5, 6)
