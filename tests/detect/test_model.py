@@ -223,6 +223,26 @@ def test_the_model_pools_with_grid_roi_align_for_a_fixed_sampling_ratio():
     assert not isinstance(build_model(cfg, 3).roi_heads.box_roi_pool, GridRoIAlign)
 
 
+def test_grid_roi_align_leaves_gradient_free_pooling_to_torchvisions_kernel(monkeypatch):
+    from collections import OrderedDict
+
+    import stages.detect.model as model_module
+    from stages.detect.model import GridRoIAlign
+
+    calls = []
+    real = model_module.grid_roi_align
+    monkeypatch.setattr(model_module, "grid_roi_align", lambda *a, **k: calls.append(1) or real(*a, **k))
+    feats = OrderedDict((str(i), torch.randn(1, 4, 64 // 2**i, 64 // 2**i)) for i in range(4))
+    boxes, shapes = [torch.tensor([[2.0, 3.0, 30.0, 40.0]])], [(256, 256)]
+    pool = GridRoIAlign(featmap_names=["0", "1", "2", "3"], output_size=7, sampling_ratio=1)
+    with torch.no_grad():
+        fast = pool(feats, boxes, shapes)
+    assert calls == []
+    slow = pool(feats, boxes, shapes)  # gradients enabled: the grid path, with its fast backward
+    assert calls
+    torch.testing.assert_close(fast, slow, rtol=1e-4, atol=1e-4)
+
+
 def test_grid_roi_align_of_no_boxes_is_empty():
     from stages.detect.model import grid_roi_align
 
