@@ -67,6 +67,10 @@ detect:
   score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
   eval_score_thresh: 0.01 # detections kept for AP (0.01 vs 0.05: +0.006 mask AP50 on valid_seen)
   eval_max_detections: 100  # per frame, for AP (COCO's maxDets; the model keeps 50 for agents)
+  # Inference settings, selected on a quarter of valid_seen (mask AP50 0.6211 -> 0.6433 together):
+  nms_thresh: 0.3         # per-class box NMS IoU, replacing the checkpoint's 0.5 (+0.007)
+  refine: true            # box head again on each final box; average scores and boxes (+0.012)
+  mask_rescore: true      # score x mean mask probability over the mask (+0.002)
   features: false         # write RoI feature vectors to detections.parquet
   model:
     backbone: small_resnet  # resnet50 = the paper's ResNet-50-FPN

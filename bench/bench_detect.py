@@ -59,7 +59,7 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=1, help="frames per predict() call (agents call with 1)")
     ap.add_argument("--score-thresh", type=float, default=0.3)
     ap.add_argument("--train-steps", type=int, default=5, help="training steps to time (0 = skip)")
-    ap.add_argument("--params", default="params.yaml", help="params.yaml whose detect.train recipe the training steps use")
+    ap.add_argument("--params", default="params.yaml", help="params.yaml whose detect inference settings and train recipe the bench uses")
     ap.add_argument("--wait-policy", choices=["both", *POLICIES], default="both",
                     help="OpenMP wait policy: both side by side (child processes), passive, or libgomp's default")
     args = ap.parse_args()
@@ -100,7 +100,13 @@ def main() -> None:
         cfg = MaskRCNNConfig()
         cfg.box_score_thresh = 0.0
         model, what, thresh = build_model(cfg, len(classes)), "untrained default model (no checkpoint)", 0.0
-    predictor = MaskRCNNPredictor(model, classes, score_thresh=thresh)
+    from stages.detect.params import DetectParams
+    from stages.params import load_section
+
+    # The inference settings `mtrack detect` uses (params.yaml detect: NMS, mask rescoring, mask cut).
+    p = load_section(DetectParams, "detect", args.params)
+    predictor = MaskRCNNPredictor(model, classes, score_thresh=thresh, mask_thresh=p.mask_thresh,
+                                  nms_thresh=p.nms_thresh, mask_rescore=p.mask_rescore, refine=p.refine)
     step = max(1, len(source) // args.n)
     frames = [source[i * step % len(source)].rgb for i in range(args.n)]
     h, w = frames[0].shape[:2]
@@ -112,7 +118,8 @@ def main() -> None:
         n_det += sum(len(d) for d in predictor.predict(frames[i : i + args.batch]))
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     fps = len(frames) / wall
-    print(f"model: {what}; frames: {len(frames)} from {where} ({w}x{h}); threads {args.threads}, batch {args.batch}")
+    print(f"model: {what}; frames: {len(frames)} from {where} ({w}x{h}); threads {args.threads}, batch {args.batch}; "
+          f"score cut {thresh}, NMS {p.nms_thresh or model.roi_heads.nms_thresh}, refine {p.refine}, mask rescoring {p.mask_rescore}")
     print(f"inference: {fps:.1f} frames/s wall ({1000 * wall / len(frames):.1f} ms/frame), "
           f"{n_det / len(frames):.1f} detections/frame")
     print(f"  bar 10 frames/s: ratio {fps / 10:.2f}; goal 25 frames/s: ratio {fps / 25:.2f}")
@@ -123,12 +130,9 @@ def main() -> None:
     if args.train_steps > 0:
         from stages.detect.data import collate
         from stages.detect.engine import backbone_precision
-        from stages.detect.params import DetectParams
         from stages.detect.transforms import train_transforms
-        from stages.params import load_section
 
         # The recipe's own batch, crop, augmentation and precision (params.yaml detect.train).
-        p = load_section(DetectParams, "detect", args.params)
         tp = p.train
         ds = DetectionDataset(source, classes, p.min_pixels,
                               train_transforms(tp.flip, tp.jitter, crop=tp.crop, min_pixels=p.min_pixels))

@@ -66,8 +66,18 @@ class DetectParams:
     eval_score_thresh: float = 0.01  # detections kept for AP (a low cut keeps the full P/R curve)
     eval_max_detections: int = 100  # detections per frame kept for AP (COCO's maxDets)
     mask_thresh: float = 0.5  # mask probability -> binary mask
+    # Per-class box NMS IoU at inference, replacing the checkpoint's box_nms_thresh (NMS does not
+    # act in training, so it is tuned on a trained model); None keeps the checkpoint's.
+    nms_thresh: float | None = 0.3
+    # Inference refinement (ReachRoIHeads.refine): the box head runs again on each final box, and
+    # the two class probabilities and the two boxes are averaged.
+    refine: bool = True
+    # Score x mean mask probability over the mask, after the score cuts above.
+    mask_rescore: bool = True
     batch_size: int = 4  # frames per inference batch
     features: bool = False  # write the RoI feature vector of each detection
 
     def __post_init__(self) -> None:
         self.train.precision = resolve(self.train.precision, self.device, "train.precision")
+        if self.nms_thresh is not None and not 0.0 < self.nms_thresh <= 1.0:
+            raise ValueError(f"nms_thresh is {self.nms_thresh}: an IoU in (0, 1], or null for the checkpoint's own")

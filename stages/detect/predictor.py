@@ -20,13 +20,26 @@ def to_detections(
     score_thresh: float = 0.0,
     mask_thresh: float = 0.5,
     with_features: bool = False,
+    mask_rescore: bool = False,
 ) -> list[Detection]:
-    """One frame's model output (boxes, labels, scores, masks (N,1,H,W), reachable, features) -> Detections."""
+    """One frame's model output (boxes, labels, scores, masks (N,1,H,W), reachable, features) -> Detections.
+
+    ``score_thresh`` cuts on the model's score. ``mask_rescore`` then multiplies each score by the
+    mean mask probability over the detection's own mask, so confident masks rank first (mask AP is
+    ranked by score); a detection whose mask is empty scores 0.
+    """
     keep = output["scores"] >= score_thresh
     boxes = output["boxes"][keep].cpu().numpy()
     labels = output["labels"][keep].cpu().numpy()
-    scores = output["scores"][keep].cpu().numpy()
-    masks = (output["masks"][keep, 0] >= mask_thresh).cpu().numpy()
+    probs = output["masks"][keep, 0]  # (N,H,W)
+    binary = probs >= mask_thresh
+    scores = output["scores"][keep]
+    if mask_rescore:
+        inside = binary.flatten(1).sum(1)
+        mean = (probs * binary).flatten(1).sum(1) / inside.clamp(min=1)
+        scores = scores * torch.where(inside > 0, mean, torch.zeros_like(mean))
+    scores = scores.cpu().numpy()
+    masks = binary.cpu().numpy()
     reach = output["reachable"][keep].cpu().numpy()
     feats = output["features"][keep].cpu().numpy().astype(np.float32) if with_features else None
     return [
@@ -53,6 +66,9 @@ class MaskRCNNPredictor:
         score_thresh: float = 0.3,
         mask_thresh: float = 0.5,
         with_features: bool = False,
+        nms_thresh: float | None = None,
+        mask_rescore: bool = False,
+        refine: bool = False,
     ) -> None:
         if len(classes) != model.num_classes:
             raise ValueError(f"{len(classes)} class names for a model with {model.num_classes} classes")
@@ -62,6 +78,9 @@ class MaskRCNNPredictor:
         self.score_thresh = score_thresh
         self.mask_thresh = mask_thresh
         self.with_features = with_features
+        self.nms_thresh = nms_thresh  # per-class box NMS IoU; None keeps the checkpoint's own
+        self.mask_rescore = mask_rescore
+        self.refine = refine  # the second box-head pass (ReachRoIHeads.refine)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> MaskRCNNPredictor:
@@ -80,13 +99,16 @@ class MaskRCNNPredictor:
         # The predictor's cut replaces the model's own: boxes under it would be dropped anyway
         # (sparing their mask and reachability heads and the pasting, a third of the time per
         # frame), and a cut below the model's must keep what the model would have dropped.
+        # The NMS threshold acts only at inference, so it can be tuned without retraining.
         heads = self.model.roi_heads
-        saved = heads.score_thresh
-        heads.score_thresh = self.score_thresh
+        saved = heads.score_thresh, heads.nms_thresh, heads.refine
+        heads.score_thresh, heads.refine = self.score_thresh, self.refine
+        if self.nms_thresh is not None:
+            heads.nms_thresh = self.nms_thresh
         try:
             return self.model(images)
         finally:
-            heads.score_thresh = saved
+            heads.score_thresh, heads.nms_thresh, heads.refine = saved
 
     def reachability(
         self, frames: Sequence[np.ndarray], boxes: Sequence[np.ndarray], labels: Sequence[Sequence[str]]
@@ -100,6 +122,6 @@ class MaskRCNNPredictor:
 
     def predict(self, frames: Sequence[np.ndarray], sims: Sequence[Any] | None = None) -> list[list[Detection]]:
         return [
-            to_detections(o, self.classes, self.score_thresh, self.mask_thresh, self.with_features)
+            to_detections(o, self.classes, self.score_thresh, self.mask_thresh, self.with_features, self.mask_rescore)
             for o in self.raw(frames)
         ]

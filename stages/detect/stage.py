@@ -256,7 +256,8 @@ def _predictor(params: DetectParams, checkpoint: str | Path, source: FrameSource
     model, classes, _ = load_model(checkpoint, params.device)
     check_classes(checkpoint, classes, source_name, _source_types(source))
     return MaskRCNNPredictor(
-        model, classes, params.device, score_thresh=score, mask_thresh=params.mask_thresh, with_features=params.features
+        model, classes, params.device, score_thresh=score, mask_thresh=params.mask_thresh, with_features=params.features,
+        nms_thresh=params.nms_thresh, mask_rescore=params.mask_rescore, refine=params.refine,
     )
 
 
@@ -301,6 +302,10 @@ def score(
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
     scores = evaluate(predictor, dataset, params.batch_size)
     scores["max_detections"] = params.eval_max_detections
+    scores["score_thresh"] = params.eval_score_thresh
+    scores["nms_thresh"] = predictor.model.roi_heads.nms_thresh if params.nms_thresh is None else params.nms_thresh
+    scores["refine"] = params.refine
+    scores["mask_rescore"] = params.mask_rescore
     scores["checkpoint"] = str(checkpoint)
     scores["frames_source"] = source_name
     scores["min_pixels"] = params.min_pixels

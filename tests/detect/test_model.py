@@ -280,3 +280,50 @@ def test_the_transform_pastes_masks_at_frame_scale():
     assert out["masks"].shape == (2, 1, 600, 600)
     assert torch.allclose(out["masks"], paste_masks(masks, boxes * 2, (600, 600), (boxes + 0.5) * 2))
     assert paste_masks(masks[:0], boxes[:0], (5, 6), boxes[:0]).shape == (0, 1, 5, 6)
+
+
+def test_refine_averages_the_score_and_box_of_a_second_box_head_pass():
+    torch.manual_seed(0)
+    model = build_model(tiny_model(), 3).eval()
+    heads = model.roi_heads
+    image = torch.rand(3, SIZE, SIZE)
+    batch, _ = model.transform([image])
+    feats = model.backbone(batch.tensors)
+    boxes = torch.tensor([[10.0, 20.0, 30.0, 40.0], [40.0, 40.0, 80.0, 60.0]])
+
+    def refined() -> dict[str, torch.Tensor]:
+        result = [{"boxes": boxes.clone(), "scores": torch.tensor([0.9, 0.5]), "labels": torch.tensor([1, 2])}]
+        with torch.no_grad():
+            heads._refine(feats, result, batch.image_sizes)
+        return result[0]
+
+    pred = heads.box_predictor
+    with torch.no_grad():
+        pred.cls_score.weight.zero_()
+        pred.cls_score.bias.zero_()  # the second pass gives every class 1/3
+        pred.bbox_pred.weight.zero_()
+        pred.bbox_pred.bias.zero_()  # and regresses each box onto itself
+    r = refined()
+    assert torch.allclose(r["scores"], torch.tensor([(0.9 + 1 / 3) / 2, (0.5 + 1 / 3) / 2]))
+    assert torch.allclose(r["boxes"], boxes)
+    with torch.no_grad():
+        pred.bbox_pred.bias.view(3, 4)[:, 0] = 10 * 0.2  # dx of a fifth of the width (box weights 10, 10, 5, 5)
+    r = refined()
+    widths = boxes[:, 2] - boxes[:, 0]
+    assert torch.allclose(r["boxes"][:, 0], boxes[:, 0] + 0.1 * widths)  # half-way to the regressed box
+    assert torch.allclose(r["boxes"][:, 2], boxes[:, 2] + 0.1 * widths)  # both edges move: the width is kept
+    assert torch.allclose(r["boxes"][:, 1::2], boxes[:, 1::2])  # no dy, dh: rows stay
+
+
+def test_refine_runs_only_when_switched_on_at_inference():
+    torch.manual_seed(0)
+    model = build_model(tiny_model(), 3).eval()
+    model.roi_heads.score_thresh = 0.0
+    image = [torch.rand(3, SIZE, SIZE)]
+    with torch.no_grad():
+        plain = model(image)[0]
+        model.roi_heads.refine = True
+        again = model(image)[0]
+    assert len(plain["boxes"]) == len(again["boxes"]) > 0
+    assert not torch.allclose(plain["scores"], again["scores"])
+    assert again["masks"].shape == plain["masks"].shape

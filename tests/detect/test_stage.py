@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from torchvision.ops import box_iou
 
 from stages.artifacts import read_json, read_table
 from stages.detect import stage
@@ -218,3 +219,53 @@ def test_the_predictors_cut_replaces_the_models_own(trained):
     assert scores and min(scores) < 0.9
     high = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.9)
     assert all(d.score >= 0.9 for dets in high.predict(frames) for d in dets)
+
+
+def test_the_predictors_nms_replaces_the_models_own(trained):
+    from stages.detect.predictor import MaskRCNNPredictor
+
+    root, ckpt = trained
+    frames = [ShardFrames(root / "valid_unseen")[i].rgb for i in range(4)]
+
+    def worst_overlap(p: MaskRCNNPredictor) -> float:
+        worst = 0.0
+        for dets in p.predict(frames):
+            for i, a in enumerate(dets):
+                for b in dets[i + 1 :]:
+                    if a.label == b.label:
+                        iou = box_iou(torch.tensor([a.box]), torch.tensor([b.box]))
+                        worst = max(worst, float(iou))
+        return worst
+
+    loose = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.9)
+    assert worst_overlap(loose) > 0.2  # the untrained-ish model repeats boxes: the cut below can bite
+    strict = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.2)
+    strict.model.roi_heads.nms_thresh = 0.9
+    assert worst_overlap(strict) <= 0.2
+    assert strict.model.roi_heads.nms_thresh == 0.9  # the model's own comes back
+    refined = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, refine=True)
+    assert refined.predict(frames[:1])[0] and refined.model.roi_heads.refine is False
+
+
+def test_mask_rescoring_ranks_by_mask_confidence():
+    from stages.detect.predictor import to_detections
+
+    probs = torch.zeros((3, 1, 4, 4))
+    probs[0, 0, :2, :2] = 0.6  # 4 pixels at 0.6: score 0.9 -> 0.54
+    probs[1, 0, 2:, 2] = 1.0  # 2 pixels at 1.0: score 0.8 stays 0.8
+    probs[2, 0] = 0.4  # under the mask cut everywhere: an empty mask scores 0
+    out = {
+        "boxes": torch.tensor([[0.0, 0, 2, 2], [2, 2, 3, 4], [0, 0, 4, 4]]),
+        "labels": torch.tensor([1, 1, 2]),
+        "scores": torch.tensor([0.9, 0.8, 0.7]),
+        "masks": probs,
+        "reachable": torch.tensor([0.1, 0.9, 0.5]),
+    }
+    classes = ["__background__", "Apple", "Mug"]
+    plain = to_detections(out, classes, mask_thresh=0.5)
+    assert [round(d.score, 4) for d in plain] == [0.9, 0.8, 0.7]
+    rescored = to_detections(out, classes, mask_thresh=0.5, mask_rescore=True)
+    assert [round(d.score, 4) for d in rescored] == [0.54, 0.8, 0.0]
+    assert [int(d.mask.sum()) for d in rescored] == [4, 2, 0]
+    # The score cut acts on the class score, before rescoring.
+    assert len(to_detections(out, classes, score_thresh=0.75, mask_rescore=True)) == 2
