@@ -327,3 +327,12 @@ def test_refine_runs_only_when_switched_on_at_inference():
     assert len(plain["boxes"]) == len(again["boxes"]) > 0
     assert not torch.allclose(plain["scores"], again["scores"])
     assert again["masks"].shape == plain["masks"].shape
+
+
+def test_upsample_2x2_equals_the_transposed_convolution():
+    from stages.detect.model import upsample_2x2
+
+    torch.manual_seed(0)
+    deconv = torch.nn.ConvTranspose2d(6, 5, 2, 2)
+    x = torch.randn(3, 6, 7, 9)
+    torch.testing.assert_close(upsample_2x2(x, deconv), deconv(x), rtol=1e-5, atol=1e-5)
