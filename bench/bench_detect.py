@@ -103,7 +103,7 @@ def main() -> None:
     from stages.detect.params import DetectParams
     from stages.params import load_section
 
-    # The inference settings `mtrack detect` uses (params.yaml detect: NMS, mask rescoring, mask cut).
+    # The inference settings `mtrack detect` uses (params.yaml detect: NMS, refine, mask rescoring, mask cut).
     p = load_section(DetectParams, "detect", args.params)
     predictor = MaskRCNNPredictor(model, classes, score_thresh=thresh, mask_thresh=p.mask_thresh,
                                   nms_thresh=p.nms_thresh, mask_rescore=p.mask_rescore, refine=p.refine)
