@@ -119,7 +119,7 @@ def main() -> None:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     fps = len(frames) / wall
     print(f"model: {what}; frames: {len(frames)} from {where} ({w}x{h}); threads {args.threads}, batch {args.batch}; "
-          f"score cut {thresh}, NMS {p.nms_thresh or model.roi_heads.nms_thresh}, refine {p.refine}, mask rescoring {p.mask_rescore}")
+          f"score cut {thresh}, NMS {predictor.nms_in_use}, refine {p.refine}, mask rescoring {p.mask_rescore}")
     print(f"inference: {fps:.1f} frames/s wall ({1000 * wall / len(frames):.1f} ms/frame), "
           f"{n_det / len(frames):.1f} detections/frame")
     print(f"  bar 10 frames/s: ratio {fps / 10:.2f}; goal 25 frames/s: ratio {fps / 25:.2f}")

@@ -38,13 +38,8 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
 
 # Every detect command keeps libgomp's default: training loses steps when idle threads sleep, and
 # single-process inference ran faster with the default in 13 of 14 bench runs.
-@pytest.mark.parametrize(
-    ("argv", "policy"),
-    [(["detect", "train"], None), (["detect", "score", "--split", "x"], None), (["detect", "--split", "x"], None)],
-)
-def test_every_detect_command_keeps_libgomps_default(
-    monkeypatch: pytest.MonkeyPatch, argv: list[str], policy: str | None
-) -> None:
+@pytest.mark.parametrize("argv", [["detect", "train"], ["detect", "score", "--split", "x"], ["detect", "--split", "x"]])
+def test_every_detect_command_keeps_libgomps_default(monkeypatch: pytest.MonkeyPatch, argv: list[str]) -> None:
     from typer.testing import CliRunner
 
     from mtrack_cli import detect
@@ -61,7 +56,7 @@ def test_every_detect_command_keeps_libgomps_default(
     res = CliRunner().invoke(app, argv)
     assert res.exit_code == EXIT_USER_ERROR, res.output
     assert "stop before torch" in res.stderr
-    assert seen["policy"] == policy
+    assert seen["policy"] is None
 
 
 def test_user_errors_exit_2() -> None:

@@ -528,7 +528,6 @@ def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes:
     return out
 
 
-
 class ReachMaskRCNN(MaskRCNN):
     """MaskRCNN whose RoI heads are :class:`ReachRoIHeads`; built from a :class:`MaskRCNNConfig`."""
 

@@ -82,6 +82,11 @@ class MaskRCNNPredictor:
         self.mask_rescore = mask_rescore
         self.refine = refine  # the second box-head pass (ReachRoIHeads.refine)
 
+    @property
+    def nms_in_use(self) -> float:
+        """The per-class box NMS IoU inference runs with: the predictor's, else the checkpoint's."""
+        return self.model.roi_heads.nms_thresh if self.nms_thresh is None else self.nms_thresh
+
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> MaskRCNNPredictor:
         """Load ``data/detect/model/checkpoint.pt`` (or any checkpoint written by ``mtrack detect train``)."""
@@ -102,9 +107,7 @@ class MaskRCNNPredictor:
         # The NMS threshold acts only at inference, so it can be tuned without retraining.
         heads = self.model.roi_heads
         saved = heads.score_thresh, heads.nms_thresh, heads.refine
-        heads.score_thresh, heads.refine = self.score_thresh, self.refine
-        if self.nms_thresh is not None:
-            heads.nms_thresh = self.nms_thresh
+        heads.score_thresh, heads.nms_thresh, heads.refine = self.score_thresh, self.nms_in_use, self.refine
         try:
             return self.model(images)
         finally:

@@ -303,7 +303,7 @@ def score(
     scores = evaluate(predictor, dataset, params.batch_size)
     scores["max_detections"] = params.eval_max_detections
     scores["score_thresh"] = params.eval_score_thresh
-    scores["nms_thresh"] = predictor.model.roi_heads.nms_thresh if params.nms_thresh is None else params.nms_thresh
+    scores["nms_thresh"] = predictor.nms_in_use
     scores["refine"] = params.refine
     scores["mask_rescore"] = params.mask_rescore
     scores["checkpoint"] = str(checkpoint)

@@ -315,7 +315,7 @@ def test_refine_averages_the_score_and_box_of_a_second_box_head_pass():
     assert torch.allclose(r["boxes"][:, 1::2], boxes[:, 1::2])  # no dy, dh: rows stay
 
 
-def test_refine_runs_only_when_switched_on_at_inference():
+def test_refine_changes_the_scores_only_when_switched_on():
     torch.manual_seed(0)
     model = build_model(tiny_model(), 3).eval()
     model.roi_heads.score_thresh = 0.0

@@ -245,6 +245,7 @@ def test_the_predictors_nms_replaces_the_models_own(trained):
     assert strict.model.roi_heads.nms_thresh == 0.9  # the model's own comes back
     refined = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, refine=True)
     assert refined.predict(frames[:1])[0] and refined.model.roi_heads.refine is False
+    assert refined.nms_in_use == tiny_params().model.box_nms_thresh  # no override: the checkpoint's
 
 
 def test_mask_rescoring_ranks_by_mask_confidence():
