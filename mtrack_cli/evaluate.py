@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import typer
@@ -33,9 +32,11 @@ def evaluate(
     workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
     limit: int = typer.Option(None, "--limit", help="Evaluate only the first K episodes of the split."),
     sample: int = typer.Option(None, "--sample", help="Evaluate K episodes spread evenly over the split."),
-    run: str = typer.Option(None, "--run", help="Run name (default <split>-<agent>-<tracker>-<perception>)."),
+    run: str = typer.Option(None, "--run", help="Run name, a plain folder name under --out "
+                                                 "(default <split>-<agent>-<tracker>-<perception>)."),
     out: Path = typer.Option(Path("data/evaluate"), "--out", help="Parent directory of the run folder."),
-    fresh: bool = typer.Option(False, "--fresh", help="Discard the run folder's earlier results instead of resuming."),
+    fresh: bool = typer.Option(False, "--fresh", help="Discard the run folder's earlier results instead of resuming "
+                                                      "(only a folder whose run.json is this run's)."),
     params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Evaluate an agent with M-Track (or without it) and write the run's artifacts.
@@ -45,6 +46,7 @@ def evaluate(
     Episodes run in --workers processes; an interrupted run resumes where it stopped, an episode that crashes is recorded as crashed and the run goes on; --fresh starts over.
     """
     from stages.agents.params import AgentParams
+    from stages.artifacts import plain_name
     from stages.evaluate import EvaluateParams, RunSpec, run_name
     from stages.evaluate import run as run_eval
     from stages.evaluate.runner import validate
@@ -53,6 +55,11 @@ def evaluate(
     from stages.world.params import WorldParams
 
     validate(agent, tracker, perception)
+    # The run's folder is <out>/<run>: a name with a separator, '.' or '..' would leave --out.
+    if run is not None:
+        plain_name(run, "--run")
+    else:
+        plain_name(split, "--split")
     eparams = load_section(EvaluateParams, "evaluate", params_path,
                            {"workers": workers, "detector_checkpoint": str(checkpoint) if checkpoint else None})
     spec = RunSpec(
@@ -65,9 +72,7 @@ def evaluate(
         world=load_section(WorldParams, "world", params_path),
     )
     out_dir = out / spec.run
-    if fresh and out_dir.exists():
-        shutil.rmtree(out_dir)
-    res = run_eval(spec, out_dir, limit=limit, sample=sample)
+    res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh)
     if res.resumed:
         err_console.print(f"resumed: {res.resumed} episodes were already done")
     m = res.metrics

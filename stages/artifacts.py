@@ -22,7 +22,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from stages.errors import ArtifactError
+from stages.errors import ArtifactError, MtrackError
 
 SCHEMA_KEY = b"mtrack.schema"
 PARAMS_KEY = b"mtrack.params"
@@ -46,6 +46,36 @@ class Schema:
     @property
     def tag(self) -> str:
         return f"{self.name}/v{self.version}"
+
+
+# A file name may hold up to 255 bytes on the file systems mtrack targets.
+_NAME_MAX = 255
+
+
+def plain_name(name: str, option: str) -> str:
+    """``name`` if it is a plain folder or file name (one path component), else an error naming ``option``.
+
+    Names a user types become path components under an output folder; a separator, ``.``, ``..``
+    or an absolute path would put the artifact (or a ``--fresh`` deletion) outside that folder.
+    """
+    reason = None
+    if not name.strip():
+        reason = "it is empty"
+    elif name in (".", ".."):
+        reason = f"'{name}' names a folder above or at the output folder"
+    elif "/" in name or "\\" in name:
+        reason = "it holds a path separator"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+        reason = "it holds a control character"
+    else:
+        try:
+            if len(os.fsencode(name)) > _NAME_MAX:
+                reason = f"it is longer than {_NAME_MAX} bytes"
+        except UnicodeError:
+            reason = "it cannot be encoded as a file name"
+    if reason:
+        raise MtrackError(f"{option}: {name!r} is not a plain name ({reason}): give one folder name")
+    return name
 
 
 @contextlib.contextmanager

@@ -14,6 +14,7 @@ import hashlib
 import json
 import multiprocessing as mp
 import os
+import shutil
 import traceback
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
@@ -26,7 +27,7 @@ import pandas as pd
 from stages.agents import AGENTS, AgentParams, make_agent
 from stages.agents.protocol import Observation, Task, is_interaction
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
-from stages.artifacts import read_table, write_json, write_table
+from stages.artifacts import atomic_path, plain_name, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.evaluate.metrics import summarise
 from stages.evaluate.monitor import PlanMonitor
@@ -40,6 +41,8 @@ from stages.track.tracker import MODES, Tracker
 from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
+# The file that makes a folder a run's: its settings' fingerprint and the spec, run name included.
+RUN_INFO = "run.json"
 # Views of the current episode whose detections are kept for reuse (each holds its masks).
 VIEW_CACHE = 32
 
@@ -399,10 +402,47 @@ def select(episodes: Sequence[tuple[str, int]], limit: int | None = None,
     return eps
 
 
+def read_run_info(info: Path) -> dict[str, Any]:
+    """A run folder's run.json, or one error line naming it."""
+    try:
+        doc = json.loads(info.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise MtrackError(f"{info}: not a readable run.json ({exc}); pass --run NAME for a new folder") from exc
+    if not isinstance(doc, dict) or not isinstance(doc.get("spec"), dict):
+        raise MtrackError(f"{info}: field 'spec' is missing: not a run.json written by mtrack evaluate")
+    return doc
+
+
+def discard_run(out_dir: Path, run_name: str) -> None:
+    """Delete ``out_dir`` for ``--fresh``, only if its run.json is run ``run_name``'s own.
+
+    Anything else (a file, a link, a folder without that run.json) is an error and nothing is deleted:
+    ``--fresh`` must never remove a folder that mtrack did not write for this run.
+    """
+    if not out_dir.exists() and not out_dir.is_symlink():
+        return
+    if out_dir.is_symlink() or not out_dir.is_dir():
+        kind = "a link" if out_dir.is_symlink() else "not a folder"
+        raise MtrackError(f"{out_dir}: --fresh deletes only a run folder and this is {kind}; nothing was deleted")
+    if not any(out_dir.iterdir()):
+        out_dir.rmdir()
+        return
+    info = out_dir / RUN_INFO
+    if not info.is_file():
+        raise MtrackError(f"{out_dir}: holds no {RUN_INFO}, so it is not an evaluation run's folder; --fresh "
+                          "deleted nothing (remove it yourself, or pass another --run)")
+    owner = read_run_info(info)["spec"].get("run")
+    if owner != run_name:
+        raise MtrackError(f"{info}: field 'spec.run' is {owner!r}, not {run_name!r}: --fresh deleted nothing")
+    shutil.rmtree(out_dir)
+
+
 def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
-        sample: int | None = None) -> RunResult:
-    """Evaluate ``spec`` into ``out_dir`` (resuming finished parts), then merge and score."""
+        sample: int | None = None, fresh: bool = False) -> RunResult:
+    """Evaluate ``spec`` into ``out_dir`` (resuming finished parts, or discarding them when ``fresh``),
+    then merge and score."""
     validate(spec.agent, spec.tracker, spec.perception)
+    plain_name(spec.run, "--run")
     out = Path(out_dir)
     parts = out / "parts"
     root = locate(spec.alfred)
@@ -417,10 +457,12 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
     if spec.tracker != "none" and spec.perception == "detector":
         make_perception(spec)
 
+    if fresh:
+        discard_run(out, spec.run)
     fp = spec.fingerprint()
-    info = out / "run.json"
+    info = out / RUN_INFO
     if info.exists():
-        old = json.loads(info.read_text()).get("fingerprint")
+        old = read_run_info(info).get("fingerprint")
         if old != fp:
             raise MtrackError(
                 f"{info}: field 'fingerprint' is {old}, this run's settings give {fp}: the folder holds another "
@@ -428,8 +470,6 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
             )
     else:
         out.mkdir(parents=True, exist_ok=True)
-        from stages.artifacts import atomic_path
-
         with atomic_path(info, ".json") as tmp:
             tmp.write_text(json.dumps({"fingerprint": fp, "spec": asdict(spec)}, indent=2, default=str) + "\n")
 
