@@ -17,7 +17,9 @@ def register(app: typer.Typer) -> None:
 @handle_errors
 def evaluate(
     split: str = typer.Option(..., "--split", help="Split to evaluate, e.g. valid_unseen."),
-    agent: str = typer.Option("expert", "--agent", help="Agent: expert or perturbed (scripted; params: agents)."),
+    agent: str = typer.Option("expert", "--agent",
+                              help="Agent: expert or perturbed (scripted; params: agents), or lstm / vlnbert "
+                                   "(learned: --checkpoint names the folder `mtrack train-agent` wrote)."),
     tracker: str = typer.Option("none", "--tracker",
                                 help="none (whole instruction), passive, proactive (builder milestones) or gt "
                                      "(proactive with the plan's milestones)."),
@@ -28,7 +30,10 @@ def evaluate(
     milestones: Path = typer.Option(Path("data/tag/milestones.parquet"), "--milestones",
                                     help="The builder's milestones for --split (passive and proactive)."),
     checkpoint: Path = typer.Option(None, "--checkpoint",
-                                    help="Detector checkpoint for --perception detector (params evaluate.detector_checkpoint)."),
+                                    help="A learned agent's folder (or its model.pt), for --agent lstm / vlnbert."),
+    detector_checkpoint: Path = typer.Option(None, "--detector-checkpoint",
+                                             help="Detector checkpoint for --perception detector (params "
+                                                  "evaluate.detector_checkpoint)."),
     workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
     limit: int = typer.Option(None, "--limit", help="Evaluate only the first K episodes of the split."),
     sample: int = typer.Option(None, "--sample", help="Evaluate K episodes spread evenly over the split."),
@@ -61,7 +66,20 @@ def evaluate(
     else:
         plain_name(split, "--split")
     eparams = load_section(EvaluateParams, "evaluate", params_path,
-                           {"workers": workers, "detector_checkpoint": str(checkpoint) if checkpoint else None})
+                           {"workers": workers,
+                            "detector_checkpoint": str(detector_checkpoint) if detector_checkpoint else None})
+    from stages.agents import LEARNED
+
+    agent_checkpoint, digest = None, ""
+    if agent in LEARNED:
+        from stages.agents.learned.checkpoint import digest as file_digest
+        from stages.agents.learned.checkpoint import model_path
+        from stages.errors import MtrackError
+
+        if checkpoint is None:
+            raise MtrackError(f"--checkpoint: agent '{agent}' is learned: give the folder `mtrack train-agent` wrote")
+        agent_checkpoint = str(checkpoint)
+        digest = file_digest(model_path(checkpoint))
     spec = RunSpec(
         run=run or run_name(split, agent, tracker, perception),
         split=split, agent=agent, tracker=tracker, perception=perception, alfred=str(alfred),
@@ -70,6 +88,7 @@ def evaluate(
         track=load_section(TrackParams, "track", params_path),
         agents=load_section(AgentParams, "agents", params_path),
         world=load_section(WorldParams, "world", params_path),
+        checkpoint=agent_checkpoint, checkpoint_digest=digest,
     )
     out_dir = out / spec.run
     res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh)

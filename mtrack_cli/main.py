@@ -6,7 +6,7 @@ import typer
 
 from stages import __version__
 
-from . import detect, evaluate, prepare, report, tag, world
+from . import agents, detect, evaluate, prepare, report, tag, world
 
 app = typer.Typer(
     name="mtrack",
@@ -40,6 +40,7 @@ tag.register(app)
 report.register(app)
 world.register(app)
 evaluate.register(app)
+agents.register(app)
 
 
 

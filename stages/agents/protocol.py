@@ -58,6 +58,9 @@ class Observation:
     # The perception module's detections of this frame where the runner tracks: a sequence the
     # detector fills on first read, so read it within act() (the next step replaces the frame).
     detections: Sequence | None = None
+    # What the other three headings show at this horizon (right, behind, left), rendered in place,
+    # for panoramic agents: three sequences of stages.agents.learned.features.Seen.
+    panorama: Sequence | None = None
 
 
 @dataclass(frozen=True)

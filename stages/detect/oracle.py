@@ -53,8 +53,11 @@ class OracleDetector:
         self._only = set(self.classes[1:]) if classes is not None else None
         self.min_pixels = min_pixels
 
+    def _keep_type(self, object_type: str, pixels: int) -> bool:
+        return (self._only is None or object_type in self._only) and pixels >= self.min_pixels
+
     def _keep(self, object_type: str, mask: np.ndarray) -> bool:
-        return (self._only is None or object_type in self._only) and int(mask.sum()) >= self.min_pixels
+        return self._keep_type(object_type, int(mask.sum()))
 
     def _from_truth(self, truth: FrameTruth) -> list[Detection]:
         out = []
@@ -72,10 +75,16 @@ class OracleDetector:
     def _from_sim(self, sim: Any) -> list[Detection]:
         out = []
         for vis in sim.visible_objects():
-            mask = np.asarray(sim.object_mask(vis.object_id), dtype=bool)
-            if not mask.any() or not self._keep(vis.object_type, mask):
+            # A world Simulator's items carry the frame's own box and pixel count, equal to the
+            # mask's (x1, y1 exclusive): scanning the mask for them was most of the oracle's time.
+            bbox, pixels = getattr(vis, "bbox", None), getattr(vis, "pixels", None)
+            if pixels is not None and (pixels <= 0 or not self._keep_type(vis.object_type, pixels)):
                 continue
-            out.append(Detection(vis.object_type, 1.0, _box(mask), mask, float(bool(vis.reachable)), None))
+            mask = np.asarray(sim.object_mask(vis.object_id), dtype=bool)
+            if pixels is None and (not mask.any() or not self._keep(vis.object_type, mask)):
+                continue
+            box = tuple(float(v) for v in bbox) if bbox is not None else _box(mask)
+            out.append(Detection(vis.object_type, 1.0, box, mask, float(bool(vis.reachable)), None))
         return out
 
     def predict(self, frames: Sequence[np.ndarray], sims: Sequence[Any] | None = None) -> list[list[Detection]]:

@@ -24,7 +24,7 @@ from typing import Any
 
 import pandas as pd
 
-from stages.agents import AGENTS, AgentParams, make_agent
+from stages.agents import AGENTS, LEARNED, AgentParams, make_agent
 from stages.agents.protocol import Observation, Task, is_interaction
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
 from stages.artifacts import atomic_path, plain_name, read_table, write_json, write_table
@@ -62,9 +62,16 @@ class RunSpec:
     track: TrackParams
     agents: AgentParams
     world: WorldParams = field(default_factory=WorldParams)
+    checkpoint: str | None = None  # a learned agent's folder (or model.pt)
+    checkpoint_digest: str = ""  # its model.pt's digest: a resumed run never mixes two models
+
+    @property
+    def learned(self) -> bool:
+        return self.agent in LEARNED
 
     def fingerprint(self) -> str:
         d = asdict(self)
+        d.pop("checkpoint")  # the folder may move; the digest says which model ran
         d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in ("workers", "chunk")}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -114,9 +121,10 @@ class Worker:
                 raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
             self.milestones = BuilderMilestones(spec.milestones, spec.split)
         self.detector = make_perception(spec)
+        self.oracle_sides = None  # what a panoramic agent sees at the other headings (see _panorama)
         self.frames_detected = 0  # frames perception actually ran on (see _LazyDetections)
         self.views: OrderedDict[tuple, list] = OrderedDict()  # this episode's recent views (see perceive)
-        self.agent = make_agent(spec.agent, spec.agents, self._similarity)
+        self.agent = make_agent(spec.agent, spec.agents, self._similarity, spec.checkpoint)
 
     def _get_grounder(self):
         if self._grounder is None:
@@ -197,8 +205,10 @@ class Worker:
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))
         # Each frame is perceived at most once, and only if the tracker or checker reads it.
         self.views.clear()
-        dets = _LazyDetections(self, sim) if tracker.tracking else []
-        obs = Observation(rgb=None, t=0)
+        # A learned agent sees the frame and its detections under every tracker mode.
+        sees = tracker.tracking or spec.learned
+        dets = _LazyDetections(self, sim) if sees else []
+        obs = self._observe(sim, dets, Observation(rgb=None, t=0))
         t = 0
         agent_steps = 0
         while not sim.done:
@@ -213,7 +223,7 @@ class Worker:
                 agent_steps += 1
             if res.success and is_interaction(c.action):
                 self.views.clear()  # the scene changed: every view may look different now
-            after = _LazyDetections(self, sim) if tracker.tracking and not sim.done else []
+            after = _LazyDetections(self, sim) if sees and not sim.done else []
             verdict = tracker.after(c, res.success, dets, after) if c.action != "Stop" else "stop"
             monitor.update(sim, c.action, res.success, res.object_id)
             target, nxt = monitor.target(), monitor.next_target()
@@ -232,12 +242,28 @@ class Worker:
             dets = after
             obs = Observation(rgb=None, t=t, last_action=c.action, last_success=bool(res.success),
                               last_error=res.error, last_rank=choice.rank, detections=dets or None)
+            if not sim.done:
+                obs = self._observe(sim, dets, obs)
         met, total = goal_conditions(sim, traj.task_type, traj.pddl)
         score = EpisodeScore(met == total, met, total, traj.expert_length, agent_steps)
         ep.update(success=bool(score.success), gc_met=met, gc_total=total, steps=agent_steps,
                   failed_actions=int(sim.state.failures), plw_sr=float(score.plw_sr), plw_gc=float(score.plw_gc),
                   subtasks_completed=int(monitor.completed if not score.success else monitor.n),
                   injected=list(getattr(agent, "injected", [])))
+
+
+    def _observe(self, sim, dets, obs: Observation) -> Observation:
+        """Hand a learned agent its frame, its detections and (panoramic agents) the other headings."""
+        if not self.spec.learned:
+            return obs
+        obs.rgb = sim.render().rgb
+        obs.detections = dets
+        if getattr(self.agent, "panorama", False):
+            from stages.agents.learned.observe import detector_seen, oracle_seen, panorama
+
+            see = oracle_seen if self.spec.perception == "oracle" else detector_seen(self.perceive)
+            obs.panorama = panorama(sim, see)
+        return obs
 
 
 class _LazyDetections(Sequence):
@@ -282,8 +308,8 @@ class _ReachableView:
 
 def make_perception(spec: RunSpec):
     """The oracle (ground truth from the renderer) or the trained detector, checked against the data."""
-    if spec.tracker == "none":
-        return None  # the baseline checks nothing, so it perceives nothing on the tracker's behalf
+    if spec.tracker == "none" and not spec.learned:
+        return None  # a scripted baseline checks nothing, so it perceives nothing on the tracker's behalf
     if spec.perception == "oracle":
         from stages.detect import OracleDetector
 
@@ -454,8 +480,10 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
         if spec.milestones is None:
             raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
         BuilderMilestones(spec.milestones, spec.split)
-    if spec.tracker != "none" and spec.perception == "detector":
+    if (spec.tracker != "none" or spec.learned) and spec.perception == "detector":
         make_perception(spec)
+    if spec.learned:
+        make_agent(spec.agent, spec.agents, checkpoint=spec.checkpoint)  # an unreadable or foreign checkpoint fails here
 
     if fresh:
         discard_run(out, spec.run)

@@ -12,7 +12,9 @@ the 1000th step.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -134,6 +136,18 @@ class Simulator:
             self._frame = self.renderer.render(self.scene, self.pose)
             self._reach = None
         return self._frame
+
+    @contextlib.contextmanager
+    def looking(self, rotation: int) -> Iterator[Simulator]:
+        """The view from the same spot at another heading, no action taken (panoramic input):
+        render and perceive inside the block; pose and cached view are restored after it."""
+        p = self.pose
+        saved = (p.rotation, self._frame, self._reach)
+        p.rotation, self._frame, self._reach = int(rotation) % 360, None, None
+        try:
+            yield self
+        finally:
+            p.rotation, self._frame, self._reach = saved
 
     def reach_distances(self) -> np.ndarray:
         """(n,) AI2-THOR's visibility distance of each object in the current frame (see CAPSULE_*)."""

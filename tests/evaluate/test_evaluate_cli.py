@@ -46,7 +46,7 @@ def test_bad_detector_checkpoint(tmp_path, alfred_root):
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"not a checkpoint")
     line = one_error_line(evaluate(tmp_path, alfred_root, "--tracker", "gt", "--perception", "detector",
-                                   "--checkpoint", str(bad)))
+                                   "--detector-checkpoint", str(bad)))
     assert "checkpoint.pt" in line
 
 
