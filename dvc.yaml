@@ -126,6 +126,81 @@ stages:
       outs:
         - data/evaluate/valid_unseen-${item.agent}-${item.tracker}-oracle
 
+  imitation:
+    # The learned agents' imitation data: the generated world's expert trajectories replayed, one row
+    # per expert step (what the policy would see, what the expert did), built once for every agent.
+    cmd: mtrack train-agent --agent lstm --data-only --alfred data/generated --data data/agents/imitation
+    deps:
+      - data/generated
+      - stages/agents/learned
+      - stages/world
+    params:
+      - train_agent.imitation
+      - world
+    outs:
+      - data/agents/imitation
+
+  train_agent:
+    # LSTM-L and VLN-BERT-L, each trained without and with M-Track (imitation, then A2C), selected on
+    # a fixed valid_seen sample.
+    foreach:
+      - {agent: lstm, tracking: "off"}
+      - {agent: lstm, tracking: "on"}
+      - {agent: vlnbert, tracking: "off"}
+      - {agent: vlnbert, tracking: "on"}
+    do:
+      cmd: mtrack train-agent --agent ${item.agent} --tracking ${item.tracking} --alfred data/generated
+        --data data/agents/imitation --out data/agents/${item.agent}-tracking-${item.tracking} --fresh
+      deps:
+        - data/agents/imitation
+        - data/generated
+        - stages/agents
+        - stages/track
+        - stages/evaluate
+      params:
+        - train_agent
+        - world
+        - track
+      outs:
+        - data/agents/${item.agent}-tracking-${item.tracking}/model.pt
+        - data/agents/${item.agent}-tracking-${item.tracking}/model_imitation.pt
+        - data/agents/${item.agent}-tracking-${item.tracking}/checkpoint.pt
+        - data/agents/${item.agent}-tracking-${item.tracking}/curves.png
+      metrics:
+        - data/agents/${item.agent}-tracking-${item.tracking}/metrics.json:
+            cache: false
+      plots:
+        - data/agents/${item.agent}-tracking-${item.tracking}/curves.csv:
+            cache: false
+            x: seconds
+            y: valid_sr
+
+  evaluate_learned:
+    # The learned agents on valid_unseen, oracle perception: trained without tracking and run without
+    # it, trained with tracking and run with proactive M-Track (the builder's milestones).
+    foreach:
+      - {agent: lstm, tracking: "off", tracker: none}
+      - {agent: lstm, tracking: "on", tracker: proactive}
+      - {agent: vlnbert, tracking: "off", tracker: none}
+      - {agent: vlnbert, tracking: "on", tracker: proactive}
+    do:
+      cmd: mtrack evaluate --split valid_unseen --agent ${item.agent} --tracker ${item.tracker}
+        --perception oracle --alfred data/generated --milestones data/tag/milestones.parquet
+        --checkpoint data/agents/${item.agent}-tracking-${item.tracking} --fresh
+      deps:
+        - data/generated
+        - data/tag/milestones.parquet
+        - data/agents/${item.agent}-tracking-${item.tracking}/model.pt
+        - stages/track
+        - stages/agents
+        - stages/evaluate
+      params:
+        - track
+        - evaluate
+        - world
+      outs:
+        - data/evaluate/valid_unseen-${item.agent}-${item.tracker}-oracle
+
   report:
     # The paper's tables from every run under data/evaluate (`make demo` then prints results and
     # errors); the generated world's plan tells the current subtask's objects from others.

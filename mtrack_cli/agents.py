@@ -32,6 +32,8 @@ def train_agent(
     max_trajectories: int = typer.Option(None, "--max-trajectories", min=0,
                                          help="Imitation data: trajectories per split, 0 = all (params train_agent.imitation)."),
     fresh: bool = typer.Option(False, "--fresh", help="Discard the folder's training state instead of resuming."),
+    data_only: bool = typer.Option(False, "--data-only",
+                                   help="Only build (or check) the imitation data of train and valid_seen, then stop."),
     params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Train a learned agent in the world and write OUT/model.pt (selected on valid_seen).
@@ -53,7 +55,14 @@ def train_agent(
                      {"bc.epochs": epochs, "a2c.updates": updates, "imitation.max_trajectories": max_trajectories})
     out = out or Path("data/agents") / f"{agent}-tracking-{tracking}"
     job = Job(agent, tracking == "on", str(alfred), out, data, str(milestones) if milestones else None)
-    m = run(job, p, load_section(WorldParams, "world", params_path), load_section(TrackParams, "track", params_path),
+    world = load_section(WorldParams, "world", params_path)
+    if data_only:
+        from stages.agents.learned.train import ensure_data
+
+        for split, folder in ensure_data(job, p, world, log=lambda s: console.print(s, markup=False)).items():
+            console.print(f"{split}: {folder}", markup=False, highlight=False)
+        return
+    m = run(job, p, world, load_section(TrackParams, "track", params_path),
             fresh=fresh, log=lambda s: console.print(s, markup=False, highlight=False))
     table = Table(title=f"mtrack train-agent {agent} (tracking {tracking})")
     table.add_column("figure")

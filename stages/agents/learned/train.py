@@ -163,14 +163,7 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
     # 1. the imitation data of train (learning) and valid_seen (the selection loss)
     timings: dict[str, float] = {}
     t0 = time.time()
-    folders = {}
-    for split in ("train", "valid_seen"):
-        d = imitation.check(job.data, split, job.alfred, p.imitation)
-        if d is None:
-            log(f"building the imitation data of {split} into {job.data / split}")
-            imitation.build(job.alfred, split, p.imitation, world, job.data)
-            d = job.data / split
-        folders[split] = d
+    folders = ensure_data(job, p, world, log)
     timings["imitation_data_s"] = time.time() - t0
     im = p.imitation
     train = ImitationSet(folders["train"], im.max_objects, im.side_objects, im.frame_size, im.max_instruction_tokens)
@@ -283,6 +276,19 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
                "wall_s_this_call": round(time.time() - started, 1)}
     write_json(metrics, out / "metrics.json", METRICS)
     return metrics
+
+
+def ensure_data(job: Job, p: TrainAgentParams, world, log: Callable[[str], None] = print) -> dict[str, Path]:
+    """The imitation data of train (learning) and valid_seen (the selection loss), built if missing."""
+    folders = {}
+    for split in ("train", "valid_seen"):
+        d = imitation.check(job.data, split, job.alfred, p.imitation)
+        if d is None:
+            log(f"building the imitation data of {split} into {job.data / split}")
+            imitation.build(job.alfred, split, p.imitation, world, job.data)
+            d = job.data / split
+        folders[split] = d
+    return folders
 
 
 def _segments(milestones: str | None):
