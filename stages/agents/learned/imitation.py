@@ -235,7 +235,10 @@ def check(out_dir: str | Path, split: str, alfred: str, params: ImitationParams)
     if meta.get("world_id") != want:
         raise MtrackError(f"{f}: field 'world_id' is {meta.get('world_id')}, the world at {alfred} gives {want}: "
                           f"imitation data of another world (delete {d} or pass another --data)")
-    if meta.get("imitation") != json.loads(json.dumps(asdict(params))):
+    def settings(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k != "workers"}  # workers do not change the data
+
+    if settings(meta.get("imitation") or {}) != settings(json.loads(json.dumps(asdict(params)))):
         raise MtrackError(f"{f}: field 'imitation' differs from params train_agent.imitation "
                           f"(rebuild with --rebuild-data)")
     return d
