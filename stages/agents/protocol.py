@@ -13,14 +13,6 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-NAV_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
-INTERACT_ACTIONS = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "ToggleObjectOn",
-                    "ToggleObjectOff", "SliceObject")
-
-
-def is_interaction(action: str) -> bool:
-    return action in INTERACT_ACTIONS
-
 
 @dataclass(frozen=True)
 class Instruction:

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stages.actions import STOP, is_interaction, is_navigation
 from stages.agents.params import AgentParams
-from stages.agents.protocol import NAV_ACTIONS, Candidate, Instruction, Observation, Task, is_interaction
-from stages.world.scene import GRID
+from stages.agents.protocol import Candidate, Instruction, Observation, Task
 
 MOVED_ON, WRONG_OBJECT, WANDER, COLLISION = "moved_on_early", "wrong_object", "wander", "collision"
 
@@ -56,10 +56,6 @@ class PlanAction:
     @property
     def target(self) -> str | None:
         return self.receptacle_id if self.action == "PutObject" and self.receptacle_id else self.object_id
-
-
-def _pose_key(pose) -> tuple[int, int, int, int]:
-    return (round(pose.x / GRID), round(pose.z / GRID), int(pose.rotation) % 360, int(pose.horizon))
 
 
 def shortest_path(start: tuple[int, int, int, int], goal: tuple[int, int, int, int],
@@ -163,7 +159,7 @@ class ScriptedAgent:
         elif kind == "home":
             if self.path:
                 self.path.pop(0)
-        if kind in ("routine", "alt") and c.action in NAV_ACTIONS and self.home is None:
+        if kind in ("routine", "alt") and is_navigation(c.action) and self.home is None:
             self.home = self._before  # a detour: walk back here before resuming the plan
 
     def _allowed(self, instruction: Instruction) -> range:
@@ -195,7 +191,7 @@ class ScriptedAgent:
         self._before = self._pose()
         self.since_progress += 1
         if self.since_progress > self.params.patience:
-            return self._propose(Candidate("Stop", None, 1.0, ("stop",)))
+            return self._propose(Candidate(STOP, None, 1.0, ("stop",)))
         allowed = self._allowed(instruction)
         if self.k < allowed.start:
             self._switch(allowed.start)
@@ -238,18 +234,18 @@ class ScriptedAgent:
                 # Fed everything and believing the last subtask done: it stops early.
                 self.injected.append(f"{MOVED_ON}@{self.t}:{self.k}")
                 self.skipped = None
-                return Candidate("Stop", None, 1.0, ("stop",))
+                return Candidate(STOP, None, 1.0, ("stop",))
             # Still told to do this subtask: it was not done after all; resume it.
             self.queue, self.skipped = self.skipped, None
             return None
         if self.k + 1 >= self.n:
-            return Candidate("Stop", None, 1.0, ("stop",))
+            return Candidate(STOP, None, 1.0, ("stop",))
         # Done by its own account but not moved on: look around where it stands, then wait.
         self.routine.extend((a, "look") for a in _LOOK_AROUND)
         return Candidate(self.routine[0][0], None, 0.9, ("routine",))
 
     def _plan_candidate(self, a: PlanAction) -> Candidate:
-        if a.action in NAV_ACTIONS or a.action == "Stop":
+        if not is_interaction(a.action):
             return Candidate(a.action, None, 0.9, ("plan", a.idx))
         return Candidate(a.action, self._mask(a.target), 0.9, ("plan", a.idx))
 
@@ -267,7 +263,7 @@ class ScriptedAgent:
     # --- world handle -------------------------------------------------------------------
     def _pose(self):
         pose = getattr(self.world, "pose", None)
-        return _pose_key(pose) if pose is not None else None
+        return pose.key() if pose is not None else None
 
     def _mask(self, object_id: str | None) -> np.ndarray:
         if object_id is None or object_id not in self.world.scene.objects:
@@ -292,7 +288,7 @@ class ScriptedAgent:
         if a.idx in self.decided:
             return None
         self.decided.add(a.idx)
-        if a.action in NAV_ACTIONS:
+        if is_navigation(a.action):
             u = rng.random()
             if u < p.p_collide:
                 if self._collide():

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from stages.agents.protocol import is_interaction
+from stages.actions import is_interaction
 from stages.alfred.records import Trajectory
 
 

@@ -24,8 +24,9 @@ from typing import Any
 
 import pandas as pd
 
+from stages.actions import STOP, is_interaction
 from stages.agents import AGENTS, LEARNED, AgentParams, make_agent
-from stages.agents.protocol import Observation, Task, is_interaction
+from stages.agents.protocol import Observation, Task
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
 from stages.artifacts import atomic_path, plain_name, read_table, write_json, write_table
 from stages.errors import MtrackError
@@ -219,12 +220,12 @@ class Worker:
             if tracker.tracking and is_interaction(c.action):
                 dets.resolve()  # the checker matches the mask on this frame, which the step replaces
             res = sim.step(c.action, mask=c.mask if is_interaction(c.action) else None)
-            if c.action != "Stop":
+            if c.action != STOP:
                 agent_steps += 1
             if res.success and is_interaction(c.action):
                 self.views.clear()  # the scene changed: every view may look different now
             after = _LazyDetections(self, sim) if sees and not sim.done else []
-            verdict = tracker.after(c, res.success, dets, after) if c.action != "Stop" else "stop"
+            verdict = tracker.after(c, res.success, dets, after) if c.action != STOP else "stop"
             monitor.update(sim, c.action, res.success, res.object_id)
             target, nxt = monitor.target(), monitor.next_target()
             pose = sim.pose

@@ -52,12 +52,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from stages.actions import STOP, is_interaction
 from stages.report.inputs import Plan, object_type
 from stages.report.params import ErrorParams
-
-NAV_ACTIONS = frozenset({"MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"})
-# Everything else but Stop is an interaction (ALFRED's seven interaction actions).
-STOP = "Stop"
 
 NO_ERROR, CRASHED = "none", "crashed"
 FAILURES = ("interaction", "navigation")
@@ -234,7 +231,7 @@ def find_interactions(ep: EpisodeSteps, w0: int, needs: Needs | None) -> tuple[i
     ahead = None
     for i in range(w0, len(ep)):
         act, oid = ep.action[i], ep.object_id[i]
-        if act in NAV_ACTIONS or act == STOP or not isinstance(oid, str) or not oid:
+        if not is_interaction(act) or not isinstance(oid, str) or not oid:
             continue
         if needs is None:
             if not ep.target_reachable[i]:

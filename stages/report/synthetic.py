@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from stages.actions import is_interaction
 from stages.artifacts import write_json, write_table
 from stages.report.inputs import EPISODES, METRICS_SCHEMA, STEPS, Plan
 
@@ -90,7 +91,7 @@ class _Episode:
             self.rot = (self.rot + 90) % 360
         if not ok:
             self.fails += 1
-        if action not in ("MoveAhead", "RotateLeft", "RotateRight", "Stop") and ok and k < len(self.plan):
+        if is_interaction(action) and ok and k < len(self.plan):
             # The interaction subtask completes when its own target is touched.
             if self.plan[k][0] != "GotoLocation" and object_id == self.plan[k][1]:
                 self.k += 1

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stages.actions import STOP
 from stages.detect.detection import Detection
 from stages.track.grounding import Grounder
 from stages.track.milestones import INTERACTION, NAVIGATION, Segment, Target
@@ -104,7 +105,7 @@ class MilestoneChecker:
         """
         cl = self.checklist
         assert cl is not None, "start() a segment first"
-        if not interaction and action != "Stop":
+        if not interaction and action != STOP:
             self.moved = True
         for i, t in enumerate(cl.segment.targets):
             if cl.checked[i]:

@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from stages.agents.protocol import Candidate, Instruction, is_interaction
+from stages.actions import STOP, is_interaction
+from stages.agents.protocol import Candidate, Instruction
 from stages.detect.detection import Detection
 from stages.track.checker import MilestoneChecker
 from stages.track.milestones import Segment
@@ -88,7 +89,7 @@ class Tracker:
                 return Choice(c, rank, rejected)
             rejected.append(f"{rank}:{c.action}")
         for rank, c in enumerate(candidates):
-            if not is_interaction(c.action) and c.action != "Stop":
+            if not is_interaction(c.action) and c.action != STOP:
                 return Choice(c, rank, rejected)
         # The agent offered no navigation action at all: run its top candidate regardless.
         return Choice(candidates[0], 0, rejected)

@@ -13,11 +13,11 @@ from stages.world.reconstruct import load_alfred_scene
 from stages.world.render import Frame, Renderer
 from stages.world.replay import ReplayResult, replay_trajectory
 from stages.world.scene import AgentPose, Scene, WorldObject
-from stages.world.sim import ACTIONS, INTERACT_ACTIONS, NAV_ACTIONS, Simulator, StepResult, VisibleObject
+from stages.world.sim import Simulator, StepResult, VisibleObject
 
 register()
 
 __all__ = [
-    "ENV_ID", "AlfredEnv", "make_vec", "ACTIONS", "INTERACT_ACTIONS", "NAV_ACTIONS", "AgentPose", "Frame", "Renderer", "ReplayResult", "Scene",
+    "ENV_ID", "AlfredEnv", "make_vec", "AgentPose", "Frame", "Renderer", "ReplayResult", "Scene",
     "Simulator", "StepResult", "VisibleObject", "WorldObject", "load_alfred_scene", "replay_trajectory",
 ]

@@ -20,10 +20,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from stages.actions import ACTIONS, is_interaction
 from stages.alfred.records import Trajectory
 from stages.world.goals import goal_conditions
 from stages.world.reconstruct import load_alfred_scene
-from stages.world.sim import ACTIONS, INTERACT_ACTIONS, MAX_FAILS, MAX_STEPS, Simulator, capsule_distance
+from stages.world.sim import MAX_FAILS, MAX_STEPS, Simulator, capsule_distance
 
 ENV_ID = "mtrack/Alfred-v0"
 CHARSET = frozenset(string.printable)
@@ -103,7 +104,7 @@ class AlfredEnv(gym.Env):
         if not 0 <= a < len(ACTIONS):
             raise ValueError(f"action {a} is outside 0..{len(ACTIONS) - 1}")
         name = ACTIONS[a]
-        mask = action.get("mask") if name in INTERACT_ACTIONS else None
+        mask = action.get("mask") if is_interaction(name) else None
         res = self.sim.step(name, mask=None if mask is None else np.asarray(mask).astype(bool))
         met, total = goal_conditions(self.sim, self.traj.task_type, self.traj.pddl)
         success = name == "Stop" and met == total

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stages.actions import ACTIONS, is_interaction
 from stages.alfred.records import LowAction, Trajectory
 from stages.world.goals import goal_conditions
 from stages.world.reconstruct import load_alfred_scene
-from stages.world.sim import ACTIONS, Simulator
+from stages.world.sim import Simulator
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,7 @@ def replay_trajectory(traj: Trajectory, alfred_root: str | os.PathLike | None = 
             res_err = f"unknown action '{a.action}'"
             sim.state.failures += 1
             res = None
-        elif a.action in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Stop"):
+        elif not is_interaction(a.action):
             res = sim.step(a.action)
             res_err = res.error
         else:

@@ -65,7 +65,8 @@ class AgentPose:
     y: float = 0.9  # the agent's y as in init_action; the camera sits above it
 
     def key(self) -> tuple[int, int, int, int]:
-        return (round(self.x / GRID), round(self.z / GRID), self.rotation % 360, self.horizon)
+        """The pose on the grid: (grid x, grid z, rotation in [0, 360), horizon), as integers."""
+        return (round(self.x / GRID), round(self.z / GRID), int(self.rotation) % 360, int(self.horizon))
 
 
 @dataclass

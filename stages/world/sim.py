@@ -19,15 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from stages.actions import ACTIONS, STOP, is_navigation
 from stages.world.objects import SLICING_TOOLS, TYPES, type_info
 from stages.world.render import Frame, Renderer
 from stages.world.render.camera import camera_basis
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
-
-NAV_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
-INTERACT_ACTIONS = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "ToggleObjectOn",
-                    "ToggleObjectOff", "SliceObject")
-ACTIONS = NAV_ACTIONS + INTERACT_ACTIONS + ("Stop",)
 
 VISIBILITY_DISTANCE = 1.5
 # Openables that slide out when opened, and by which share of their depth.
@@ -209,10 +205,10 @@ class Simulator:
         if self.done:
             return StepResult(action, False, "episode is over", done=True)
         self.state.steps += 1
-        if action == "Stop":
+        if action == STOP:
             self.state.stopped = True
             return StepResult(action, True, done=True)
-        if action in NAV_ACTIONS:
+        if is_navigation(action):
             err = self._navigate(action)
             target = None
         else:

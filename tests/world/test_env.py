@@ -18,7 +18,7 @@ from stages.world.env import (
     SegmentationWrapper,
     make_vec,
 )
-from stages.world.sim import ACTIONS
+from stages.actions import ACTIONS
 
 
 @pytest.fixture(scope="module")

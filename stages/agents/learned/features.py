@@ -14,12 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stages.agents.protocol import INTERACT_ACTIONS, NAV_ACTIONS
+from stages.actions import ACTION_INDEX, ACTIONS, INTERACT_ACTIONS
 from stages.detect.detection import Detection
 
-# ALFRED's 12 actions plus Stop, in the order of every learned model's action head.
-POLICY_ACTIONS: tuple[str, ...] = NAV_ACTIONS + INTERACT_ACTIONS + ("Stop",)
-ACTION_INDEX = {a: i for i, a in enumerate(POLICY_ACTIONS)}
+# Every learned model's action head: stages.actions' ALFRED 12 actions plus Stop, in its pinned order.
+POLICY_ACTIONS: tuple[str, ...] = ACTIONS
 STOP = ACTION_INDEX["Stop"]
 INTERACTION_INDICES = tuple(ACTION_INDEX[a] for a in INTERACT_ACTIONS)
 NO_ACTION = len(POLICY_ACTIONS)  # the "previous action" before the first step

@@ -22,10 +22,10 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from stages.actions import is_interaction
 from stages.agents.learned.features import ACTION_INDEX, NO_ACTION, STOP, object_classes, target_row
 from stages.agents.learned.observe import oracle_perceive, oracle_seen, panorama, step_input
 from stages.agents.learned.params import ImitationParams
-from stages.agents.protocol import is_interaction
 from stages.artifacts import Schema, read_arrow, read_metadata, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.progress import track

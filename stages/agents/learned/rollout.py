@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from stages.actions import is_interaction
 from stages.agents.learned.features import (
     ACTION_INDEX,
     INTERACTION_INDICES,
@@ -30,7 +31,6 @@ from stages.agents.learned.language import SentenceEncoder, instruction_tokens, 
 from stages.agents.learned.observe import oracle_perceive, oracle_seen, panorama, step_input
 from stages.agents.learned.params import RewardParams
 from stages.agents.learned.policy import InputSpec, view_tensors
-from stages.agents.protocol import is_interaction
 
 
 @dataclass
