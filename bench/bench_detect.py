@@ -78,7 +78,7 @@ def main() -> None:
 
     from stages.detect.data import DetectionDataset, class_list
     from stages.detect.model import MaskRCNNConfig, build_model
-    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.detect.predictor import DetectorPredictor
     from stages.detect.synthetic import SyntheticFrames
 
     torch.set_num_threads(args.threads)
@@ -105,7 +105,7 @@ def main() -> None:
 
     # The inference settings `mtrack detect` uses (params.yaml detect: NMS, refine, mask rescoring, mask cut).
     p = load_section(DetectParams, "detect", args.params)
-    predictor = MaskRCNNPredictor(model, classes, score_thresh=thresh, mask_thresh=p.mask_thresh,
+    predictor = DetectorPredictor(model, classes, score_thresh=thresh, mask_thresh=p.mask_thresh,
                                   nms_thresh=p.nms_thresh, mask_rescore=p.mask_rescore, refine=p.refine)
     step = max(1, len(source) // args.n)
     frames = [source[i * step % len(source)].rgb for i in range(args.n)]

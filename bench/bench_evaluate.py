@@ -90,6 +90,7 @@ def timed_run(args, perception: str, sample: int | None, limit: int | None = Non
     from stages.agents.params import AgentParams
     from stages.evaluate import EvaluateParams, RunSpec, run
     from stages.params import load_section
+    from stages.track.modes import uses_builder
     from stages.track.params import TrackParams
     from stages.world.params import WorldParams
 
@@ -99,7 +100,7 @@ def timed_run(args, perception: str, sample: int | None, limit: int | None = Non
     ep = load_section(EvaluateParams, "evaluate", REPO / "params.yaml", over)
     spec = RunSpec(run=f"bench-{args.agent}-{args.tracker}-{perception}", split=args.split, agent=args.agent,
                    tracker=args.tracker, perception=perception, alfred=str(args.alfred),
-                   milestones=args.milestones if args.tracker in ("passive", "proactive") else None,
+                   milestones=args.milestones if uses_builder(args.tracker) else None,
                    evaluate=ep, track=load_section(TrackParams, "track", REPO / "params.yaml"),
                    agents=load_section(AgentParams, "agents", REPO / "params.yaml"),
                    world=load_section(WorldParams, "world", REPO / "params.yaml"))
@@ -158,19 +159,19 @@ def cmd_detector_speed(args) -> None:
     from stages.artifacts import read_table
     from stages.detect.model import build_model
     from stages.detect.params import DetectParams
-    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.detect.predictor import DetectorPredictor
     from stages.evaluate.schemas import EPISODES
     from stages.params import load_section
 
     torch.set_num_threads(1)  # one thread per evaluation worker
     ck = Path(args.checkpoint)
     if ck.exists():
-        pred = MaskRCNNPredictor.from_checkpoint(ck)
+        pred = DetectorPredictor.from_checkpoint(ck)
         what = f"trained checkpoint {ck}"
     else:
         cfg = load_section(DetectParams, "detect", REPO / "params.yaml").model
         classes = ["__background__"] + [f"c{i}" for i in range(110)]
-        pred = MaskRCNNPredictor(build_model(cfg, len(classes)), classes)
+        pred = DetectorPredictor(build_model(cfg, len(classes)), classes)
         what = f"UNTRAINED model ({ck} does not exist): speed only"
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (300, 300, 3), dtype=np.uint8) for _ in range(args.frames)]

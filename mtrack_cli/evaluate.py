@@ -56,6 +56,7 @@ def evaluate(
     from stages.evaluate import run as run_eval
     from stages.evaluate.runner import validate
     from stages.params import load_section
+    from stages.track.modes import uses_builder
     from stages.track.params import TrackParams
     from stages.world.params import WorldParams
 
@@ -83,7 +84,7 @@ def evaluate(
     spec = RunSpec(
         run=run or run_name(split, agent, tracker, perception),
         split=split, agent=agent, tracker=tracker, perception=perception, alfred=str(alfred),
-        milestones=str(milestones) if tracker in ("passive", "proactive") else None,
+        milestones=str(milestones) if uses_builder(tracker) else None,
         evaluate=eparams,
         track=load_section(TrackParams, "track", params_path),
         agents=load_section(AgentParams, "agents", params_path),

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from stages.actions import ACTION_INDEX, ACTIONS, INTERACT_ACTIONS, NAV_ACTIONS, STOP, is_interaction, is_navigation
+from stages.actions import (
+    ACTION_INDEX,
+    ACTIONS,
+    INTERACT_ACTIONS,
+    NAV_ACTIONS,
+    STOP,
+    is_interaction,
+    is_navigation,
+)
 
 
 def test_index_order_is_pinned():

@@ -1,9 +1,9 @@
 """Object detection for M-Track: Mask R-CNN with a reachability head, and an oracle from ground truth.
 
 ``Detection``, ``Predictor``, ``OracleDetector`` and ``FrameTruth`` import without torch;
-``MaskRCNNPredictor`` (and the rest of the learned model) loads torch on first use.
+``DetectorPredictor`` (and the rest of the learned model) loads torch on first use.
 
-    p = MaskRCNNPredictor.from_checkpoint("data/detect/model/checkpoint.pt", score_thresh=0.3)
+    p = DetectorPredictor.from_checkpoint("data/detect/model/checkpoint.pt", score_thresh=0.3)
     dets = p.predict([rgb])[0]            # list[Detection] for one (H,W,3) uint8 frame
     oracle = OracleDetector()
     dets = oracle.predict([rgb], [sim])[0]  # sim: the Simulator showing rgb, or a FrameTruth
@@ -24,12 +24,12 @@ from typing import Any
 from stages.detect.detection import Detection, Predictor
 from stages.detect.oracle import FrameTruth, OracleDetector
 
-__all__ = ["Detection", "Predictor", "OracleDetector", "FrameTruth", "MaskRCNNPredictor"]
+__all__ = ["Detection", "Predictor", "OracleDetector", "FrameTruth", "DetectorPredictor"]
 
 
 def __getattr__(name: str) -> Any:
-    if name == "MaskRCNNPredictor":
-        from stages.detect.predictor import MaskRCNNPredictor
+    if name == "DetectorPredictor":
+        from stages.detect.predictor import DetectorPredictor
 
-        return MaskRCNNPredictor
+        return DetectorPredictor
     raise AttributeError(f"module 'stages.detect' has no attribute {name!r}")

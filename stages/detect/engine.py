@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
@@ -18,40 +17,6 @@ from stages.detect.model import PRECISION_DTYPES
 from stages.detect.transforms import Target
 from stages.errors import MtrackError
 from stages.progress import track
-
-
-class WarmupCosine:
-    """Linear warm-up, then cosine decay to ``floor`` x the base rate, driven by training progress.
-
-    Progress is the larger of steps/total_steps and elapsed/time_limit (when a time limit is
-    set), so a run cut short by a wall-clock budget on a busy machine still ends annealed.
-    """
-
-    def __init__(self, optimizer: torch.optim.Optimizer, warmup: int, total: int, time_limit_s: float = 0.0,
-                 floor: float = 0.02) -> None:
-        self.optimizer = optimizer
-        self.base = [g["lr"] for g in optimizer.param_groups]
-        self.warmup, self.total, self.time_limit_s, self.floor = warmup, total, time_limit_s, floor
-        self.factor = 0.0
-        self.update(0, 0.0)
-
-    def update(self, step: int, elapsed_s: float) -> float:
-        """Set the learning rate for the next step; returns the factor applied."""
-        if step < self.warmup:
-            f = (step + 1) / self.warmup
-        else:
-            frac = (step - self.warmup) / max(1, self.total - self.warmup)
-            if self.time_limit_s > 0:
-                frac = max(frac, elapsed_s / self.time_limit_s)
-            f = self.floor + (1 - self.floor) * 0.5 * (1 + math.cos(math.pi * min(1.0, frac)))
-        for g, b in zip(self.optimizer.param_groups, self.base, strict=True):
-            g["lr"] = b * f
-        self.factor = f
-        return f
-
-    @property
-    def lr(self) -> float:
-        return self.optimizer.param_groups[0]["lr"]
 
 
 @contextlib.contextmanager

@@ -55,7 +55,7 @@ def to_detections(
     ]
 
 
-class MaskRCNNPredictor:
+class DetectorPredictor:
     """Runs the detector on batches of (H,W,3) uint8 frames; ``sims`` is accepted and ignored."""
 
     def __init__(
@@ -88,7 +88,7 @@ class MaskRCNNPredictor:
         return self.model.roi_heads.nms_thresh if self.nms_thresh is None else self.nms_thresh
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> MaskRCNNPredictor:
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu", **kwargs: Any) -> DetectorPredictor:
         """Load ``data/detect/model/checkpoint.pt`` (or any checkpoint written by ``mtrack detect train``)."""
         from stages.detect.checkpoint import load_model
 

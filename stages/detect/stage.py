@@ -20,16 +20,20 @@ import torch
 from stages.artifacts import Schema, write_json, write_table
 from stages.detect.checkpoint import check_classes, load_model, read_checkpoint, save_checkpoint
 from stages.detect.data import DetectionDataset, FrameSource, class_list, collate
-from stages.detect.engine import WarmupCosine, evaluate, iter_predictions, train_one_epoch
+from stages.detect.engine import evaluate, iter_predictions, train_one_epoch
 from stages.detect.metrics import encode_mask
 from stages.detect.model import build_model
 from stages.detect.params import DetectParams
-from stages.detect.predictor import MaskRCNNPredictor
+from stages.detect.predictor import DetectorPredictor
 from stages.detect.transforms import train_transforms
 from stages.errors import MtrackError
 from stages.params import as_dict
+from stages.schedules import Schedule
+from stages.threads import set_threads
 
 CHECKPOINT = "checkpoint.pt"
+# The cosine schedule anneals to this share of the base rate, not to zero.
+LR_FLOOR = 0.02
 
 DETECTIONS = Schema(
     "detect.detections",
@@ -55,11 +59,6 @@ DETECTIONS = Schema(
 
 def _source_types(source: FrameSource) -> set[str]:
     return set(source.object_types())
-
-
-def _set_threads(n: int) -> None:
-    if n > 0:
-        torch.set_num_threads(n)
 
 
 def frame_types(source: FrameSource, min_pixels: int = 1) -> list[set[str]]:
@@ -157,7 +156,7 @@ def train(
     out_dir = Path(out_dir)
     ckpt_path = out_dir / CHECKPOINT
     tp = params.train
-    _set_threads(tp.num_threads)
+    set_threads(tp.num_threads)
     device = torch.device(params.device)
     if len(source) == 0:
         raise MtrackError(f"{source_name}: no frames to train on")
@@ -187,9 +186,8 @@ def train(
         step, elapsed, history = int(ckpt["step"]), float(ckpt.get("elapsed_s", 0.0)), list(ckpt.get("history", []))
         cpu = float(ckpt.get("cpu_s", 0.0))
         log(f"resuming from {ckpt_path} at step {step} ({elapsed / 60:.1f} min trained)")
-    for g in opt.param_groups:  # the schedule scales the configured rate (a resumed state holds a scaled one)
-        g["lr"] = tp.lr
-    sched = WarmupCosine(opt, tp.warmup_steps, tp.steps, tp.time_limit_min * 60)
+    sched = Schedule(opt, "cosine", tp.steps, warmup=tp.warmup_steps, floor=LR_FLOOR,
+                     time_limit_s=tp.time_limit_min * 60, base=[tp.lr] * len(opt.param_groups))
     sched.update(step, elapsed)
     if step >= tp.steps:
         log(f"{ckpt_path}: already trained for {step} steps")
@@ -255,7 +253,7 @@ def train(
 def _predictor(params: DetectParams, checkpoint: str | Path, source: FrameSource, source_name: str, score: float):
     model, classes, _ = load_model(checkpoint, params.device)
     check_classes(checkpoint, classes, source_name, _source_types(source))
-    return MaskRCNNPredictor(
+    return DetectorPredictor(
         model, classes, params.device, score_thresh=score, mask_thresh=params.mask_thresh, with_features=params.features,
         nms_thresh=params.nms_thresh, mask_rescore=params.mask_rescore, refine=params.refine,
     )
@@ -265,7 +263,7 @@ def detect(
     params: DetectParams, checkpoint: str | Path, source: FrameSource, out_path: str | Path, source_name: str = "frames"
 ) -> Path:
     """Run the detector on every frame of ``source``; write ``detections.parquet`` (schema above)."""
-    _set_threads(params.train.num_threads)
+    set_threads(params.train.num_threads)
     predictor = _predictor(params, checkpoint, source, source_name, params.score_thresh)
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
     index = {c: i for i, c in enumerate(predictor.classes)}
@@ -295,7 +293,7 @@ def score(
     params: DetectParams, checkpoint: str | Path, source: FrameSource, out_path: str | Path, source_name: str = "frames"
 ) -> dict[str, Any]:
     """Box/mask AP and reachability scores of the checkpoint on ``source``; writes them as JSON."""
-    _set_threads(params.train.num_threads)
+    set_threads(params.train.num_threads)
     predictor = _predictor(params, checkpoint, source, source_name, params.eval_score_thresh)
     # AP is COCO's, which ranks up to 100 detections per image; the model's own cap serves agents.
     predictor.model.roi_heads.detections_per_img = params.eval_max_detections

@@ -35,10 +35,12 @@ from stages.evaluate.monitor import PlanMonitor
 from stages.evaluate.params import EvaluateParams
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS
 from stages.progress import track
+from stages.threads import set_threads
 from stages.track.checker import MilestoneChecker
 from stages.track.milestones import BuilderMilestones, plan_targets, segments
+from stages.track.modes import MODES, tracks, uses_builder
 from stages.track.params import TrackParams
-from stages.track.tracker import MODES, Tracker
+from stages.track.tracker import Tracker
 from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
@@ -104,6 +106,13 @@ def episode_list(root: AlfredRoot, split: str) -> list[tuple[str, int]]:
     return out
 
 
+def builder_milestones(spec: RunSpec) -> BuilderMilestones:
+    """The builder's milestones a passive or proactive run reads (its --milestones file)."""
+    if spec.milestones is None:
+        raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
+    return BuilderMilestones(spec.milestones, spec.split)
+
+
 # --- one worker's state ---------------------------------------------------------------------
 
 class Worker:
@@ -115,12 +124,10 @@ class Worker:
         self._grounder = None
         # The checker grounds builder targets; the perturbed agent asks which wrong object is
         # most alike (WordNet too). Either loads WordNet on first use only.
-        self.grounder = self._get_grounder() if spec.tracker in ("passive", "proactive") else None
+        self.grounder = self._get_grounder() if uses_builder(spec.tracker) else None
         self.milestones = None
-        if spec.tracker in ("passive", "proactive"):
-            if spec.milestones is None:
-                raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
-            self.milestones = BuilderMilestones(spec.milestones, spec.split)
+        if uses_builder(spec.tracker):
+            self.milestones = builder_milestones(spec)
         self.detector = make_perception(spec)
         self.oracle_sides = None  # what a panoramic agent sees at the other headings (see _panorama)
         self.frames_detected = 0  # frames perception actually ran on (see _LazyDetections)
@@ -193,12 +200,12 @@ class Worker:
         if spec.tracker == "gt":
             types = sorted({o.object_type for o in sim.scene.objects.values()})
             per_step = plan_targets(traj, types)
-        elif spec.tracker in ("passive", "proactive"):
+        elif uses_builder(spec.tracker):
             per_step = self.milestones.get(task, repeat_idx, n_steps)
         else:
             per_step = [[] for _ in range(n_steps)]
         per_step = (list(per_step) + [[] for _ in range(n_steps)])[:n_steps]
-        checker = MilestoneChecker(spec.track, self.grounder) if spec.tracker != "none" else None
+        checker = MilestoneChecker(spec.track, self.grounder) if tracks(spec.tracker) else None
         tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
                           top_n=spec.track.top_n)
         monitor = PlanMonitor(traj)
@@ -309,17 +316,17 @@ class _ReachableView:
 
 def make_perception(spec: RunSpec):
     """The oracle (ground truth from the renderer) or the trained detector, checked against the data."""
-    if spec.tracker == "none" and not spec.learned:
+    if not tracks(spec.tracker) and not spec.learned:
         return None  # a scripted baseline checks nothing, so it perceives nothing on the tracker's behalf
     if spec.perception == "oracle":
         from stages.detect import OracleDetector
 
         return OracleDetector()
-    from stages.detect import MaskRCNNPredictor
+    from stages.detect import DetectorPredictor
 
     path = spec.evaluate.detector_checkpoint
     try:
-        pred = MaskRCNNPredictor.from_checkpoint(path, device=spec.evaluate.device,
+        pred = DetectorPredictor.from_checkpoint(path, device=spec.evaluate.device,
                                                  score_thresh=spec.evaluate.detector_score)
     except ValueError as exc:
         raise MtrackError(f"{path}: checkpoint does not match the detector ({exc})") from exc
@@ -369,12 +376,7 @@ _WORKER: Worker | None = None
 
 def _init_worker(spec: RunSpec) -> None:
     global _WORKER  # one Worker per process: built once, reused for every unit it is handed
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:
-        pass
+    set_threads(1)  # workers are processes: one thread each
     _WORKER = Worker(spec)
 
 
@@ -477,11 +479,9 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
     if not episodes:
         raise MtrackError(f"{root.root}: split '{spec.split}' has no episodes")
     # Fail on bad inputs here, in the parent, before any worker starts.
-    if spec.tracker in ("passive", "proactive"):
-        if spec.milestones is None:
-            raise MtrackError(f"--milestones: tracker '{spec.tracker}' needs the builder's milestones")
-        BuilderMilestones(spec.milestones, spec.split)
-    if (spec.tracker != "none" or spec.learned) and spec.perception == "detector":
+    if uses_builder(spec.tracker):
+        builder_milestones(spec)
+    if (tracks(spec.tracker) or spec.learned) and spec.perception == "detector":
         make_perception(spec)
     if spec.learned:
         make_agent(spec.agent, spec.agents, checkpoint=spec.checkpoint)  # an unreadable or foreign checkpoint fails here

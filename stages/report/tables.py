@@ -15,6 +15,7 @@ import pandas as pd
 from stages.report import paper
 from stages.report.fatal import FAILURES, NEXT
 from stages.report.inputs import METRIC_NAMES, Run
+from stages.track.modes import MODES, tracks
 
 NEXT_LABELS = {
     "collision": "Collision",
@@ -24,7 +25,6 @@ NEXT_LABELS = {
     "other": "Other (stopped, no pattern)",
 }
 FAILURE_LABELS = {"interaction": "Interaction failure", "navigation": "Navigation failure"}
-TRACKER_ORDER = ("none", "passive", "proactive", "gt")
 
 
 @dataclass
@@ -110,7 +110,7 @@ def run_order(run: Run) -> tuple:
     tracker = run.field("tracker")
     return (
         {"unseen": 0, "seen": 1}.get(group, 2), group, run.field("agent"), run.field("perception"),
-        TRACKER_ORDER.index(tracker) if tracker in TRACKER_ORDER else len(TRACKER_ORDER), run.name,
+        MODES.index(tracker) if tracker in MODES else len(MODES), run.name,
     )
 
 
@@ -224,7 +224,7 @@ def ablation_table(runs: list[Run]) -> Table:
     groups = _group_order({r["group"] for r in rows})
     keys = sorted(
         {(r["agent"], r["perception"], r["tracker"], r["model"]) for r in rows},
-        key=lambda k: (k[0], k[1] != "detector", TRACKER_ORDER.index(k[2]) if k[2] in TRACKER_ORDER else 99, k[3]),
+        key=lambda k: (k[0], k[1] != "detector", MODES.index(k[2]) if k[2] in MODES else 99, k[3]),
     )
     records = []
     for agent, perception, tracker, model in keys:
@@ -243,7 +243,7 @@ def ablation_table(runs: list[Run]) -> Table:
     # The gain over the same agent and perception without the tracker, on the headline metric.
     head = f"{groups[0]}_SR" if groups else None
     if head is not None:
-        base = {(r["agent"], r["perception"]): r[head] for r in records if r["tracker"] == "none"}
+        base = {(r["agent"], r["perception"]): r[head] for r in records if not tracks(r["tracker"])}
         data[f"{head}_gain"] = [
             r[head] - base[(r["agent"], r["perception"])] if (r["agent"], r["perception"]) in base else np.nan
             for r in records

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from stages.precision import resolve
+from stages.schedules import SCHEDULES
 
 
 @dataclass
@@ -36,7 +37,7 @@ class TagParams:
     min_steps: int = 1500
     batch_size: int = 128
     lr: float = 3e-3
-    # "constant", or "linear": every learning rate falls linearly to zero over the epoch budget.
+    # stages.schedules: "constant", "linear" (every rate falls to zero over the epoch budget) or "cosine".
     lr_schedule: str = "constant"
     encoder_lr: float = 3e-5  # used when freeze_encoder is false
     weight_decay: float = 0.0
@@ -54,8 +55,8 @@ class TagParams:
         if self.head not in ("bilstm", "linear"):
             raise ValueError(f"head must be 'bilstm' or 'linear', got {self.head!r}")
         self.precision = resolve(self.precision, self.device)
-        if self.lr_schedule not in ("constant", "linear"):
-            raise ValueError(f"lr_schedule must be 'constant' or 'linear', got {self.lr_schedule!r}")
+        if self.lr_schedule not in SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {', '.join(SCHEDULES)}, got {self.lr_schedule!r}")
         if self.train_on not in ("all", "aligned"):
             raise ValueError(f"train_on must be 'all' or 'aligned', got {self.train_on!r}")
         if self.max_tokens < 8:

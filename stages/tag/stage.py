@@ -23,7 +23,8 @@ from stages.tag.builder import Milestone, MilestoneBuilder
 from stages.tag.lexicon import words
 from stages.tag.params import TagParams
 from stages.tag.score import EntityScore
-from stages.tag.train import label_split, lexicon_for, set_threads
+from stages.tag.train import label_split, lexicon_for
+from stages.threads import set_threads
 
 MILESTONES = Schema(
     "tag.milestones",
@@ -81,7 +82,7 @@ def run_milestones(params: TagParams, root: str | Path, split: str | Sequence[st
                    out_dir: str | Path, builder: MilestoneBuilder | None = None) -> Path:
     """Tag every annotation of ``split`` (one or several) and write ``out_dir/milestones.parquet``."""
     splits = [split] if isinstance(split, str) else list(split)
-    set_threads(params)
+    set_threads(params.threads)
     mb = builder or MilestoneBuilder.load(model_dir, device=params.device, precision=params.precision)
     alfred = locate(root)
     sentences: list[str] = []
@@ -119,7 +120,7 @@ def run_score(params: TagParams, root: str | Path, split: str, model_dir: str | 
     ``all`` scores every sentence of the aligned annotations (sentences whose metadata target is
     not named keep no gold entity); ``fully_aligned`` only those whose every target was found.
     """
-    set_threads(params)
+    set_threads(params.threads)
     mb = builder or MilestoneBuilder.load(model_dir, device=params.device, precision=params.precision)
     examples, stats = label_split(root, split, lexicon_for(params))
     examples = [e for e in examples if e.words]

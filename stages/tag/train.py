@@ -26,12 +26,14 @@ from stages.alfred import iter_split, locate
 from stages.artifacts import atomic_path, write_json
 from stages.params import as_dict
 from stages.progress import track
+from stages.schedules import Schedule
 from stages.tag.builder import MODEL_FILE, MilestoneBuilder, sorted_batches
 from stages.tag.labels import LABELS, Example, LabelStats, trajectory_examples
 from stages.tag.lexicon import Lexicon, build_lexicon
 from stages.tag.model import TaggerConfig, TaggerHead, WordEncoder, autocast, resolve_encoder_dir
 from stages.tag.params import TagParams
 from stages.tag.score import EntityScore
+from stages.threads import set_threads
 
 CHECKPOINT_FILE = "checkpoint.pt"
 
@@ -191,17 +193,11 @@ def evaluate_builder(mb: MilestoneBuilder, examples: Sequence[Example]) -> Entit
     return sc
 
 
-def set_threads(params: TagParams) -> None:
-    """torch intra-op threads from params (1 is fastest on a crowded machine, 2 on a quiet one)."""
-    if params.threads > 0:
-        torch.set_num_threads(params.threads)
-
-
 def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=print) -> dict:
     """Train (or resume) the milestone builder; returns the training summary (also in train.json)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    set_threads(params)
+    set_threads(params.threads)
     torch.manual_seed(params.seed)
     device = torch.device(params.device)
     t0 = time.time()
@@ -254,6 +250,7 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     if n_epochs != params.epochs:
         log(f"{len(train_ex)} sentences make {steps_per_epoch} steps per epoch: training {n_epochs} epochs "
             f"to reach min_steps {params.min_steps}")
+    sched = Schedule(opt, params.lr_schedule, n_epochs * steps_per_epoch, base=[g["base_lr"] for g in opt.param_groups])
     for epoch in range(start_epoch, n_epochs):
         order = list(range(len(train_ex)))
         rng_e = random.Random(params.seed * 1000 + epoch)
@@ -278,9 +275,7 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
                     feats = encoder(enc, first.to(device))
             tags = _padded_tags(train_ids, idx, mask.size(1)).to(device)
             loss = head.loss(feats.to(device), mask.to(device), tags)
-            factor = lr_factor(params.lr_schedule, step, n_epochs * steps_per_epoch)
-            for g in opt.param_groups:
-                g["lr"] = g["base_lr"] * factor
+            sched.update(step)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -315,13 +310,6 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     }
     write_json(summary, out_dir / "train.json", "tag.train")
     return summary
-
-
-def lr_factor(schedule: str, step: int, total_steps: int) -> float:
-    """The learning rate of optimizer step ``step`` (0-based) as a fraction of the base rate."""
-    if schedule == "linear":
-        return max(0.0, 1.0 - step / max(total_steps, 1))
-    return 1.0
 
 
 def _resumable(saved: dict | None, now: dict) -> bool:

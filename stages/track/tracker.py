@@ -1,12 +1,9 @@
-"""Tracker modes: what the agent is fed, which of its candidates runs, and when to move on.
+"""The tracker: what the agent is fed, which of its candidates runs, and when to move on.
 
-- ``none``: the whole instruction, the agent's top candidate (the baseline);
-- ``passive``: goal + the current segment's sentences, the milestone checked after each action;
-- ``proactive``: as passive, and before acting, interactions whose mask misses the current
-  interaction targets are rejected: the tracker walks the agent's top-N candidates until an
-  interaction matches or a non-interaction comes up, else takes the agent's top navigation action;
-- ``gt``: proactive with milestones from the plan (the paper's upper bound).
-The tracker sees instructions, detections and the agent's ranked candidates only.
+Under a proactive mode (stages.track.modes) the tracker walks the agent's top-N candidates
+until an interaction matches the segment's targets or a non-interaction comes up, else takes the
+agent's top navigation action. The tracker sees instructions, detections and the agent's ranked
+candidates only.
 """
 
 from __future__ import annotations
@@ -19,8 +16,7 @@ from stages.agents.protocol import Candidate, Instruction
 from stages.detect.detection import Detection
 from stages.track.checker import MilestoneChecker
 from stages.track.milestones import Segment
-
-MODES = ("none", "passive", "proactive", "gt")
+from stages.track.modes import MODES, proactive, tracks
 
 
 @dataclass
@@ -39,7 +35,7 @@ class Tracker:
                  goal: str, sentences: Sequence[str], top_n: int = 5):
         if mode not in MODES:
             raise ValueError(f"unknown tracker '{mode}' (known: {', '.join(MODES)})")
-        if mode != "none" and checker is None:
+        if tracks(mode) and checker is None:
             raise ValueError(f"tracker '{mode}' needs a milestone checker")
         self.mode = mode
         self.checker = checker
@@ -54,11 +50,11 @@ class Tracker:
 
     @property
     def tracking(self) -> bool:
-        return self.mode != "none"
+        return tracks(self.mode)
 
     @property
     def proactive(self) -> bool:
-        return self.mode in ("proactive", "gt")
+        return proactive(self.mode)
 
     @property
     def segment(self) -> Segment | None:
@@ -96,7 +92,9 @@ class Tracker:
 
     def after(self, candidate: Candidate, success: bool, before: Sequence[Detection],
               after: Sequence[Detection]) -> str:
-        """Check the milestone after an action; returns the verdict (advanced / pending / done / '')."""
+        """Check the milestone after an action; returns the verdict: "reached" (moved on to the next
+        segment), "reached last" (the last segment's milestone), "pending <checked>/<targets>", "done"
+        (every segment was already reached) or "" (nothing is tracked)."""
         if not self.tracking or self.checker is None or self.segment is None:
             return ""
         if self.completed >= len(self.segments):

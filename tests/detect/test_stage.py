@@ -139,9 +139,9 @@ def test_score_writes_ap_and_reachability(trained, tmp_path: Path):
 def test_predictor_scores_reachability_of_given_boxes(trained):
     root, ckpt = trained
     from stages.detect.data import instances
-    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.detect.predictor import DetectorPredictor
 
-    p = MaskRCNNPredictor.from_checkpoint(ckpt)
+    p = DetectorPredictor.from_checkpoint(ckpt)
     frames = ShardFrames(root / "valid_unseen")
     samples = [frames[0], frames[1]]
     inst = [[i for i in instances(s, 1) if i.label in p.classes] for s in samples]
@@ -206,28 +206,28 @@ def test_score_ranks_up_to_eval_max_detections_per_frame(trained, tmp_path: Path
 
 
 def test_the_predictors_cut_replaces_the_models_own(trained):
-    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.detect.predictor import DetectorPredictor
 
     # A cut below the model's box_score_thresh (eval_score_thresh for AP) must keep the boxes the
     # model alone would have dropped, and the model's own cut comes back afterwards.
     root, ckpt = trained
     frames = [ShardFrames(root / "valid_unseen")[i].rgb for i in range(4)]
-    low = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0)
+    low = DetectorPredictor.from_checkpoint(ckpt, score_thresh=0.0)
     low.model.roi_heads.score_thresh = 0.9
     scores = [d.score for dets in low.predict(frames) for d in dets]
     assert low.model.roi_heads.score_thresh == 0.9
     assert scores and min(scores) < 0.9
-    high = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.9)
+    high = DetectorPredictor.from_checkpoint(ckpt, score_thresh=0.9)
     assert all(d.score >= 0.9 for dets in high.predict(frames) for d in dets)
 
 
 def test_the_predictors_nms_replaces_the_models_own(trained):
-    from stages.detect.predictor import MaskRCNNPredictor
+    from stages.detect.predictor import DetectorPredictor
 
     root, ckpt = trained
     frames = [ShardFrames(root / "valid_unseen")[i].rgb for i in range(4)]
 
-    def worst_overlap(p: MaskRCNNPredictor) -> float:
+    def worst_overlap(p: DetectorPredictor) -> float:
         worst = 0.0
         for dets in p.predict(frames):
             for i, a in enumerate(dets):
@@ -237,13 +237,13 @@ def test_the_predictors_nms_replaces_the_models_own(trained):
                         worst = max(worst, float(iou))
         return worst
 
-    loose = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.9)
+    loose = DetectorPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.9)
     assert worst_overlap(loose) > 0.2  # the untrained-ish model repeats boxes: the cut below can bite
-    strict = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.2)
+    strict = DetectorPredictor.from_checkpoint(ckpt, score_thresh=0.0, nms_thresh=0.2)
     strict.model.roi_heads.nms_thresh = 0.9
     assert worst_overlap(strict) <= 0.2
     assert strict.model.roi_heads.nms_thresh == 0.9  # the model's own comes back
-    refined = MaskRCNNPredictor.from_checkpoint(ckpt, score_thresh=0.0, refine=True)
+    refined = DetectorPredictor.from_checkpoint(ckpt, score_thresh=0.0, refine=True)
     assert refined.predict(frames[:1])[0] and refined.model.roi_heads.refine is False
     assert refined.nms_in_use == tiny_params().model.box_nms_thresh  # no override: the checkpoint's
 

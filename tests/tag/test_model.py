@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import itertools
 
-import pytest
 import torch
 from torchcrf import CRF
 
 from stages.tag.model import crf_marginals
-from stages.tag.train import lr_factor
 
 
 def _brute(crf: CRF, em: torch.Tensor, n: int) -> torch.Tensor:
@@ -42,11 +40,3 @@ def test_marginals_match_enumeration_with_padding():
     assert torch.allclose(marg[0], _brute(crf, em[0], 4), atol=1e-5)
     assert torch.allclose(marg[1, :2], _brute(crf, em[1, :2], 2), atol=1e-5)
     assert torch.allclose(marg[0].sum(-1), torch.ones(4), atol=1e-5)
-
-
-def test_linear_schedule_falls_to_zero_over_the_budget():
-    assert lr_factor("constant", 50, 100) == 1.0
-    assert lr_factor("linear", 0, 100) == 1.0
-    assert lr_factor("linear", 50, 100) == 0.5
-    assert lr_factor("linear", 99, 100) == pytest.approx(0.01)
-    assert lr_factor("linear", 120, 100) == 0.0  # resumed past the budget: no negative rates

@@ -8,6 +8,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import stages.world  # noqa: F401  (registers mtrack/Alfred-v0)
+from stages.actions import ACTIONS
 from stages.alfred import iter_split, locate
 from stages.world.env import (
     ENV_ID,
@@ -18,7 +19,6 @@ from stages.world.env import (
     SegmentationWrapper,
     make_vec,
 )
-from stages.actions import ACTIONS
 
 
 @pytest.fixture(scope="module")
