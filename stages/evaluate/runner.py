@@ -187,7 +187,7 @@ class Worker:
     def _run(self, task: str, repeat_idx: int, ep: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         from stages.alfred.reader import load_trajectory
         from stages.world import Simulator, load_alfred_scene
-        from stages.world.goals import EpisodeScore, goal_conditions
+        from stages.world.goals import final_score
 
         spec, p = self.spec, self.spec.world
         traj = load_trajectory(self.root.traj_path(spec.split, task), spec.split, task)
@@ -252,9 +252,8 @@ class Worker:
                               last_error=res.error, last_rank=choice.rank, detections=dets or None)
             if not sim.done:
                 obs = self._observe(sim, dets, obs)
-        met, total = goal_conditions(sim, traj.task_type, traj.pddl)
-        score = EpisodeScore(met == total, met, total, traj.expert_length, agent_steps)
-        ep.update(success=bool(score.success), gc_met=met, gc_total=total, steps=agent_steps,
+        score = final_score(sim, traj, agent_steps)
+        ep.update(success=bool(score.success), gc_met=score.gc_met, gc_total=score.gc_total, steps=agent_steps,
                   failed_actions=int(sim.state.failures), plw_sr=float(score.plw_sr), plw_gc=float(score.plw_gc),
                   subtasks_completed=int(monitor.completed if not score.success else monitor.n),
                   injected=list(getattr(agent, "injected", [])))

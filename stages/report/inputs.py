@@ -20,6 +20,7 @@ from stages.alfred.prepare import ACTIONS
 from stages.artifacts import read_json, read_table
 from stages.errors import ArtifactError, MtrackError
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS  # cheap: the runner loads lazily
+from stages.world.goals import episode_success
 
 METRICS_SCHEMA = METRICS
 METRIC_NAMES = ("SR", "GC", "PLWSR", "PLWGC")
@@ -80,6 +81,7 @@ def load_run(path: str | Path) -> Run:
     """Read a run's episodes (checked against the contract) and, when present, its metrics.json."""
     path = Path(path)
     episodes = read_table(path / "episodes.parquet", EPISODES)
+    _check_success_rule(path / "episodes.parquet", episodes)
     metrics = None
     if (path / "metrics.json").exists():
         metrics = read_json(path / "metrics.json", METRICS_SCHEMA)
@@ -90,6 +92,20 @@ def load_run(path: str | Path) -> Run:
     names = sorted(set(episodes["run"].astype(str)))
     name = names[0] if len(names) == 1 else path.name
     return Run(name=name, path=path, episodes=episodes, metrics=metrics)
+
+
+def _check_success_rule(path: Path, episodes: pd.DataFrame) -> None:
+    """The report counts success as the runner does (stages.world.goals.episode_success): a run
+    scored by another rule would make its SR incomparable with the others'."""
+    cols = zip(episodes["success"], episodes["gc_met"], episodes["gc_total"], strict=True)
+    bad = [i for i, (s, met, total) in enumerate(cols) if bool(s) != episode_success(int(met), int(total))]
+    if bad:
+        row = episodes.iloc[bad[0]]
+        raise ArtifactError(
+            f"{path}: field 'success' disagrees with its goal conditions in {len(bad)} episode(s) (first: "
+            f"{row['task']} repeat {row['repeat_idx']}, {row['gc_met']}/{row['gc_total']}): success is every goal "
+            f"condition met when the episode ends (re-run `mtrack evaluate --fresh`)"
+        )
 
 
 def load_steps(path: str | Path) -> pd.DataFrame:

@@ -25,6 +25,7 @@ import pandas as pd
 from stages.actions import is_interaction
 from stages.artifacts import write_json, write_table
 from stages.report.inputs import EPISODES, METRICS_SCHEMA, STEPS, Plan
+from stages.world.goals import episode_success
 
 INJECTIONS = ("collision", "wrong_object", "wander", "moved_on_early")
 _TYPES = ("Apple", "Mug", "Pen", "Knife", "Bowl", "Potato", "Egg", "Tomato")
@@ -171,11 +172,11 @@ def _episode(
     if not ep.done:
         ep.step("Stop")
     rows = ep.rows
-    success = ep.k >= len(plan)
-    expert = max(1, int(sum(1 for r in rows if r["action"] != "Stop") * (1.0 if success else 0.7)))
-    steps = sum(1 for r in rows if r["action"] != "Stop")
     gc_total = len([p for p in plan if p[0] != "GotoLocation"])
     gc_met = sum(1 for kk in range(min(ep.k, len(plan))) if plan[kk][0] != "GotoLocation")
+    success = episode_success(gc_met, gc_total)
+    expert = max(1, int(sum(1 for r in rows if r["action"] != "Stop") * (1.0 if success else 0.7)))
+    steps = sum(1 for r in rows if r["action"] != "Stop")
     plw = min(1.0, expert / max(steps, 1))
     episode = {
         "task": f"synthetic/trial_{idx:05d}", "repeat_idx": 0, "task_type": str(kind), "success": bool(success),

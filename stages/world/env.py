@@ -4,9 +4,9 @@
     obs, info = env.reset(seed=0, options={"trajectory": traj, "repeat_idx": 0})   # or {"task": "<dir>/<trial>"}
     obs, reward, terminated, truncated, info = env.step({"action": 5, "mask": mask})
 
-obs holds the RGB frame and the instructions (goal and step sentences, ASCII); segmentation,
-depth and detections come through wrappers. ``info["objects"]`` has every drawn object's
-visibility and distance (AI2-THOR's capsule distance), ``info["visible"]`` the visible ones.
+See AlfredEnv for the observation, action, reward and termination. ``info["objects"]`` has every
+drawn object's visibility and distance (AI2-THOR's capsule distance), ``info["visible"]`` the
+visible ones.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from stages.actions import ACTIONS, is_interaction
 from stages.alfred.records import Trajectory
-from stages.world.goals import goal_conditions
+from stages.world.goals import episode_success, goal_conditions
 from stages.world.reconstruct import load_alfred_scene
 from stages.world.sim import MAX_FAILS, MAX_STEPS, Simulator, capsule_distance
 
@@ -37,7 +37,32 @@ def _ascii(text: str, limit: int = MAX_TEXT) -> str:
 
 
 class AlfredEnv(gym.Env):
-    """One ALFRED task at a time in the world: RGB + instructions in, ALFRED's 13 actions out."""
+    """One ALFRED task at a time in the world: an RGB frame and the instructions in, ALFRED's actions out.
+
+    ## Observation
+    A dict: ``rgb``, the agent's (height, width, 3) uint8 view; ``goal``, the annotation's goal
+    sentence, and ``instructions``, its step sentences joined by newlines (printable ASCII, at most
+    4000 characters; other characters become "?"). Segmentation, depth, detections and one step
+    sentence at a time come through the wrappers below.
+
+    ## Action
+    A dict: ``action``, an index into ``stages.actions.ACTIONS`` (0-4 MoveAhead, RotateLeft,
+    RotateRight, LookUp, LookDown; 5-11 PickupObject, PutObject, OpenObject, CloseObject,
+    ToggleObjectOn, ToggleObjectOff, SliceObject; 12 Stop), and ``mask``, a (height, width) binary
+    mask naming an interaction's object (for PutObject the receptacle), resolved as ALFRED does to
+    the frame's instance of highest IoU; navigation and Stop ignore it.
+
+    ## Reward
+    1 on the step that ends a successful episode, else 0. Success is ALFRED's rule
+    (``stages.world.goals.episode_success``, shared with the runner and the report): every goal
+    condition of the task holds when the episode ends, however it ends.
+
+    ## Termination
+    ``terminated`` at Stop or at the ``max_fails``-th failed action (ALFRED: 10); ``truncated`` at
+    the ``max_steps``-th action (ALFRED: 1000) otherwise. Each step's ``info`` has
+    ``goal_conditions`` (met, total) and ``success`` (True only on the last step of a successful
+    episode), besides the last action's outcome, the pose and every drawn object's visibility.
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
 
@@ -107,9 +132,9 @@ class AlfredEnv(gym.Env):
         mask = action.get("mask") if is_interaction(name) else None
         res = self.sim.step(name, mask=None if mask is None else np.asarray(mask).astype(bool))
         met, total = goal_conditions(self.sim, self.traj.task_type, self.traj.pddl)
-        success = name == "Stop" and met == total
         terminated = self.sim.state.stopped or self.sim.state.failures >= self.sim.max_fails
         truncated = not terminated and self.sim.state.steps >= self.sim.max_steps
+        success = (terminated or truncated) and episode_success(met, total)
         info = self._info(res)
         info.update(goal_conditions=(met, total), success=success)
         return self._obs(), float(success), bool(terminated), bool(truncated), info

@@ -106,9 +106,17 @@ def goal_conditions(sim, task_type: str, pddl: PddlParams) -> tuple[int, int]:
     return int(s), ts
 
 
-def goal_satisfied(sim, task_type: str, pddl: PddlParams) -> bool:
-    met, total = goal_conditions(sim, task_type, pddl)
-    return met == total
+def episode_success(met: int, total: int) -> bool:
+    """ALFRED's success rule, the one the env, the runner and the report share: every goal condition
+    of the task holds when the episode ends, however it ends (Stop, the failure limit or the step
+    limit). An episode whose conditions were never counted (``total`` 0: it crashed) did not succeed."""
+    return total > 0 and met == total
+
+
+def final_score(sim, traj, steps: int) -> EpisodeScore:
+    """The score of an episode that has ended in ``sim``: success, goal conditions, L* and ``steps``."""
+    met, total = goal_conditions(sim, traj.task_type, traj.pddl)
+    return EpisodeScore(episode_success(met, total), met, total, traj.expert_length, steps)
 
 
 # --- metrics ------------------------------------------------------------------------------

@@ -60,6 +60,15 @@ def test_a_wrongly_typed_column_names_file_and_column(tmp_path):
         load_run(d)
 
 
+@pytest.mark.parametrize("row", [episode_row("a", success=True, gc_met=1, gc_total=2),
+                                 episode_row("a", success=False, gc_met=2, gc_total=2)])
+def test_a_run_scored_by_another_success_rule_is_refused(tmp_path, row):
+    # The env once required Stop as well: such a run's SR would not compare with the runner's.
+    d = write_run(tmp_path, [episode_row("b", True), row])
+    with pytest.raises(ArtifactError, match=r"episodes\.parquet: field 'success' disagrees .* 1 episode\(s\) \(first: a"):
+        load_run(d)
+
+
 def test_metrics_json_without_a_value_is_named(tmp_path):
     d = write_run(tmp_path, [episode_row("a", True)], metrics={"run": "x", "n": 1, "SR": {"lo": 0}})
     with pytest.raises(ArtifactError, match=r"metrics\.json: field 'SR\.value'"):

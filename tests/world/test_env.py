@@ -66,6 +66,24 @@ def test_expert_actions_through_the_env_succeed(trajs, alfred_root):
     assert terminated and reward == 1.0 and info["success"]
 
 
+def test_success_counts_however_the_episode_ends_and_pays_only_at_its_end(trajs, alfred_root):
+    traj = trajs[0]
+    n = len(traj.low_actions)
+    # The step limit falls on the expert's last action: no Stop, the episode still succeeds.
+    env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=150, height=150, max_steps=n)
+    env.reset(options={"trajectory": traj})
+    rewards = []
+    for a in traj.low_actions:
+        mask = np.zeros((150, 150), np.uint8)
+        if a.object_id:
+            target = a.receptacle_object_id if a.action == "PutObject" else a.object_id
+            mask = env.sim.object_mask(target).astype(np.uint8)
+        _, reward, terminated, truncated, info = env.step({"action": ACTIONS.index(a.action), "mask": mask})
+        rewards.append(reward)
+    assert truncated and not terminated and info["success"] and info["goal_conditions"][0] == info["goal_conditions"][1]
+    assert rewards == [0.0] * (n - 1) + [1.0]
+
+
 def test_wrappers_add_segmentation_depth_detections_and_instructions(trajs, alfred_root):
     class Fake:
         def predict(self, frames, sims=None):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from stages.alfred.records import PddlParams
-from stages.world.goals import EpisodeScore, episode_metrics, goal_conditions
+from stages.world.goals import EpisodeScore, episode_metrics, episode_success, final_score, goal_conditions
 from stages.world.sim import Simulator
 from tests.world.kitchen import kitchen, obj
 
@@ -108,3 +108,15 @@ def test_metrics_are_alfreds_formulas():
     assert m["PLWSR"] == pytest.approx((1 * 0.5 * 10 + 0 + 1 * 1.0 * 5) / 45)
     assert m["PLWGC"] == pytest.approx((1.0 * 0.5 * 10 + 0.25 * 1.0 * 30 + 1.0 * 5) / 45)
     assert episode_metrics([])["n"] == 0
+
+
+def test_success_is_every_goal_condition_met_at_the_end(sim):
+    assert episode_success(2, 2) and not episode_success(1, 2)
+    assert not episode_success(0, 0)  # never counted: the episode crashed
+
+    class Traj:
+        task_type, pddl, expert_length = "pick_and_place_simple", pddl("Apple", "CounterTop"), 12
+
+    assert final_score(sim, Traj, 20) == EpisodeScore(True, 1, 1, 12, 20)  # already on the counter
+    sim.step("PickupObject", object_id=APPLE)
+    assert final_score(sim, Traj, 21) == EpisodeScore(False, 0, 1, 12, 21)
