@@ -40,7 +40,7 @@ tag:
   min_steps: 1500             # small corpora (the generated world) train more epochs
   batch_size: 128
   lr: 0.003
-  lr_schedule: linear          # falls to zero over the epochs (+0.5 interaction F1 on a train hold-out)
+  lr_schedule: linear          # falls to zero over the epochs (better interaction F1 on a train hold-out)
   max_train_sentences: 0       # 0 = all
   seed: 13
 
@@ -65,12 +65,12 @@ detect:
   seed: 0
   min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
   score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
-  eval_score_thresh: 0.01 # detections kept for AP (0.01 vs 0.05: +0.006 mask AP50 on valid_seen)
+  eval_score_thresh: 0.01 # detections kept for AP (low: AP ranks them, so more recall scores higher)
   eval_max_detections: 100  # per frame, for AP (COCO's maxDets; the model keeps 50 for agents)
-  # Inference settings, selected on a quarter of valid_seen (mask AP50 0.6211 -> 0.6433 together):
-  nms_thresh: 0.3         # per-class box NMS IoU, replacing the checkpoint's 0.5 (+0.007)
-  refine: true            # box head again on each final box; average scores and boxes (+0.012)
-  mask_rescore: true      # score x mean mask probability over the mask (+0.002)
+  # Inference settings, selected on a quarter of valid_seen (figures in docs/history.md):
+  nms_thresh: 0.3         # per-class box NMS IoU, replacing the checkpoint's 0.5
+  refine: true            # box head again on each final box; average scores and boxes
+  mask_rescore: true      # score x mean mask probability over the mask
   features: false         # write RoI feature vectors to detections.parquet
   model:
     backbone: small_resnet  # resnet50 = the paper's ResNet-50-FPN
@@ -79,11 +79,11 @@ detect:
     max_size: 300
     anchor_scales: [0.5, 1.0]   # 8-px anchors on the stride-4 level: small objects' RPN recall
     rpn_fg_iou_thresh: 0.6
-    roi_sampling_ratio: 1       # RoIAlign's CPU backward was a fifth of a step at 2
+    roi_sampling_ratio: 1       # RoIAlign's CPU backward is a large share of a step at 2
     box_batch_size_per_image: 64
     rpn_post_nms_top_n_train: 200
     rpn_pre_nms_top_n_test: 600
-    rpn_post_nms_top_n_test: 300  # 100 left 43% of the objects without a proposal
+    rpn_post_nms_top_n_test: 300  # 100 left many objects without a proposal
     reach_samples_per_image: 32
   train:
     steps: 12000            # an upper bound: the 60-minute limit ends (and anneals) the run
@@ -92,12 +92,12 @@ detect:
     lr: 0.002
     warmup_steps: 200
     repeat_thresh: 0.03     # repeat-factor sampling: frames with rare classes repeat
-    crop: 288               # random 288-px windows at the frame's scale: no padding to 320, 0.88x a step
+    crop: 288               # random 288-px windows at the frame's scale: no padding to 320, a cheaper step
     time_limit_min: 60
     checkpoint_every: 200
     log_every: 50
     num_threads: 2
-    precision: auto         # bfloat16 backbone (1.2x the steps) where the CPU computes it natively, else float32 (AVX2 emulates bf16: 6.5x slower)
+    precision: auto         # bfloat16 backbone where the CPU computes it natively (faster), else float32 (AVX2 emulates bf16, much slower)
 
 world:
   # The simulator (stages/world/params.py): ALFRED's frame size, FOV and episode limits.

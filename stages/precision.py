@@ -1,9 +1,8 @@
 """What ``precision: auto`` means on this machine: bfloat16 only where the hardware computes it.
 
-On CPUs without AVX-512 BF16 or AMX, oneDNN emulates bfloat16, and autocast then costs instead
-of saving: measured on a 2-core AVX2 EPYC, a bfloat16 linear layer ran 8.5x slower than float32
-and a detector training step 6.5x slower. ``auto`` therefore picks bfloat16 on CPUs with native
-support and float32 elsewhere; the resolved value is what checkpoints and caches record.
+On CPUs without AVX-512 BF16 or AMX, oneDNN emulates bfloat16, and autocast then costs several
+times over instead of saving (docs/history.md). ``auto`` therefore picks bfloat16 on CPUs with
+native support and float32 elsewhere; the resolved value is what checkpoints and caches record.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ proposals, targets from the matched ground truth), so the total loss is
 classification + box regression + mask + reachability (+ the RPN's two terms).
 
 Masks go back into the frame by :func:`paste_masks`, at their exact float boxes rather than
-torchvision's whole-pixel ones (mask mAP@0.5:0.95 0.4555 -> 0.4650 on a quarter of valid_seen).
+torchvision's whole-pixel ones, which raises mask AP (docs/history.md).
 
 Backbones are built with weights=None (trained from scratch, no downloads) and trainable
 BatchNorm, since frozen BatchNorm with untrained statistics would be the identity.
@@ -70,7 +70,7 @@ class MaskRCNNConfig:
     box_score_thresh: float = 0.05
     box_nms_thresh: float = 0.5
     # RoIAlign samples per bin edge (torchvision: 2); 1 quarters RoIAlign's cost, whose CPU
-    # backward pass is a fifth of a training step at 2.
+    # backward pass is a large share of a training step at 2.
     roi_sampling_ratio: int = 2
     representation_size: int = 256  # box head MLP width (torchvision: 1024)
     mask_layers: list[int] = field(default_factory=lambda: [64, 64])  # torchvision: 4 x 256
@@ -206,8 +206,8 @@ def grid_roi_align(feat: Tensor, rois: Tensor, output_size: tuple[int, int], sca
 
     feat (B,C,H,W), rois (K,5) [image index, x0, y0, x1, y1] -> (K,C,oh,ow). Each bin averages
     sampling_ratio^2 bilinear samples at the same points as torchvision's kernel (borders clamp
-    as it does). Why: torchvision's CPU backward is a serial scalar loop, a seventh of a 2-thread
-    training step here; grid_sample's is vectorised and parallel over images (3x faster measured).
+    as it does). Why: torchvision's CPU backward is a serial scalar loop and a sizeable share of a
+    training step here; grid_sample's is vectorised and parallel over images, and faster.
     """
     b_, c_, h_, w_ = feat.shape
     oh, ow = output_size
@@ -249,7 +249,7 @@ class GridRoIAlign(MultiScaleRoIAlign):
     """torchvision's MultiScaleRoIAlign (same FPN level per box) with :func:`grid_roi_align` per level.
 
     Only where gradients flow: without them torchvision's own kernel computes the same values
-    faster (12.9 against 17.4 ms for a frame's 300 proposals, 2 threads); its backward is the slow part.
+    faster; its backward is the slow part.
     """
 
     def forward(self, x: dict[str, Tensor], boxes: list[Tensor], image_shapes: list[tuple[int, int]]) -> Tensor:
@@ -309,7 +309,7 @@ def upsample_2x2(x: Tensor, deconv: nn.ConvTranspose2d) -> Tensor:
     """``deconv(x)`` for a 2x2, stride-2 transposed convolution, as one matrix product.
 
     (N,C,H,W) -> (N,O,2H,2W). Each input cell writes its own 2x2 output block, so the layer is a
-    per-cell linear map; oneDNN's transposed convolution took 5.0 ms for 8 RoIs against 1.9 here.
+    per-cell linear map, which runs faster on CPU than oneDNN's transposed convolution.
     """
     n, c, h, w = x.shape
     o = deconv.out_channels
@@ -328,14 +328,14 @@ class ReachRoIHeads(RoIHeads):
 
     Masks are class-selective: torchvision computes every class's 28x28 mask logits and then
     keeps the one of each RoI's class; here only that class's row of the last 1x1 convolution
-    is applied (same weights, same values). With about 95 classes this saved 5-7% of a float32
+    is applied (same weights, same values), which saves computing the other ~95 classes' masks in a
     CPU training step. ``class_selective_masks = False`` runs torchvision's branch.
     """
 
     class_selective_masks = True
     # Inference only: run the box head once more on each final box, then average the two class
     # probabilities and the box with its regressed box (iterative box regression). Off by default,
-    # as in torchvision; the predictor switches it on (mask AP50 +0.012 on a quarter of valid_seen).
+    # as in torchvision; the predictor switches it on (params.yaml detect.refine).
     refine = False
 
     def __init__(self, reach_head: ReachabilityHead, reach_samples: int, reach_weight: float, **kwargs) -> None:
@@ -509,7 +509,7 @@ def paste_masks(masks: Tensor, boxes: Tensor, size: tuple[int, int], mask_boxes:
     h, w = size
     out = masks.new_zeros((len(boxes), 1, h, w))
     # One small grid per box over just the pixels whose centres lie inside it (centre j + 0.5 in
-    # [x0, x1]): a frame-sized grid per detection ran 11.1 against torchvision's 11.7 frames/s.
+    # [x0, x1]): a frame-sized grid per detection would cost more than torchvision's pasting.
     pairs = zip(boxes.tolist(), mask_boxes.tolist(), strict=True)
     for i, ((bx0, by0, bx1, by1), (fx0, fy0, fx1, fy1)) in enumerate(pairs):
         xa, xb = max(math.ceil(bx0 - 0.5), 0), min(math.floor(bx1 - 0.5) + 1, w)

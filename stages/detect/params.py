@@ -25,7 +25,7 @@ class TrainParams:
     flip: float = 0.5  # horizontal flip probability
     jitter: float = 0.2  # brightness/contrast jitter strength
     # Train on random crop x crop windows of each frame at its own scale (0 = whole frames): a
-    # 288-px crop of a 300-px frame skips the padding to 320 (stride 32), 0.88x the cost of a step.
+    # 288-px crop of a 300-px frame skips the padding to 320 (stride 32), so a step costs less.
     crop: int = 0
     # Repeat-factor sampling (LVIS): frames with classes seen in fewer than this fraction of
     # frames repeat sqrt(thresh / fraction) times per epoch; 0 = uniform sampling.
@@ -35,8 +35,8 @@ class TrainParams:
     time_limit_min: float = 0.0  # stop (and save) after this many minutes of training in all; 0 = none
     num_threads: int = 0  # torch intra-op threads; 0 = torch's default
     # bfloat16 runs the backbone's convolutions under autocast (the heads, weights, gradients and
-    # optimizer stay float32): about 1.2x the steps per minute on a CPU with AVX-512 BF16 / AMX, but
-    # 6.5x fewer on an AVX2 CPU, which emulates it; "auto" picks by the CPU (stages/precision.py).
+    # optimizer stay float32): faster on a CPU with AVX-512 BF16 / AMX, much slower on an AVX2 CPU,
+    # which emulates it; "auto" picks by the CPU (stages/precision.py).
     precision: str = "auto"
 
     def __post_init__(self) -> None:

@@ -78,7 +78,7 @@ class RandomCrop:
     Boxes are recomputed from the cropped masks, and objects left with fewer than
     ``min_pixels`` pixels are dropped, as they would be in a frame of that size. A 288-px crop of
     a 300-px frame needs no padding to the backbone's stride of 32 (300 pads to 320), so a step
-    costs 0.88x, and the shifted window is itself an augmentation.
+    costs less, and the shifted window is itself an augmentation.
     """
 
     def __init__(self, size: int, min_pixels: int = 1, generator: torch.Generator | None = None) -> None:

@@ -18,8 +18,8 @@ _YAW = {0: (0.0, 1.0), 90: (1.0, 0.0), 180: (0.0, -1.0), 270: (-1.0, 0.0)}  # (s
 
 # The camera's height above the agent's y: AI2-THOR's FirstPersonCharacter sits at local y 0.675
 # in its FPSController (metadata: agent y 0.901, camera y 1.576). ALFRED's cameraY 0.75 is not
-# applied by ai2thor 2.1. ALFRED's bboxes agree: small targets' box centres are off by a median
-# 3.5 px at 0.675 against 10.9 px at 0.75 (valid_seen interactions).
+# applied by ai2thor 2.1. ALFRED's bboxes agree: small targets' box centres land about three times
+# closer with 0.675 than with 0.75 (docs/history.md).
 CAMERA_HEIGHT = 0.675
 
 # A ray component of exactly zero would give 0 * inf = NaN in the slab test; this replaces it.
