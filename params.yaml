@@ -129,6 +129,7 @@ track:
   top_n: 5                  # proactive checking walks the agent's top-N candidates (the paper: 5)
   nav_require: any          # navigation milestone with several targets: any or all grounded
   nav_needs_move: true      # a navigation milestone counts only after the agent moved during it
+  skip_after_fails: 15      # give a milestone up after this many consecutive failed checks (the paper: 15; 0 = never)
 
 agents:
   # Scripted agents (stages/agents/params.py): the perturbed agent's seeded failure rates.

@@ -207,7 +207,7 @@ class Worker:
         per_step = (list(per_step) + [[] for _ in range(n_steps)])[:n_steps]
         checker = MilestoneChecker(spec.track, self.grounder) if tracks(spec.tracker) else None
         tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
-                          top_n=spec.track.top_n)
+                          top_n=spec.track.top_n, skip_after_fails=spec.track.skip_after_fails)
         monitor = PlanMonitor(traj)
         agent = self.agent
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))

@@ -128,6 +128,11 @@ class MilestoneChecker:
         nav_ok = (not nav) or (any(nav) if self.params.nav_require == "any" else all(nav))
         return all(inter) and nav_ok
 
+    def checked(self) -> int:
+        """How many of the current segment's targets are checked."""
+        cl = self.checklist
+        return sum(cl.checked) if cl is not None else 0
+
     def status(self) -> str:
         cl = self.checklist
         if cl is None:

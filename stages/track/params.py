@@ -24,9 +24,15 @@ class TrackParams:
     # A navigation milestone counts only once the agent has moved during it: a target already in
     # reach where the last subtask ended (the cabinet under the sink) does not skip the walk.
     nav_needs_move: bool = True
+    # Give a segment up after this many consecutive failed checks (the paper's supplement: 15):
+    # interactions rejected with a fallback, a successful interaction that leaves the segment
+    # unreached, an interaction during an unreached navigation milestone. 0 = never.
+    skip_after_fails: int = 15
 
     def __post_init__(self) -> None:
         if self.nav_require not in ("any", "all"):
             raise ValueError(f"nav_require must be 'any' or 'all', got {self.nav_require!r}")
+        if self.skip_after_fails < 0:
+            raise ValueError(f"skip_after_fails must be 0 (never) or more, got {self.skip_after_fails}")
         if self.top_n < 1:
             raise ValueError(f"top_n must be at least 1, got {self.top_n}")

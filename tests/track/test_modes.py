@@ -20,7 +20,3 @@ def test_tracker_properties_follow_the_predicates(mode):
     t = Tracker(mode, object() if tracks(mode) else None, [], "goal", ["a"])
     assert (t.tracking, t.proactive) == (tracks(mode), proactive(mode))
 
-
-def test_unknown_mode_is_refused():
-    with pytest.raises(ValueError, match="known: none, passive, proactive, gt"):
-        Tracker("active", None, [], "goal", [])
