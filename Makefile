@@ -47,7 +47,7 @@ demo: setup
 	  % (d['mask_ap50'], d['box_ap50'], d['reachable']['accuracy']))"
 
 test: setup
-	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --durations=15
+	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=15
 
 # Every benchmark runs; a script exits non-zero when its figure misses its bar, and the list of
 # those is printed at the end (make bench then fails).

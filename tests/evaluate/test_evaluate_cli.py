@@ -1,4 +1,4 @@
-"""`mtrack evaluate`: artifacts, resume, crashes, and one-line errors on bad input."""
+"""`mtrack evaluate` on the generated world: artifacts, resume, crashes, and one-line errors on bad input."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ from tests.track.test_milestones import write_milestones
 runner = CliRunner()
 
 
-def evaluate(tmp_path, alfred_root, *extra):
-    args = ["evaluate", "--split", "valid_unseen", "--alfred", str(alfred_root), "--out", str(tmp_path / "ev"),
+def evaluate(tmp_path, root, *extra):
+    args = ["evaluate", "--split", "valid_unseen", "--alfred", str(root), "--out", str(tmp_path / "ev"),
             "--workers", "1", *extra]
     return runner.invoke(app, args)
 
@@ -36,22 +36,22 @@ def test_unknown_agent_and_tracker(tmp_path):
         runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--perception", "xray"]))
 
 
-def test_milestones_of_another_split(tmp_path, alfred_root):
+def test_milestones_of_another_split(tmp_path, generated_root):
     ms = write_milestones(tmp_path / "m.parquet", split="valid_seen")
-    line = one_error_line(evaluate(tmp_path, alfred_root, "--tracker", "passive", "--milestones", str(ms)))
+    line = one_error_line(evaluate(tmp_path, generated_root, "--tracker", "passive", "--milestones", str(ms)))
     assert "m.parquet" in line and "'split'" in line and "valid_unseen" in line
 
 
-def test_bad_detector_checkpoint(tmp_path, alfred_root):
+def test_bad_detector_checkpoint(tmp_path, generated_root):
     bad = tmp_path / "checkpoint.pt"
     bad.write_bytes(b"not a checkpoint")
-    line = one_error_line(evaluate(tmp_path, alfred_root, "--tracker", "gt", "--perception", "detector",
+    line = one_error_line(evaluate(tmp_path, generated_root, "--tracker", "gt", "--perception", "detector",
                                    "--detector-checkpoint", str(bad)))
     assert "checkpoint.pt" in line
 
 
-def test_run_resume_and_crash(tmp_path, alfred_root, monkeypatch):
-    res = evaluate(tmp_path, alfred_root, "--limit", "2", "--tracker", "gt")
+def test_run_resume_and_crash(tmp_path, generated_root, monkeypatch):
+    res = evaluate(tmp_path, generated_root, "--limit", "2", "--tracker", "gt")
     assert res.exit_code == 0, res.output
     run = tmp_path / "ev" / "valid_unseen-expert-gt-oracle"
     eps = read_table(run / "episodes.parquet", EPISODES)
@@ -77,7 +77,7 @@ def test_run_resume_and_crash(tmp_path, alfred_root, monkeypatch):
         return real(self, task, repeat_idx, ep, rows)
 
     monkeypatch.setattr(rmod.Worker, "_run", flaky)
-    res = evaluate(tmp_path, alfred_root, "--limit", "4", "--tracker", "gt")
+    res = evaluate(tmp_path, generated_root, "--limit", "4", "--tracker", "gt")
     assert res.exit_code == 0, res.output
     assert "resumed: 2" in res.output
     assert len(calls) == 2
@@ -88,16 +88,16 @@ def test_run_resume_and_crash(tmp_path, alfred_root, monkeypatch):
     pd.testing.assert_frame_equal(eps2.iloc[:2].reset_index(drop=True), eps.reset_index(drop=True))
 
     # Other settings into the same folder: refused, unless --fresh.
-    line = one_error_line(evaluate(tmp_path, alfred_root, "--limit", "4", "--tracker", "gt", "--agent", "perturbed",
+    line = one_error_line(evaluate(tmp_path, generated_root, "--limit", "4", "--tracker", "gt", "--agent", "perturbed",
                                    "--run", "valid_unseen-expert-gt-oracle"))
     assert "fingerprint" in line
 
 
 @pytest.mark.parametrize("tracker", ["none", "passive", "proactive"])
-def test_trackers_run(tmp_path, alfred_root, tracker):
+def test_trackers_run(tmp_path, generated_root, tracker):
     from stages.alfred.reader import locate, read_splits
 
-    task, r = read_splits(locate(alfred_root).splits_file, ["valid_unseen"])["valid_unseen"][0]
+    task, r = read_splits(locate(generated_root).splits_file, ["valid_unseen"])["valid_unseen"][0]
     ms = tmp_path / "m.parquet"
     from stages.artifacts import write_table
     from stages.track.milestones import MILESTONES_SCHEMA
@@ -108,7 +108,7 @@ def test_trackers_run(tmp_path, alfred_root, tracker):
                        "targets": [["desk"], ["clock"], ["desk"], ["lamp"]],
                        "types": [["nav"], ["inter"], ["nav"], ["inter"]]})
     write_table(df, ms, MILESTONES_SCHEMA)
-    res = evaluate(tmp_path, alfred_root, "--limit", "1", "--tracker", tracker, "--milestones", str(ms))
+    res = evaluate(tmp_path, generated_root, "--limit", "1", "--tracker", tracker, "--milestones", str(ms))
     assert res.exit_code == 0, res.output
     eps = read_table(tmp_path / "ev" / f"valid_unseen-expert-{tracker}-oracle" / "episodes.parquet", EPISODES)
     assert len(eps) == 1 and not eps["crashed"].any(), eps["error"].tolist()

@@ -1,5 +1,5 @@
 """Perception in the runner: a frame is detected only when read, a view seen again (scene unchanged)
-not again; the detector's classes are checked against what the world shows."""
+not again; the detector's classes are checked against what the world shows (on the generated world)."""
 
 from __future__ import annotations
 
@@ -12,14 +12,14 @@ from stages.evaluate import runner as R
 from stages.track.params import TrackParams
 
 
-def spec(alfred_root, tracker="gt") -> RunSpec:
+def spec(root, tracker="gt") -> RunSpec:
     return RunSpec(run="t", split="valid_unseen", agent="perturbed", tracker=tracker, perception="oracle",
-                   alfred=str(alfred_root), milestones=None, evaluate=EvaluateParams(), track=TrackParams(),
+                   alfred=str(root), milestones=None, evaluate=EvaluateParams(), track=TrackParams(),
                    agents=AgentParams())
 
 
-def test_lazy_detection_changes_nothing_but_the_work(alfred_root, monkeypatch):
-    s = spec(alfred_root)
+def test_lazy_detection_changes_nothing_but_the_work(generated_root, monkeypatch):
+    s = spec(generated_root)
     eps = R.select(R.episode_list(R.locate(s.alfred), s.split), sample=3)
 
     def go():
@@ -44,11 +44,11 @@ def test_lazy_detection_changes_nothing_but_the_work(alfred_root, monkeypatch):
     assert 0 < lazy_frames < eager_frames
 
 
-def test_stale_detections_are_refused(alfred_root):
+def test_stale_detections_are_refused(generated_root):
     from stages.alfred.reader import load_trajectory
     from stages.world import Simulator, load_alfred_scene
 
-    s = spec(alfred_root)
+    s = spec(generated_root)
     w = R.Worker(s)
     root = R.locate(s.alfred)
     task, _ = R.episode_list(root, s.split)[0]
@@ -60,10 +60,10 @@ def test_stale_detections_are_refused(alfred_root):
     assert w.frames_detected == 0
 
 
-def test_detector_classes_are_the_worlds(alfred_root, monkeypatch):
+def test_detector_classes_are_the_worlds(generated_root, monkeypatch):
     from stages.alfred.reader import load_trajectory
 
-    s = spec(alfred_root)
+    s = spec(generated_root)
     few = R.split_tasks(R.locate(s.alfred), s.split)[:: 40]  # a few tasks keep the test short
     monkeypatch.setattr(R, "split_tasks", lambda root, split: few)
     root = R.locate(s.alfred)

@@ -1,28 +1,17 @@
-"""Fixtures for the tag tests: a tiny ALFRED root (links into the real copy) and a tiny trained model."""
+"""Fixtures for the tag tests: a tiny trained model on the generated world (no ALFRED needed)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 import yaml
 
-TINY_TRAIN = 24  # trajectories of valid_seen linked in as "train" (about 500 sentences)
-TINY_VALID = 8
-
 
 @pytest.fixture(scope="session")
-def tiny_root(alfred_root: Path, tmp_path_factory) -> Path:
-    """An ALFRED root of a few real trajectories: valid_seen's first ones as train, the next as valid_seen."""
-    root = tmp_path_factory.mktemp("tiny_alfred")
-    src = sorted((alfred_root / "json_2.1.0" / "valid_seen").glob("*/*/traj_data.json"))
-    for split, files in (("train", src[:TINY_TRAIN]), ("valid_seen", src[TINY_TRAIN:TINY_TRAIN + TINY_VALID])):
-        for f in files:
-            dst = root / "json_2.1.0" / split / f.parent.parent.name / f.parent.name
-            dst.mkdir(parents=True)
-            os.symlink(f, dst / "traj_data.json")
-    return root
+def tiny_root(generated_root: Path) -> Path:
+    """The generated world: its train split to learn from, valid_seen to select on."""
+    return generated_root
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""The tag commands end to end on a tiny real-ALFRED root: train, resume, tag a split, score it."""
+"""The tag commands end to end on the generated world: train, resume, tag a split, score it."""
 
 from __future__ import annotations
 
@@ -16,6 +16,8 @@ from stages.artifacts import read_json, read_table
 from stages.tag import MILESTONES, MilestoneBuilder, words
 
 runner = CliRunner()
+# One worker trains the tiny model for all of these (make test runs pytest-xdist with --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("tag_model")
 
 
 def test_train_writes_checkpoint_and_learns(tiny_model: Path):

@@ -56,14 +56,18 @@ def test_merged_steps_and_several_splits(tmp_path):
     assert [[t.phrase for t in s] for s in BuilderMilestones(p, "valid_seen").get("t/1", 0, 1)] == [["bed"]]
 
 
-def test_plan_targets(alfred_root):
-    traj = next(iter_split(locate(alfred_root), "valid_unseen"))
-    steps = plan_targets(traj, ["Desk", "AlarmClock", "DeskLamp", "CellPhone", "Dresser", "FloorLamp"])
-    assert len(steps) == len(traj.real_subgoals)
-    for sg, targets in zip(traj.real_subgoals, steps, strict=True):
-        assert targets, sg
-        if sg.action == "GotoLocation":
-            assert [t.type for t in targets] == [NAVIGATION]
-            assert targets[0].label.lower() == sg.args[0]
-        else:
-            assert all(t.type == INTERACTION and t.label for t in targets)
+def test_plan_targets(generated_root):
+    from stages.world import load_alfred_scene
+
+    for traj in iter_split(locate(generated_root), "valid_unseen"):
+        types = sorted({o.object_type for o in load_alfred_scene(traj, generated_root).objects.values()})
+        steps = plan_targets(traj, types)
+        assert len(steps) == len(traj.real_subgoals)
+        for sg, targets in zip(traj.real_subgoals, steps, strict=True):
+            assert targets, sg
+            if sg.action == "GotoLocation":
+                # ALFRED's lower-case argument, matched to the scene's class
+                assert [t.type for t in targets] == [NAVIGATION]
+                assert targets[0].label.lower() == sg.args[0] and targets[0].label in types
+            else:
+                assert all(t.type == INTERACTION and t.label for t in targets)

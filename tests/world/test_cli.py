@@ -1,4 +1,4 @@
-"""`mtrack world replay | render | show` on the real ALFRED copy, and their errors."""
+"""`mtrack world replay | render | show` on the generated world, and their errors."""
 
 from __future__ import annotations
 
@@ -10,12 +10,13 @@ from typer.testing import CliRunner
 from mtrack_cli.main import app
 from stages.artifacts import read_json, read_table
 from stages.world.stage import FRAMES_SCHEMA, REPLAY_SCHEMA
+from tests.conftest import split_tasks_by_type
 
 runner = CliRunner()
 
 
-def test_replay_writes_table_and_summary(alfred_root, tmp_path):
-    r = runner.invoke(app, ["world", "replay", "--alfred", str(alfred_root), "--split", "valid_seen",
+def test_replay_writes_table_and_summary(generated_root, tmp_path):
+    r = runner.invoke(app, ["world", "replay", "--alfred", str(generated_root), "--split", "valid_seen",
                             "--out", str(tmp_path), "--limit", "2"])
     assert r.exit_code == 0, r.output
     df = read_table(tmp_path / "replay_valid_seen.parquet", REPLAY_SCHEMA)
@@ -25,8 +26,8 @@ def test_replay_writes_table_and_summary(alfred_root, tmp_path):
     assert "expert replays succeed" in r.output
 
 
-def test_render_writes_shards_the_detector_reads(alfred_root, tmp_path):
-    r = runner.invoke(app, ["world", "render", "--alfred", str(alfred_root), "--split", "valid_seen",
+def test_render_writes_shards_the_detector_reads(generated_root, tmp_path):
+    r = runner.invoke(app, ["world", "render", "--alfred", str(generated_root), "--split", "valid_seen",
                             "--out", str(tmp_path), "--max-trajectories", "1", "--every", "10"])
     assert r.exit_code == 0, r.output
     idx = read_table(tmp_path / "valid_seen" / "index.parquet", FRAMES_SCHEMA)
@@ -47,25 +48,25 @@ def test_render_writes_shards_the_detector_reads(alfred_root, tmp_path):
     assert len(ShardFrames(tmp_path / "valid_seen")) == len(meta)
 
 
-def test_show_writes_a_png(alfred_root, tmp_path):
+def test_show_writes_a_png(generated_root, tmp_path):
     out = tmp_path / "strip.png"
-    r = runner.invoke(app, ["world", "show", "pick_and_place_simple-Egg-None-Microwave-4", "--alfred",
-                            str(alfred_root), "--out", str(out), "--frames", "4"])
+    task = split_tasks_by_type(generated_root, "valid_seen")["pick_and_place_simple"][0].split("/")[0]
+    r = runner.invoke(app, ["world", "show", task, "--alfred", str(generated_root), "--out", str(out), "--frames", "4"])
     assert r.exit_code == 0, r.output
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_errors_are_one_line(alfred_root, tmp_path):
+def test_errors_are_one_line(generated_root, tmp_path):
     r = runner.invoke(app, ["world", "replay", "--alfred", str(tmp_path / "nope"), "--split", "valid_seen"])
     assert r.exit_code == 2 and "not a directory" in r.output
-    r = runner.invoke(app, ["world", "show", "no-such-task", "--alfred", str(alfred_root), "--out", str(tmp_path / "x.png")])
+    r = runner.invoke(app, ["world", "show", "no-such-task", "--alfred", str(generated_root), "--out", str(tmp_path / "x.png")])
     assert r.exit_code == 2 and "no trajectory 'no-such-task'" in r.output
-    r = runner.invoke(app, ["world", "replay", "--alfred", str(alfred_root), "--split", "bogus", "--out", str(tmp_path)])
+    r = runner.invoke(app, ["world", "replay", "--alfred", str(generated_root), "--split", "bogus", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "bogus" in r.output
 
 
-def test_a_leave_one_out_replay_has_files_of_its_own(alfred_root, tmp_path):
-    r = runner.invoke(app, ["world", "replay", "--alfred", str(alfred_root), "--split", "valid_seen",
+def test_a_leave_one_out_replay_has_files_of_its_own(generated_root, tmp_path):
+    r = runner.invoke(app, ["world", "replay", "--alfred", str(generated_root), "--split", "valid_seen",
                             "--out", str(tmp_path), "--limit", "2", "--leave-one-out"])
     assert r.exit_code == 0, r.output
     assert not (tmp_path / "replay_valid_seen.parquet").exists()

@@ -1,4 +1,4 @@
-"""The Gymnasium API: registered id, check_env, wrappers, vectorised constructor."""
+"""The Gymnasium API on the generated world: registered id, check_env, success rule, wrappers, vectorised constructor."""
 
 from __future__ import annotations
 
@@ -22,13 +22,12 @@ from stages.world.env import (
 
 
 @pytest.fixture(scope="module")
-def trajs(alfred_root):
-    root = locate(alfred_root)
-    return [t for _, t in zip(range(2), iter_split(root, "valid_seen"), strict=False)]
+def trajs(generated_root):
+    return [t for _, t in zip(range(2), iter_split(locate(generated_root), "valid_seen"), strict=False)]
 
 
-def test_registered_env_passes_check_env(trajs, alfred_root):
-    env = gym.make(ENV_ID, trajectories=trajs, alfred_root=alfred_root, width=64, height=64)
+def test_registered_env_passes_check_env(trajs, generated_root):
+    env = gym.make(ENV_ID, trajectories=trajs, alfred_root=generated_root, width=64, height=64)
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0, options={"trajectory": trajs[1], "repeat_idx": 1})
     assert obs["rgb"].shape == (64, 64, 3) and obs["goal"] == trajs[1].annotation(1).task_desc[:4000]
@@ -39,8 +38,8 @@ def test_registered_env_passes_check_env(trajs, alfred_root):
     assert info["objects"] and all({"visible", "distance"} <= set(v) for v in info["objects"].values())
 
 
-def test_step_returns_the_five_tuple_and_counts_failures(trajs, alfred_root):
-    env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=64, height=64)
+def test_step_returns_the_five_tuple_and_counts_failures(trajs, generated_root):
+    env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=64, height=64)
     env.reset(seed=0, options={"trajectory": trajs[0]})
     empty = np.zeros((64, 64), np.uint8)
     out = env.step({"action": ACTIONS.index("PickupObject"), "mask": empty})
@@ -51,8 +50,8 @@ def test_step_returns_the_five_tuple_and_counts_failures(trajs, alfred_root):
     assert terminated and reward == 0.0 and not info["success"]
 
 
-def test_expert_actions_through_the_env_succeed(trajs, alfred_root):
-    env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=150, height=150)
+def test_expert_actions_through_the_env_succeed(trajs, generated_root):
+    env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=150, height=150)
     traj = trajs[0]
     env.reset(options={"trajectory": traj})
     for a in traj.low_actions:
@@ -66,11 +65,11 @@ def test_expert_actions_through_the_env_succeed(trajs, alfred_root):
     assert terminated and reward == 1.0 and info["success"]
 
 
-def test_success_counts_however_the_episode_ends_and_pays_only_at_its_end(trajs, alfred_root):
+def test_success_counts_however_the_episode_ends_and_pays_only_at_its_end(trajs, generated_root):
     traj = trajs[0]
     n = len(traj.low_actions)
     # The step limit falls on the expert's last action: no Stop, the episode still succeeds.
-    env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=150, height=150, max_steps=n)
+    env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=150, height=150, max_steps=n)
     env.reset(options={"trajectory": traj})
     rewards = []
     for a in traj.low_actions:
@@ -84,13 +83,13 @@ def test_success_counts_however_the_episode_ends_and_pays_only_at_its_end(trajs,
     assert rewards == [0.0] * (n - 1) + [1.0]
 
 
-def test_wrappers_add_segmentation_depth_detections_and_instructions(trajs, alfred_root):
+def test_wrappers_add_segmentation_depth_detections_and_instructions(trajs, generated_root):
     class Fake:
         def predict(self, frames, sims=None):
             return [[("n_visible", len(s.visible_objects()))] for s in sims]
 
     env = InstructionWrapper(DetectionsWrapper(DepthWrapper(SegmentationWrapper(
-        AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=64, height=64))), Fake()))
+        AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=64, height=64))), Fake()))
     obs, info = env.reset(seed=0, options={"trajectory": trajs[0]})
     assert obs["instance"].shape == (64, 64) and obs["depth"].dtype == np.float32
     assert obs["instance"].max() < len(info["object_ids"])
@@ -103,8 +102,8 @@ def test_wrappers_add_segmentation_depth_detections_and_instructions(trajs, alfr
     assert env.observation_space.contains({k: v for k, v in obs.items()})
 
 
-def test_vector_env(trajs, alfred_root):
-    v = make_vec(2, trajectories=trajs, alfred_root=alfred_root, width=32, height=32)
+def test_vector_env(trajs, generated_root):
+    v = make_vec(2, trajectories=trajs, alfred_root=generated_root, width=32, height=32)
     obs, info = v.reset(seed=[0, 1])
     assert obs["rgb"].shape == (2, 32, 32, 3)
     acts = {"action": np.array([1, 2]), "mask": np.zeros((2, 32, 32), np.uint8)}
@@ -113,11 +112,11 @@ def test_vector_env(trajs, alfred_root):
     v.close()
 
 
-def test_same_seed_same_episode_and_frames(trajs, alfred_root):
+def test_same_seed_same_episode_and_frames(trajs, generated_root):
     import hashlib
 
     def run(seed):
-        env = AlfredEnv(trajectories=trajs, alfred_root=alfred_root, width=48, height=48)
+        env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=48, height=48)
         obs, info = env.reset(seed=seed)
         h = hashlib.sha256(obs["rgb"].tobytes())
         for a in (1, 4, 0, 2, 3):
