@@ -29,46 +29,46 @@ def tree(path) -> list[str]:
 
 
 @pytest.mark.parametrize("name", ["..", ".", "", "   ", "../x", "a/b", "x/..", "/ABS", "a\\b", "a\nb"])
-def test_a_run_name_that_is_not_a_plain_name_is_refused_and_nothing_is_touched(small_world, tmp_path, name):
+def test_a_run_name_that_is_not_a_plain_name_is_refused_and_nothing_is_touched(generated_root, tmp_path, name):
     d = tmp_path / "D"
     (d / "out").mkdir(parents=True)
     (d / "keep.txt").write_text("a week of work")
     if name == "/ABS":
         name = str(tmp_path / "abs_run")
     before = tree(tmp_path)
-    line = one_error_line(evaluate(small_world, d / "out", "--run", name, "--fresh"))
+    line = one_error_line(evaluate(generated_root, d / "out", "--run", name, "--fresh"))
     assert line.startswith("error: --run:") and "plain name" in line
     assert tree(tmp_path) == before  # nothing deleted, nothing written, inside --out or outside it
 
 
-def test_a_split_that_would_make_a_path_is_refused_when_it_names_the_run(small_world, tmp_path):
-    line = one_error_line(evaluate(small_world, tmp_path / "out", "--split", "../valid_unseen"))
+def test_a_split_that_would_make_a_path_is_refused_when_it_names_the_run(generated_root, tmp_path):
+    line = one_error_line(evaluate(generated_root, tmp_path / "out", "--split", "../valid_unseen"))
     assert line.startswith("error: --split:")
     assert not (tmp_path / "valid_unseen-expert-none-oracle").exists() and not (tmp_path / "out").exists()
 
 
-def test_fresh_deletes_nothing_that_is_not_this_runs_folder(small_world, tmp_path):
+def test_fresh_deletes_nothing_that_is_not_this_runs_folder(generated_root, tmp_path):
     out = tmp_path / "out"
     (out / "victim").mkdir(parents=True)
     (out / "victim" / "thesis.tex").write_text("\\section{}")
-    line = one_error_line(evaluate(small_world, out, "--run", "victim", "--fresh"))
+    line = one_error_line(evaluate(generated_root, out, "--run", "victim", "--fresh"))
     assert "victim" in line and "run.json" in line and "deleted nothing" in line
     assert (out / "victim" / "thesis.tex").exists()
 
     # A file where the run folder would be
     (out / "afile").write_text("x")
-    one_error_line(evaluate(small_world, out, "--run", "afile", "--fresh"))
+    one_error_line(evaluate(generated_root, out, "--run", "afile", "--fresh"))
     assert (out / "afile").read_text() == "x"
 
 
-def test_fresh_discards_this_runs_results_but_not_another_runs(small_world, tmp_path):
+def test_fresh_discards_this_runs_results_but_not_another_runs(generated_root, tmp_path):
     out = tmp_path / "out"
-    res = evaluate(small_world, out, "--run", "mine")
+    res = evaluate(generated_root, out, "--run", "mine")
     assert res.exit_code == 0, res.output
     mine = out / "mine"
     assert (mine / "run.json").exists() and (mine / "metrics.json").exists()
     (mine / "stale.txt").write_text("from an earlier run")
-    res = evaluate(small_world, out, "--run", "mine", "--fresh")
+    res = evaluate(generated_root, out, "--run", "mine", "--fresh")
     assert res.exit_code == 0, res.output
     assert "resumed" not in res.output and not (mine / "stale.txt").exists() and (mine / "metrics.json").exists()
 
@@ -77,6 +77,6 @@ def test_fresh_discards_this_runs_results_but_not_another_runs(small_world, tmp_
     mine.rename(other)
     info = json.loads((other / "run.json").read_text())
     assert info["spec"]["run"] == "mine"
-    line = one_error_line(evaluate(small_world, out, "--run", "other", "--fresh"))
+    line = one_error_line(evaluate(generated_root, out, "--run", "other", "--fresh"))
     assert "'spec.run'" in line and "deleted nothing" in line
     assert (other / "metrics.json").exists()
