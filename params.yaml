@@ -24,7 +24,7 @@ generate:
 
 tag:
   # Milestone builder (stages/tag/params.py). The demo trains on the generated world; the full
-  # ALFRED recipe is `mtrack tag train --root ../shared/alfred --epochs 8` with these same settings.
+  # ALFRED recipe is `mtrack tag train --alfred ../shared/alfred --epochs 8` with these same settings.
   root: data/generated
   train_split: train
   valid_split: valid_seen      # model selection; valid_unseen is never looked at in training

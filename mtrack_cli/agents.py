@@ -7,13 +7,12 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from ._common import PARAMS_OPTION, console, handle_errors
+from mtrack_cli._common import PARAMS_OPTION, console, handle_errors
+
+cli = typer.Typer()
 
 
-def register(app: typer.Typer) -> None:
-    app.command("train-agent")(train_agent)
-
-
+@cli.command("train-agent")
 @handle_errors(omp_wait_policy=None)
 def train_agent(
     agent: str = typer.Option(..., "--agent", help="lstm (LSTM-L) or vlnbert (VLN-BERT-L)."),

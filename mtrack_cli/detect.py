@@ -17,7 +17,8 @@ DETECTIONS = Path("data/detect/detections.parquet")
 FRAMES_HELP = "Directory holding the <split>/shard_*.npz frames of `mtrack world render`."
 CKPT_HELP = "Detector checkpoint written by `mtrack detect train`."
 
-app = typer.Typer(
+cli = typer.Typer(
+    name="detect",
     help=(
         "Object detection: Mask R-CNN with a reachability head, trained from scratch on rendered frames.\n\n"
         "`mtrack detect --split S` writes the detections of split S's frames to "
@@ -45,7 +46,7 @@ def _frames(root: Path, split: str, max_frames: int = 0):
 MAX_FRAMES_HELP = "Use at most N frames, evenly spaced over the split (0 = all)."
 
 
-@app.callback(invoke_without_command=True)
+@cli.callback(invoke_without_command=True)
 @handle_errors(omp_wait_policy=None)  # inference in one process: libgomp's default was faster in 13 of 14 bench runs
 def detect(
     ctx: typer.Context,
@@ -57,7 +58,7 @@ def detect(
     score_thresh: float = typer.Option(None, "--score-thresh", help="Keep detections scoring at least this."),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads (default: params detect.train.num_threads)."),
     max_frames: int = typer.Option(0, "--max-frames", help=MAX_FRAMES_HELP),
-    params: Path = PARAMS_OPTION,
+    params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Run the detector on a split's frames: one row per detection (frame key, class, score, box,
     mask as COCO RLE, reachable probability, optional feature)."""
@@ -68,7 +69,7 @@ def detect(
         raise typer.Exit(0)
     from stages.detect import stage
 
-    p = _params(params, {"features": features, "score_thresh": score_thresh, "train.num_threads": threads})
+    p = _params(params_path, {"features": features, "score_thresh": score_thresh, "train.num_threads": threads})
     path = stage.detect(p, checkpoint, _frames(frames, split, max_frames), out, source_name=str(frames / split))
     import pyarrow.parquet as pq
 
@@ -76,7 +77,7 @@ def detect(
     console.print(f"wrote {n} detections of split {split} to {path}")
 
 
-@app.command()
+@cli.command()
 @handle_errors(omp_wait_policy=None)
 def train(
     split: str = typer.Option("train", "--split", help="Split whose rendered frames to train on."),
@@ -93,7 +94,7 @@ def train(
     precision: str = typer.Option(
         None, "--precision", help="auto (bfloat16 where the CPU has AVX-512 BF16 or AMX, else float32), bfloat16 (the backbone under autocast) or float32."
     ),
-    params: Path = PARAMS_OPTION,
+    params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Train the detector from scratch on rendered frames; resumes from --out unless --fresh.
 
@@ -102,7 +103,7 @@ def train(
     from stages.detect import stage
 
     p = _params(
-        params,
+        params_path,
         {
             "train.steps": steps,
             "train.time_limit_min": time_limit,
@@ -119,7 +120,7 @@ def train(
     console.print(f"checkpoint: {path}")
 
 
-@app.command()
+@cli.command()
 @handle_errors(omp_wait_policy=None)
 def score(
     split: str = typer.Option(..., "--split", help="Split whose rendered frames to score on (e.g. valid_unseen)."),
@@ -128,14 +129,14 @@ def score(
     out: Path = typer.Option(None, "--out", help="Score JSON (default data/detect/score_<split>.json)."),
     max_frames: int = typer.Option(0, "--max-frames", help=MAX_FRAMES_HELP),
     threads: int = typer.Option(None, "--threads", help="Torch CPU threads."),
-    params: Path = PARAMS_OPTION,
+    params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Box and mask AP@0.5 and mAP@0.5:0.95 (pycocotools), reachability accuracy and F1, per class."""
     from rich.table import Table
 
     from stages.detect import stage
 
-    p = _params(params, {"train.num_threads": threads})
+    p = _params(params_path, {"train.num_threads": threads})
     out = out or Path(f"data/detect/score_{split}.json")
     s = stage.score(p, checkpoint, _frames(frames, split, max_frames), out, source_name=str(frames / split))
     table = Table(title=f"detect score: {split} ({s['frames']} frames, {s['objects']} objects)")
@@ -156,7 +157,3 @@ def score(
     if r:
         console.print(f"reachability on the {r['n']} ground-truth boxes: accuracy {r['accuracy']:.3f}, F1 {r['f1']:.3f}")
     console.print(f"wrote {out}")
-
-
-def register(root: typer.Typer) -> None:
-    root.add_typer(app, name="detect")

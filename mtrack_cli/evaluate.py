@@ -7,13 +7,12 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from ._common import PARAMS_OPTION, console, err_console, handle_errors
+from mtrack_cli._common import PARAMS_OPTION, console, err_console, handle_errors
+
+cli = typer.Typer()
 
 
-def register(app: typer.Typer) -> None:
-    app.command("evaluate")(evaluate)
-
-
+@cli.command("evaluate")
 @handle_errors
 def evaluate(
     split: str = typer.Option(..., "--split", help="Split to evaluate, e.g. valid_unseen."),

@@ -34,14 +34,10 @@ def _root(
     """M-Track toolkit."""
 
 
-prepare.register(app)
-detect.register(app)
-tag.register(app)
-report.register(app)
-world.register(app)
-evaluate.register(app)
-agents.register(app)
-
+# Every command module keeps its commands on its own Typer, ``cli``: a named group (``mtrack tag ...``)
+# or a nameless one whose command joins the root (``mtrack prepare``). This order is --help's.
+for module in (prepare, evaluate, agents, detect, tag, report, world):
+    app.add_typer(module.cli)
 
 
 def main() -> None:

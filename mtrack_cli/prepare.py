@@ -7,13 +7,12 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from ._common import PARAMS_OPTION, console, err_console, handle_errors
+from mtrack_cli._common import PARAMS_OPTION, console, err_console, handle_errors
+
+cli = typer.Typer()
 
 
-def register(app: typer.Typer) -> None:
-    app.command("prepare")(prepare)
-
-
+@cli.command("prepare")
 @handle_errors
 def prepare(
     alfred: Path = typer.Option(None, "--alfred", help="ALFRED root: holds json_2.1.0/ (and splits/, layouts/)."),

@@ -6,9 +6,10 @@ from pathlib import Path
 
 import typer
 
-from ._common import PARAMS_OPTION, console, err_console, handle_errors
+from mtrack_cli._common import PARAMS_OPTION, console, err_console, handle_errors
 
-report_app = typer.Typer(
+cli = typer.Typer(
+    name="report",
     help=(
         "The paper's tables from evaluation runs (data/evaluate/<run>/): first fatal errors, results, "
         "ablation, completion by task type, and the milestone builder's F1. Each writes "
@@ -24,10 +25,6 @@ RUNS_ARG = typer.Argument(None, metavar="[RUN]...", help="Runs: names under --ev
 RUNS_OPT = typer.Option(None, "--runs", help="Runs, as for RUN (repeatable, or comma-separated). Default: every run.")
 EVAL_OPT = typer.Option(Path("data/evaluate"), "--evaluate-dir", help="Where `mtrack evaluate` wrote its runs.")
 OUT_OPT = typer.Option(Path("data/report"), "--out", help="Where the .md, .csv and .png files go.")
-
-
-def register(app: typer.Typer) -> None:
-    app.add_typer(report_app, name="report")
 
 
 def _run_dirs(args: list[str] | None, opts: list[str] | None, evaluate_dir: Path) -> list[Path]:
@@ -72,7 +69,7 @@ def _resolve_plan(plan: str, run_dirs: list[Path]) -> Path | None:
     return best
 
 
-@report_app.command("errors")
+@cli.command("errors")
 @handle_errors
 def errors(
     runs: list[str] = RUNS_ARG,
@@ -97,33 +94,47 @@ def errors(
     _show(errors_report(params, dirs, out, _resolve_plan(plan, dirs)), params.decimals)
 
 
-def _run_table_command(name: str, builder: str, doc: str) -> None:
-    """Register a report over evaluation runs: the three tables differ only in their builder."""
+def _run_table(builder: str, runs: list[str] | None, runs_opt: list[str] | None, evaluate_dir: Path, out: Path,
+               params_path: Path) -> None:
+    """Build and show one table over evaluation runs (``builder``: its function in stages.report)."""
+    import stages.report
 
-    @handle_errors
-    def command(
-        runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-        out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
-    ) -> None:
-        import stages.report
-
-        params = _params(params_path)
-        build = getattr(stages.report, builder)
-        _show(build(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
-
-    command.__doc__ = doc
-    command.__name__ = name
-    report_app.command(name)(command)
+    params = _params(params_path)
+    build = getattr(stages.report, builder)
+    _show(build(params, _run_dirs(runs, runs_opt, evaluate_dir), out), params.decimals)
 
 
-_run_table_command("results", "results_report",
-                   "SR / PLWSR / GC on unseen and seen splits, one row per model (the paper's Table 1).")
-_run_table_command("ablation", "ablation_report",
-                   "SR and GC per agent, perception and tracker mode (none / passive / proactive / gt), like Table 4.")
-_run_table_command("tasks", "tasks_report", "Subtask completion and SR by task type, one column pair per run.")
+@cli.command("results")
+@handle_errors
+def results(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """SR / PLWSR / GC on unseen and seen splits, one row per model (the paper's Table 1)."""
+    _run_table("results_report", runs, runs_opt, evaluate_dir, out, params_path)
 
 
-@report_app.command("builder")
+@cli.command("ablation")
+@handle_errors
+def ablation(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """SR and GC per agent, perception and tracker mode (none / passive / proactive / gt), like Table 4."""
+    _run_table("ablation_report", runs, runs_opt, evaluate_dir, out, params_path)
+
+
+@cli.command("tasks")
+@handle_errors
+def tasks(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """Subtask completion and SR by task type, one column pair per run."""
+    _run_table("tasks_report", runs, runs_opt, evaluate_dir, out, params_path)
+
+
+@cli.command("builder")
 @handle_errors
 def builder(
     scores: list[Path] = typer.Argument(None, metavar="[SCORE_JSON]...",
@@ -140,7 +151,7 @@ def builder(
     _show(builder_report(params, files, out), params.decimals)
 
 
-@report_app.command("all")
+@cli.command("all")
 @handle_errors
 def all_tables(
     runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,

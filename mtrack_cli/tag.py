@@ -11,7 +11,8 @@ from mtrack_cli._common import PARAMS_OPTION, console, fail, handle_errors
 MODEL_DIR = Path("data/tag/model")
 OUT_DIR = Path("data/tag")
 
-tag_app = typer.Typer(
+cli = typer.Typer(
+    name="tag",
     help=(
         "The milestone builder (BERT-CRF). `mtrack tag --split S` writes data/tag/milestones.parquet "
         "(one row per merged step: targets, types, word spans, scores); `mtrack tag train` trains the "
@@ -21,7 +22,8 @@ tag_app = typer.Typer(
     no_args_is_help=False,
 )
 
-ROOT_OPTION = typer.Option(None, "--root", help="ALFRED root (real or generated); default: params tag.root.")
+# --alfred as every command names the ALFRED root; --root, this group's older name, still works.
+ALFRED_OPTION = typer.Option(None, "--alfred", "--root", help="ALFRED root (real or generated); default: params tag.root.")
 MODEL_OPTION = typer.Option(MODEL_DIR, "--model", help="Model directory written by `mtrack tag train`.")
 DEVICE_OPTION = typer.Option(None, "--device", help="torch device, e.g. cpu (default: params tag.device).")
 
@@ -33,16 +35,16 @@ def _params(params_path: Path, overrides: dict):
     return load_section(TagParams, "tag", params_path, overrides)
 
 
-def _root(params, root: Path | None) -> Path:
-    return Path(root) if root is not None else Path(params.root)
+def _root(params, alfred: Path | None) -> Path:
+    return Path(alfred) if alfred is not None else Path(params.root)
 
 
-@tag_app.callback()
+@cli.callback()
 @handle_errors
 def tag_split(
     ctx: typer.Context,
     split: list[str] = typer.Option(None, "--split", help="Split to tag, e.g. valid_seen; repeat for several."),
-    root: Path = ROOT_OPTION,
+    alfred: Path = ALFRED_OPTION,
     model: Path = MODEL_OPTION,
     out: Path = typer.Option(OUT_DIR, "--out", help="Directory for milestones.parquet."),
     device: str = DEVICE_OPTION,
@@ -60,7 +62,7 @@ def tag_split(
     from stages.tag.stage import run_milestones
 
     p = _params(params_path, {"device": device})
-    path = run_milestones(p, _root(p, root), split, model, out)
+    path = run_milestones(p, _root(p, alfred), split, model, out)
     from stages.artifacts import read_table
     from stages.tag.stage import MILESTONES
 
@@ -70,10 +72,10 @@ def tag_split(
                   f"annotations; {n_empty} without targets")
 
 
-@tag_app.command("train")
+@cli.command("train")
 @handle_errors
 def train(
-    root: Path = ROOT_OPTION,
+    alfred: Path = ALFRED_OPTION,
     out: Path = typer.Option(MODEL_DIR, "--out", help="Model directory (checkpoint.pt, model.pt, train.json)."),
     epochs: int = typer.Option(None, "--epochs", help="Training epochs (params tag.epochs)."),
     max_train_sentences: int = typer.Option(None, "--max-train-sentences",
@@ -84,27 +86,27 @@ def train(
     device: str = DEVICE_OPTION,
     params_path: Path = PARAMS_OPTION,
 ) -> None:
-    """Train the milestone builder on --root's train split, selecting on params tag.valid_split.
+    """Train the milestone builder on --alfred's train split, selecting on params tag.valid_split.
 
     Labels come from ALFRED's metadata (see stages/tag/labels.py). Reruns resume from
     OUT/checkpoint.pt; OUT/model.pt is the best epoch. The full ALFRED recipe:
-    `mtrack tag train --root ../shared/alfred` (see README / the tag report for timings).
+    `mtrack tag train --alfred ../shared/alfred` (see README / the tag report for timings).
     """
     from stages.tag.train import run_train
 
     p = _params(params_path, {"epochs": epochs, "max_train_sentences": max_train_sentences,
                               "freeze_encoder": freeze_encoder, "head": head, "device": device})
-    summary = run_train(p, _root(p, root), out, log=console.print)
+    summary = run_train(p, _root(p, alfred), out, log=console.print)
     best = summary["best"]
     console.print(f"model: {out / 'model.pt'} (epoch {best['epoch']}, {p.valid_split} entity F1 {best['f1']:.2f}); "
                   f"{summary['total_seconds']:.0f} s")
 
 
-@tag_app.command("score")
+@cli.command("score")
 @handle_errors
 def score(
     split: str = typer.Option(..., "--split", help="Split to score, e.g. valid_seen."),
-    root: Path = ROOT_OPTION,
+    alfred: Path = ALFRED_OPTION,
     model: Path = MODEL_OPTION,
     out: Path = typer.Option(OUT_DIR, "--out", help="Directory for score_<split>.json."),
     device: str = DEVICE_OPTION,
@@ -116,7 +118,7 @@ def score(
     from stages.tag.stage import run_score
 
     p = _params(params_path, {"device": device})
-    doc = run_score(p, _root(p, root), split, model, out)
+    doc = run_score(p, _root(p, alfred), split, model, out)
     cov = doc["coverage"]
     console.print(f"{split}: {doc['all']['sentences']} sentences, label coverage {100 * cov['coverage']:.1f}% "
                   f"(every target aligned: {100 * cov['full_coverage']:.1f}%)")
@@ -136,7 +138,3 @@ def score(
         t.add_row(c["kind"], c["example"], str(c["count"]))
     console.print(t)
     console.print(f"wrote {out / f'score_{split}.json'}")
-
-
-def register(app: typer.Typer) -> None:
-    app.add_typer(tag_app, name="tag")

@@ -12,7 +12,7 @@ from stages.schedules import SCHEDULES
 class TagParams:
     """Labelling, model and training settings of the milestone builder."""
 
-    # ALFRED root (real or generated) to train and tag from; the CLI's --root overrides it.
+    # ALFRED root (real or generated) to train and tag from; the CLI's --alfred overrides it.
     root: str = "data/generated"
     train_split: str = "train"
     valid_split: str = "valid_seen"  # model selection only ever looks at this split

@@ -134,3 +134,11 @@ def test_tag_several_splits_in_one_table(tiny_params: Path, tiny_model: Path, tm
     assert res.exit_code == 0, res.output
     df = read_table(tmp_path / "milestones.parquet", MILESTONES)
     assert set(df["split"]) == {"valid_seen", "train"}
+
+
+@pytest.mark.parametrize("flag", ["--alfred", "--root"])
+def test_the_alfred_root_has_the_shared_name_and_keeps_its_older_one(tiny_params: Path, tiny_model: Path,
+                                                                      tmp_path: Path, flag: str):
+    res = runner.invoke(app, ["tag", "score", "--split", "valid_seen", "--params", str(tiny_params), "--model",
+                              str(tiny_model), flag, str(tmp_path / "nowhere"), "--out", str(tmp_path)])
+    assert res.exit_code == 2 and "nowhere" in res.output and "Traceback" not in res.output
