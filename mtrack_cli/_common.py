@@ -41,10 +41,10 @@ def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE
 
     ``omp_wait_policy`` is set (unless the user set one) before the command imports torch:
     PASSIVE suits commands whose processes share a busy 2-core machine, where spinning OpenMP
-    threads cost ~10x CPU per frame. ``None`` keeps libgomp's default (spin briefly, then
-    sleep), which training needs: its many small ops lost a third of their parallelism
-    when idle threads slept (0.56 against 0.37 s per detector step on 2 cores); detector
-    inference in one process was also faster with it in 13 of 14 bench runs.
+    threads cost many times the CPU per frame. ``None`` keeps libgomp's default (spin briefly,
+    then sleep), which training needs: its many small ops lose much of their parallelism when
+    idle threads sleep; detector inference in one process is faster with it too (figures in
+    docs/history.md).
     """
     if fn is None:
         return functools.partial(handle_errors, omp_wait_policy=omp_wait_policy)

@@ -47,7 +47,7 @@ MAX_FRAMES_HELP = "Use at most N frames, evenly spaced over the split (0 = all).
 
 
 @cli.callback(invoke_without_command=True)
-@handle_errors(omp_wait_policy=None)  # inference in one process: libgomp's default was faster in 13 of 14 bench runs
+@handle_errors(omp_wait_policy=None)  # inference in one process runs faster with libgomp's default (docs/history.md)
 def detect(
     ctx: typer.Context,
     split: str = typer.Option(None, "--split", help="Split whose rendered frames to run the detector on."),

@@ -37,7 +37,7 @@ def test_a_users_wait_policy_wins(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 # Every detect command keeps libgomp's default: training loses steps when idle threads sleep, and
-# single-process inference ran faster with the default in 13 of 14 bench runs.
+# single-process inference runs faster with it (docs/history.md).
 @pytest.mark.parametrize("argv", [["detect", "train"], ["detect", "score", "--split", "x"], ["detect", "--split", "x"]])
 def test_every_detect_command_keeps_libgomps_default(monkeypatch: pytest.MonkeyPatch, argv: list[str]) -> None:
     from typer.testing import CliRunner
