@@ -148,17 +148,17 @@ class TaggerHead(nn.Module):
     def loss(self, feats: torch.Tensor, mask: torch.Tensor, tags: torch.Tensor) -> torch.Tensor:
         """Mean negative log-likelihood of the gold tags (B,W)."""
         em = self.emissions(feats, mask)
-        return -self.crf(em, tags, mask=_crf_mask(mask), reduction="mean")
+        return -self.crf(em, tags, mask=crf_mask(mask), reduction="mean")
 
     def decode(self, feats: torch.Tensor, mask: torch.Tensor) -> tuple[list[list[int]], torch.Tensor]:
         """Viterbi tags per sentence and per-word marginals (B,W,L) of the whole tag set."""
         em = self.emissions(feats, mask)
-        cm = _crf_mask(mask)
+        cm = crf_mask(mask)
         paths = self.crf.decode(em, mask=cm)
         return paths, crf_marginals(self.crf, em, cm)
 
 
-def _crf_mask(mask: torch.Tensor) -> torch.Tensor:
+def crf_mask(mask: torch.Tensor) -> torch.Tensor:
     """pytorch-crf needs the first time step on; empty rows are handled by callers."""
     m = mask.clone()
     m[:, 0] = True

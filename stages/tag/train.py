@@ -30,7 +30,7 @@ from stages.schedules import Schedule
 from stages.tag.builder import MODEL_FILE, MilestoneBuilder, sorted_batches
 from stages.tag.labels import LABELS, Example, LabelStats, trajectory_examples
 from stages.tag.lexicon import Lexicon, build_lexicon
-from stages.tag.model import TaggerConfig, TaggerHead, WordEncoder, autocast, resolve_encoder_dir
+from stages.tag.model import TaggerConfig, TaggerHead, WordEncoder, autocast, crf_mask, resolve_encoder_dir
 from stages.tag.params import TagParams
 from stages.tag.score import EntityScore
 from stages.threads import set_threads
@@ -171,17 +171,11 @@ def evaluate_head(head: TaggerHead, fc: FeatureCache, examples: Sequence[Example
         for s in range(0, len(keep), batch_size):
             idx = keep[s:s + batch_size]
             feats, mask = fc.batch(idx)
-            paths = head.crf.decode(head.emissions(feats, mask), mask=_first_on(mask))
+            paths = head.crf.decode(head.emissions(feats, mask), mask=crf_mask(mask))
             for b, i in enumerate(idx):
                 n = len(examples[i].words)
                 sc.add(examples[i].tags, [labels[k] for k in paths[b][:n]], examples[i].words)
     return sc
-
-
-def _first_on(mask: torch.Tensor) -> torch.Tensor:
-    m = mask.clone()
-    m[:, 0] = True
-    return m
 
 
 def evaluate_builder(mb: MilestoneBuilder, examples: Sequence[Example]) -> EntityScore:
