@@ -50,18 +50,23 @@ def test_step_returns_the_five_tuple_and_counts_failures(trajs, generated_root):
     assert terminated and reward == 0.0 and not info["success"]
 
 
+def expert_step(env, a):
+    """One expert action through the env, its mask the target's pixels (the receptacle for PutObject)."""
+    mask = np.zeros((env.height, env.width), np.uint8)
+    if a.object_id:
+        target = a.receptacle_object_id if a.action == "PutObject" else a.object_id
+        mask = env.sim.object_mask(target).astype(np.uint8)
+    return env.step({"action": ACTIONS.index(a.action), "mask": mask})
+
+
 def test_expert_actions_through_the_env_succeed(trajs, generated_root):
     env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=150, height=150)
     traj = trajs[0]
     env.reset(options={"trajectory": traj})
     for a in traj.low_actions:
-        mask = np.zeros((150, 150), np.uint8)
-        if a.object_id:
-            target = a.receptacle_object_id if a.action == "PutObject" else a.object_id
-            mask = env.sim.object_mask(target).astype(np.uint8)
-        _, _, _, _, info = env.step({"action": ACTIONS.index(a.action), "mask": mask})
+        *_, info = expert_step(env, a)
         assert info["last_action_success"], (a, info["error"])
-    _, reward, terminated, _, info = env.step({"action": ACTIONS.index("Stop"), "mask": mask})
+    _, reward, terminated, _, info = env.step({"action": ACTIONS.index("Stop"), "mask": np.zeros((150, 150), np.uint8)})
     assert terminated and reward == 1.0 and info["success"]
 
 
@@ -71,16 +76,10 @@ def test_success_counts_however_the_episode_ends_and_pays_only_at_its_end(trajs,
     # The step limit falls on the expert's last action: no Stop, the episode still succeeds.
     env = AlfredEnv(trajectories=trajs, alfred_root=generated_root, width=150, height=150, max_steps=n)
     env.reset(options={"trajectory": traj})
-    rewards = []
-    for a in traj.low_actions:
-        mask = np.zeros((150, 150), np.uint8)
-        if a.object_id:
-            target = a.receptacle_object_id if a.action == "PutObject" else a.object_id
-            mask = env.sim.object_mask(target).astype(np.uint8)
-        _, reward, terminated, truncated, info = env.step({"action": ACTIONS.index(a.action), "mask": mask})
-        rewards.append(reward)
+    steps = [expert_step(env, a) for a in traj.low_actions]
+    _, _, terminated, truncated, info = steps[-1]
     assert truncated and not terminated and info["success"] and info["goal_conditions"][0] == info["goal_conditions"][1]
-    assert rewards == [0.0] * (n - 1) + [1.0]
+    assert [r for _, r, *_ in steps] == [0.0] * (n - 1) + [1.0]
 
 
 def test_wrappers_add_segmentation_depth_detections_and_instructions(trajs, generated_root):
