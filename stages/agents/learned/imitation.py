@@ -29,6 +29,7 @@ from stages.agents.learned.params import ImitationParams
 from stages.artifacts import Schema, read_arrow, read_metadata, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.progress import track
+from stages.threads import set_threads
 from stages.world.params import WorldParams
 
 STEPS = Schema("agents.imitation_steps", 1, {
@@ -69,7 +70,7 @@ def record_trajectory(traj, alfred_root, params: ImitationParams, world: WorldPa
     """Replay ``traj`` and record one row per expert step plus the closing Stop; ([], reason)
     when the replay fails in this world."""
     from stages.world import Simulator, load_alfred_scene
-    from stages.world.goals import goal_conditions
+    from stages.world.goals import episode_success, goal_conditions
     from stages.world.replay import expert_mask
 
     sim = Simulator(load_alfred_scene(traj, alfred_root), width=world.width, height=world.height, fov=world.fov,
@@ -113,7 +114,7 @@ def record_trajectory(traj, alfred_root, params: ImitationParams, world: WorldPa
         if not res.success:
             return [], f"step {t}: {name} failed ({res.error})"
     met, total = goal_conditions(sim, traj.task_type, traj.pddl)
-    if met != total:
+    if not episode_success(met, total):
         return [], f"goal conditions {met}/{total} after the replay"
     return rows, ""
 
@@ -131,9 +132,7 @@ _JOB: _Job | None = None
 
 def _init(job: _Job) -> None:
     global _JOB  # one job description per worker process
-    import torch
-
-    torch.set_num_threads(1)
+    set_threads(1)
     _JOB = job
 
 

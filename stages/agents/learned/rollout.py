@@ -89,7 +89,7 @@ def make_episode(root, split: str, task: str, repeat_idx: int, world, track, tra
             grounder = Grounder(track.wup_threshold)
         per_step = (list(per_step) + [[] for _ in range(n)])[:n]
         tracker = Tracker("passive", MilestoneChecker(track, grounder), segments(per_step), ann.task_desc,
-                          ann.high_descs, top_n=track.top_n)
+                          ann.high_descs, top_n=track.top_n, skip_after_fails=track.skip_after_fails)
     else:
         tracker = Tracker("none", None, [], ann.task_desc, ann.high_descs)
     return Episode(task, repeat_idx, sim, traj, PlanMonitor(traj), tracker)
@@ -125,10 +125,7 @@ class Roller:
         r = self.rewards
         sim, m = ep.sim, ep.monitor
         if action == "Stop":
-            from stages.world.goals import goal_conditions
-
-            met, total = goal_conditions(sim, ep.traj.task_type, ep.traj.pddl)
-            return r.success if met == total else -r.success
+            return r.success if success(ep) else -r.success
         if is_interaction(action):
             want, want_type = expected
             right = res.success and action == want and object_type == want_type
@@ -214,10 +211,10 @@ class Roller:
 
 
 def success(ep: Episode) -> bool:
-    from stages.world.goals import goal_conditions
+    """Would the episode succeed if it ended now (stages.world.goals' rule, the runner's and the env's)?"""
+    from stages.world.goals import episode_success, goal_conditions
 
-    met, total = goal_conditions(ep.sim, ep.traj.task_type, ep.traj.pddl)
-    return met == total
+    return episode_success(*goal_conditions(ep.sim, ep.traj.task_type, ep.traj.pddl))
 
 
 __all__ = ["ACTION_INDEX", "Episode", "Roller", "make_episode", "success"]

@@ -32,6 +32,7 @@ from stages.agents.learned.policy import InputSpec
 from stages.artifacts import atomic_path, write_json
 from stages.errors import MtrackError
 from stages.progress import make_progress
+from stages.threads import set_threads
 
 METRICS = "agents.train_metrics"
 CURVE_FIELDS = ("phase", "epoch", "update", "seconds", "imitation_loss", "action_accuracy", "valid_loss",
@@ -113,7 +114,7 @@ class Selector:
             checkpoint=str(model_path), checkpoint_digest=ckpt.digest(model_path),
         )
         res = run_eval(spec, folder, sample=self.p.valid_episodes)
-        torch.set_num_threads(self.p.threads)  # the runner's worker set one thread
+        set_threads(self.p.threads)  # the runner's worker set one thread
         shutil.rmtree(folder, ignore_errors=True)
         return float(res.metrics["SR"]["value"])
 
@@ -154,7 +155,7 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
     """Train ``job.kind`` and write its folder; resumes from ``checkpoint.pt`` unless ``fresh``."""
     if job.kind not in KINDS:
         raise MtrackError(f"--agent: unknown learned agent '{job.kind}' (known: {', '.join(KINDS)})")
-    torch.set_num_threads(p.threads)
+    set_threads(p.threads)
     out = job.out
     if fresh and (out / "checkpoint.pt").exists():
         for name in ("checkpoint.pt", "model.pt", "model_imitation.pt", "curves.csv", "curves.png", "metrics.json"):
