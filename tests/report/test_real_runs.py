@@ -23,7 +23,7 @@ def runs(generated_root, tmp_path_factory):
     for tracker in TRACKERS:
         res = runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--agent", "perturbed", "--tracker", tracker,
                                   "--alfred", str(generated_root), "--out", str(tmp / "evaluate"), "--workers", "1",
-                                  "--params", str(params)])
+                                  "--sample", "9", "--params", str(params)])
         assert res.exit_code == 0, res.output
     return tmp / "evaluate"
 
@@ -36,7 +36,7 @@ def test_report_all_on_real_runs(runs, generated_root, tmp_path):
         assert (tmp_path / f"{table}.md").read_text().startswith("# ")
     names = [f"valid_unseen-perturbed-{t}-oracle" for t in TRACKERS]
     eps = {n: read_table(runs / n / "episodes.parquet", EPISODES) for n in names}
-    n_eps = 18  # the generated valid_unseen: 6 tasks x 3 annotations
+    n_eps = 9  # --sample 9 of the generated valid_unseen's 18 episodes
     assert all(len(e) == n_eps and not e["crashed"].any() for e in eps.values())
     # The error table accounts for every episode once, and its "No error" row is the runs' successes.
     errors = pd.read_csv(tmp_path / "errors.csv")

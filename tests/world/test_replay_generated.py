@@ -1,5 +1,6 @@
 """Replay in the world on the generated world: byte-identical frames, a cached render, bad input
-reported where it happens, and the same table from any number of workers (no ALFRED needed)."""
+reported where it happens, and the same table from any number of workers (no ALFRED needed; that
+every generated task replays to success is tests/world/procgen's)."""
 
 from __future__ import annotations
 
@@ -18,12 +19,6 @@ from stages.world import Simulator, load_alfred_scene, replay_trajectory
 def traj(generated_root):
     """A generated valid_seen trajectory with an interaction (every generated task has several)."""
     return next(iter_split(locate(generated_root), "valid_seen"))
-
-
-def test_every_generated_expert_replays_to_success(generated_root):
-    for t in iter_split(locate(generated_root), "valid_unseen"):
-        res = replay_trajectory(t, generated_root, width=96, height=96)
-        assert res.success and res.gc_met == res.gc_total and res.failed_actions == 0, (t.task, res.reason)
 
 
 def test_broken_replay_is_reported(generated_root, traj):
