@@ -176,8 +176,8 @@ stages:
             y: valid_sr
 
   evaluate_learned:
-    # The learned agents on valid_unseen, oracle perception: trained without tracking and run without
-    # it, trained with tracking and run with proactive M-Track (the builder's milestones).
+    # The learned agents on 30 valid_unseen episodes, oracle perception: trained without tracking and
+    # run without it, trained with tracking and run with proactive M-Track (the builder's milestones).
     foreach:
       - {agent: lstm, tracking: "off", tracker: none}
       - {agent: lstm, tracking: "on", tracker: proactive}
@@ -186,7 +186,7 @@ stages:
     do:
       cmd: mtrack evaluate --split valid_unseen --agent ${item.agent} --tracker ${item.tracker}
         --perception oracle --alfred data/generated --milestones data/tag/milestones.parquet
-        --checkpoint data/agents/${item.agent}-tracking-${item.tracking} --fresh
+        --checkpoint data/agents/${item.agent}-tracking-${item.tracking} --sample 30 --fresh
       deps:
         - data/generated
         - data/tag/milestones.parquet
