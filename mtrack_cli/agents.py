@@ -13,7 +13,7 @@ cli = typer.Typer()
 
 
 @cli.command("train-agent")
-@handle_errors(omp_wait_policy=None)
+@handle_errors
 def train_agent(
     agent: str = typer.Option(..., "--agent", help="lstm (LSTM-L) or vlnbert (VLN-BERT-L)."),
     tracking: str = typer.Option("off", "--tracking",
