@@ -440,7 +440,8 @@ def test_a_leave_one_out_scene_is_cut_only_by_the_other_trajectories(alfred_root
         seen.append(np.asarray(lines))
         return real(objs, lines, *args, **kwargs)
 
-    monkeypatch.setattr(R, "_clear_sight_lines", recording)
+    for module in (R.build, R.sight_lines):  # where the cut is looked up
+        monkeypatch.setattr(module, "_clear_sight_lines", recording)
     R._static_objects.cache_clear()
     R.load_alfred_scene(traj, root.root, own_sight_lines=False)
     others = {tuple(r) for k, v in idx.sight_lines_by_task.items() if k != traj.task_id for r in v}

@@ -1,0 +1,149 @@
+"""Furniture cut back from the movable objects it does not hold (AI2-THOR's objects never interpenetrate)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stages.world.reconstruct.boxes import _overlaps
+from stages.world.scene import WorldObject
+
+# Tubs stand on the floor and are open above: what overlaps them lies in them (drawn by their far
+# faces, it shows), so they are never cut back from it.
+TUBS = frozenset({"Bathtub", "BathtubBasin"})
+
+
+TABLE_TOPS = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable", "TVStand", "Dresser"})
+
+
+TABLE_TOP_KEEP = 0.6
+
+
+# Static receptacles that stand free on the floor, not built into the furniture around them.
+FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
+
+
+# Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,
+# sinks, shelves, drawers and the tops of tables and desks (an object under a table's edge that an
+# expert picks up is in view in AI2-THOR, so the top does not reach over it there).
+OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "Desk", "DiningTable", "SideTable",
+                         "CoffeeTable", "TVStand", "Dresser"})
+
+
+# A cabinet whose box starts between a counter top's height and 1.5 m is hung over the counter, where
+# the agent looks past its front edge; higher wall cabinets are above its view of the counter (cutting
+# them back from what stands a metre below hid them from where experts open them).
+HUNG_CABINET = (0.9, 1.5)
+
+
+def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = 0.35) -> None:
+    """Cut furniture boxes back where they run into (or, for counters, sinks, drawers and shelves,
+    hang over) a movable object or a free-standing receptacle that is not on or in them.
+
+    AI2-THOR's objects never interpenetrate, so a cabinet box that holds part of a cup standing in
+    the neighbouring cabinet (one interior, two doors), or a drawer box around what lies in the
+    drawer below it, is too big there. Each such static box shrinks, from the side that costs it
+    least volume, just enough to clear the object, unless less than ``min_keep`` of it would stay."""
+    statics = [o for o in objects.values() if o.static]
+    if not statics:
+        return
+    # The furniture boxes as arrays: a vectorised pre-test per object, then the exact rule on the
+    # few candidates (rows are refreshed after each cut).
+    s_lo = np.array([s.lo for s in statics])
+    s_hi = np.array([s.hi for s in statics])
+    hangs = np.array([_hangs_over(s) for s in statics])
+    for o in objects.values():
+        if (o.static and o.object_type not in FREE_STANDING) or o.removed:
+            continue
+        keep = _support_chain(objects, o)
+        olo, ohi = o.lo, o.hi
+        foot = (s_lo[:, 0] < ohi[0]) & (olo[0] < s_hi[:, 0]) & (s_lo[:, 2] < ohi[2]) & (olo[2] < s_hi[:, 2])
+        gap = s_lo[:, 1] - ohi[1]
+        near = foot & (((s_lo[:, 1] < ohi[1]) & (olo[1] < s_hi[:, 1])) | (hangs & (gap >= -0.02) & (gap <= 1.0)))
+        for k in np.flatnonzero(near):
+            s = statics[k]
+            if s.object_id in keep or s.object_type in TUBS:
+                continue
+            column = _hangs_over(s) and _overhangs(s, o)
+            # A table top is what things are put on: it loses at most 40% to what stands below it.
+            keep_at_least = max(min_keep, TABLE_TOP_KEEP) if s.object_type in TABLE_TOPS else min_keep
+            if not (column or _overlaps(o, s)):
+                continue
+            best = None
+            for axis in ((0, 2) if column else range(3)):
+                # Keep the part of s below / above (or either side of) the object on this axis.
+                for lo_side in (True, False):
+                    if lo_side:
+                        new_lo, new_hi = s.lo[axis], o.lo[axis]
+                    else:
+                        new_lo, new_hi = o.hi[axis], s.hi[axis]
+                    frac = (new_hi - new_lo) / s.size[axis]
+                    if frac >= keep_at_least and (best is None or frac > best[0]):
+                        best = (frac, axis, new_lo, new_hi)
+            if best is None:
+                continue
+            _, axis, new_lo, new_hi = best
+            if column and any(c.parent == s.object_id and not (new_lo <= c.center[axis] <= new_hi)
+                              for c in objects.values()):
+                continue  # it would strand what stands on it
+            c, z = s.center.copy(), s.size.copy()
+            c[axis], z[axis] = (new_lo + new_hi) / 2, new_hi - new_lo
+            s.center, s.size = c, z
+            s_lo[k], s_hi[k] = s.lo, s.hi
+
+
+def _hangs_over(s: WorldObject) -> bool:
+    """Furniture whose box may reach over what stands below its front edge: the OVERHANGING types and
+    cabinets hung just above counter height (their boxes guessed around their door ids)."""
+    lo, hi = HUNG_CABINET
+    return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and lo <= s.lo[1] < hi)
+
+
+def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:
+    """``s`` hangs over ``o``: above it (within ``reach``) with overlapping footprints. AI2-THOR's
+    counters, sinks and shelves do not reach over what stands below them the way a box guessed
+    from their id does; the agent looking down past their front edge sees it."""
+    gap = s.lo[1] - o.hi[1]
+    return (-0.02 <= gap <= reach and s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0]
+            and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2])
+
+
+def _support_chain(objects: dict[str, WorldObject], o: WorldObject) -> set[str]:
+    """Ids of what holds ``o`` (parent, its parent, ...) and the roots of child parts
+    (a SinkBasin's Sink): furniture that may enclose it."""
+    out: set[str] = set()
+    p = o.parent
+    while p is not None and p not in out:
+        out.add(p)
+        parts = p.split("|")
+        if len(parts) == 5:
+            out.add("|".join(parts[:4]))
+        q = objects.get(p)
+        p = q.parent if q is not None else None
+    return out
+
+
+# Furniture that is a top on legs: what stands under it is seen between the legs.
+OPEN_BELOW = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable"})
+
+
+TOP_SLAB = 0.06
+
+
+def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None:
+    """A table or desk is a top on legs: when a movable object stands under its top (a ball under a
+    desk, AI2-THOR shows it between the legs), its box is only the top, TOP_SLAB thick."""
+    movables = [o for o in objects.values() if not o.static and not o.removed]
+    for s in objects.values():
+        if not s.static or s.object_type not in OPEN_BELOW:
+            continue
+        top = s.hi[1] - TOP_SLAB
+        if s.lo[1] >= top:
+            continue
+        for o in movables:
+            if o.parent == s.object_id or o.hi[1] > top:
+                continue
+            if s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0] and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2]:
+                lo, hi = s.lo.copy(), s.hi.copy()
+                lo[1] = top
+                s.center, s.size = (lo + hi) / 2, hi - lo
+                break

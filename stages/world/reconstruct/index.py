@@ -1,0 +1,209 @@
+"""The part of a floor plan shared by all its trajectories: its grid, fixture ids, object poses and
+the experts' lines of sight, read once from the layout files and every trajectory of the floor plan."""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stages.alfred.records import Trajectory
+from stages.errors import MtrackError
+from stages.world.objects import (
+    CENTER,
+    TYPES,
+    id_position,
+    type_of_id,
+)
+from stages.world.reconstruct.boxes import _center_from_anchor
+from stages.world.render.camera import CAMERA_HEIGHT
+from stages.world.scene import GRID
+
+NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}
+
+
+LOOKS = {"LookUp": -15, "LookDown": 15}
+
+
+@dataclass
+class FloorPlanIndex:
+    """The part of a floor plan shared by all its trajectories (built once, then cached)."""
+
+    floor_plan: str
+    reachable: frozenset[tuple[int, int]]  # layout cells plus cells expert paths stood on
+    bounds: tuple[float, float, float, float]
+    static_ids: dict[str, list[tuple[float, float, int, int]]]  # id -> agent poses (x, z, rot, hor)
+    pose_points: np.ndarray  # (N, 4) movable objects over all its trajectories: x, bottom y, z, half width
+    sources: list[str] = field(default_factory=list)
+    # (N, 6) expert camera x, y, z and the centre of the not-yet-moved movable object it interacted with
+    sight_lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    agent_y: float = 0.9  # the agent's y in this floor plan (init_action's, median over its trajectories)
+    # the same lines by the task_id of the trajectory they come from (for leave-one-out scenes)
+    sight_lines_by_task: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def sight_lines_without(self, task_id: str | None) -> np.ndarray:
+        """The sight lines of every trajectory of the floor plan except ``task_id``'s."""
+        if task_id is None or task_id not in self.sight_lines_by_task:
+            return self.sight_lines
+        rest = [v for k, v in self.sight_lines_by_task.items() if k != task_id]
+        return np.unique(np.concatenate(rest), axis=0) if rest else np.zeros((0, 6))
+
+
+def _layout_path(layouts: Path, floor_plan: str, kind: str) -> Path:
+    return layouts / f"{floor_plan}-{kind}"
+
+
+def _walk(doc: dict) -> Iterable[tuple[dict, float, float, int, int]]:
+    """(api_action, x, z, rotation, horizon) for each low action of one expert trajectory, with the
+    pose dead-reckoned from init_action (expert navigation always succeeds) after that action."""
+    init = doc["scene"]["init_action"]
+    x, z = float(init["x"]), float(init["z"])
+    rot, hor = int(round(init["rotation"])) % 360, int(round(init["horizon"]))
+    for a in doc["plan"]["low_actions"]:
+        api = a["api_action"]
+        act = api["action"]
+        if act == "MoveAhead":
+            x += GRID * round(math.sin(math.radians(rot)))
+            z += GRID * round(math.cos(math.radians(rot)))
+        elif act in NAV_TURNS:
+            rot = (rot + NAV_TURNS[act]) % 360
+        elif act in LOOKS:
+            hor += LOOKS[act]
+        yield api, x, z, rot, hor
+
+
+def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Iterable[tuple[str, tuple[float, float, int, int]]]:
+    """(objectId, agent pose) for each interaction of one expert trajectory; the cells it stands
+    on go to ``cells``."""
+    init = doc["scene"]["init_action"]
+    if cells is not None:
+        cells.add((round(float(init["x"]) / GRID), round(float(init["z"]) / GRID)))
+    for api, x, z, rot, hor in _walk(doc):
+        act = api["action"]
+        if act == "MoveAhead":
+            if cells is not None:
+                cells.add((round(x / GRID), round(z / GRID)))
+        elif act not in NAV_TURNS and act not in LOOKS:
+            for key in ("objectId", "receptacleObjectId"):
+                oid = api.get(key)
+                if oid:
+                    yield oid, (x, z, rot, hor)
+
+
+def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
+    """(camera x, y, z, target centre x, y, z) for each interaction of one expert trajectory with a
+    movable object it has not moved yet (AI2-THOR only lets the expert act on what it sees, so
+    that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor.
+    ``with_moved``: each line comes with the ids the trajectory had moved before it."""
+    y = float(doc["scene"]["init_action"].get("y", 0.9)) + CAMERA_HEIGHT
+    moved: set[str] = set()
+    for api, x, z, _, _ in _walk(doc):
+        act = api["action"]
+        if act == "MoveAhead" or act in NAV_TURNS or act in LOOKS:
+            continue
+        oid = api.get("receptacleObjectId") if act == "PutObject" else api.get("objectId")
+        info = TYPES.get(type_of_id(oid)) if isinstance(oid, str) else None
+        if info is not None and info.pickupable and "Sliced_" not in oid and oid not in moved:
+            try:
+                pos = id_position(oid)
+            except ValueError:
+                pos = None
+            if pos is not None:
+                c = _center_from_anchor(pos, np.asarray(info.extent, dtype=np.float64), info.anchor)
+                line = (x, y, z, float(c[0]), float(c[1]), float(c[2]))
+                yield (line, frozenset(moved)) if with_moved else line
+        if act in ("PickupObject", "SliceObject") and isinstance(api.get("objectId"), str):
+            moved.add(api["objectId"])
+
+
+@functools.lru_cache(maxsize=64)
+def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> FloorPlanIndex:
+    """Build (once) the shared part of ``floor_plan`` from its layout files and all its trajectories."""
+    layouts = Path(layouts_dir)
+    lay = _layout_path(layouts, floor_plan, "layout.npy")
+    if not lay.is_file():
+        raise MtrackError(f"{lay}: no layout for floor plan '{floor_plan}' (field 'scene.floor_plan')")
+    try:
+        cells = np.load(lay)
+    except (OSError, ValueError) as exc:
+        raise MtrackError(f"{lay}: not a readable layout array ({exc})") from exc
+    if cells.ndim != 2 or cells.shape[1] != 2 or len(cells) == 0:
+        raise MtrackError(f"{lay}: expected an (N, 2) array of x, z grid positions, got shape {cells.shape}")
+    layout_cells = {(round(float(x) / GRID), round(float(z) / GRID)) for x, z in cells}
+    # ALFRED's layouts are conservative: about half of the expert paths step one cell beyond them
+    # (AI2-THOR's own reachability is finer). Cells an expert of this floor plan stood on are
+    # navigable by demonstration, so the grid is the layout plus those cells.
+    expert_cells: set[tuple[int, int]] = set()
+
+    static: dict[str, list[tuple[float, float, int, int]]] = {}
+    opn = _layout_path(layouts, floor_plan, "openable.json")
+    sources = [str(lay)]
+    if opn.is_file():
+        sources.append(str(opn))
+        try:
+            doc = json.loads(opn.read_text())
+        except json.JSONDecodeError as exc:
+            raise MtrackError(f"{opn}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+        for oid, pose in doc.items():
+            if isinstance(pose, list) and len(pose) == 4:
+                static.setdefault(oid, []).append((float(pose[0]), float(pose[1]), int(pose[2]) % 360, int(pose[3])))
+            else:
+                static.setdefault(oid, [])
+    points: list[tuple[float, float, float]] = []
+    by_task: dict[str, list[tuple[float, ...]]] = {}  # sight lines by the task_id they come from
+    agent_ys: list[float] = []
+    for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
+        try:
+            doc = json.loads(tp.read_bytes())
+        except (OSError, json.JSONDecodeError):
+            continue  # a broken trajectory is reported when it is itself loaded
+        if doc.get("scene", {}).get("floor_plan") != floor_plan:
+            continue
+        for op in doc["scene"].get("object_poses", []):
+            p = op["position"]
+            info = TYPES.get(op["objectName"].split("_", 1)[0])
+            ext = info.extent if info is not None else (0.2, 0.2, 0.2)
+            yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
+            points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
+        by_task.setdefault(str(doc.get("task_id", tp.parent.name)), []).extend(_sight_lines(doc))
+        agent_ys.append(float(doc["scene"]["init_action"].get("y", 0.9)))
+        for oid, pose in _expert_poses(doc, expert_cells):
+            t = type_of_id(oid)
+            info = TYPES.get(t)
+            if info is not None and info.pickupable:
+                continue
+            static.setdefault(oid, []).append(pose)
+    reachable = frozenset(layout_cells | expert_cells)
+    allc = np.array(sorted(reachable), dtype=np.float64) * GRID
+    xs, zs = allc[:, 0], allc[:, 1]
+    margin = GRID * 1.5
+    bounds = (float(xs.min()) - margin, float(xs.max()) + margin, float(zs.min()) - margin, float(zs.max()) + margin)
+    # Static objects just outside the navigable area (counters along walls) widen the room.
+    for oid in static:
+        try:
+            x, _, z = id_position(oid)
+        except ValueError:
+            continue
+        bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
+    pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
+    def unique_lines(ls: list[tuple[float, ...]]) -> np.ndarray:
+        return np.unique(np.round(np.asarray(ls, dtype=np.float64).reshape(-1, 6), 3), axis=0)
+
+    sight = unique_lines([line for ls in by_task.values() for line in ls])
+    agent_y = float(np.median(agent_ys)) if agent_ys else 0.9
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y,
+                          {k: unique_lines(v) for k, v in by_task.items()})
+
+
+def _trajectory_ids(traj: Trajectory) -> list[str]:
+    out: dict[str, None] = {}
+    for a in traj.low_actions:
+        for oid in (a.object_id, a.receptacle_object_id):
+            if oid:
+                out.setdefault(oid, None)
+    return list(out)

@@ -1,0 +1,232 @@
+"""Movable objects: where they rest and what holds them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from stages.alfred.records import Trajectory
+from stages.world.objects import (
+    TYPES,
+)
+from stages.world.reconstruct.boxes import _overlap_fraction
+from stages.world.scene import WorldObject
+
+# Movable receptacles that hold things in or on them (ALFRED's movable receptacles).
+MOVABLE_HOLDERS = frozenset({"Bowl", "Box", "Cup", "Mug", "Pan", "Plate", "Pot"})
+
+
+def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4, static: bool = False) -> None:
+    """Shrink movable objects whose boxes interpenetrate until they only touch.
+
+    AI2-THOR's physics never lets two objects overlap, so an overlap means our typical extents
+    are too big for where the poses put them (a knife beside a lettuce); shrinking along the axis
+    on which they are furthest apart keeps every position and lets each be seen. With
+    ``static=True`` the same goes for furniture of one type (two side-by-side cabinets)."""
+    mov = [o for o in objects.values() if o.static == static]
+    for i, a in enumerate(mov):
+        for b in mov[i + 1:]:
+            if a.parent == b.object_id or b.parent == a.object_id:
+                continue  # an apple in a bowl is meant to be inside it
+            if static and a.object_type != b.object_type:
+                continue  # a drawer in a dresser, a sink in a counter: parts, not collisions
+            if np.any(np.minimum(a.hi, b.hi) <= np.maximum(a.lo, b.lo)):
+                continue
+            # Shrink along the horizontal axis on which the centres are furthest apart
+            # (relative to the sizes), just enough for the boxes to touch.
+            d = np.abs(a.center - b.center)
+            half_sum = (a.size + b.size) / 2
+            axis = 0 if d[0] / half_sum[0] >= d[2] / half_sum[2] else 2
+            scale = max(d[axis] / half_sum[axis], min_scale)
+            for o in (a, b):
+                o.size = o.size.copy()
+                o.size[axis] *= scale
+
+
+def lift_above_floor(objects: dict[str, WorldObject]) -> None:
+    """Nothing movable lies under the floor: a cloth whose pose is its centre at y = 0 (its box
+    half sunk) lies on the floor, where the agent sees it."""
+    for o in objects.values():
+        if not o.static and o.lo[1] < 0.0:
+            o.center = o.center + np.array([0.0, 0.001 - o.lo[1], 0.0])
+
+
+def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = 0.15) -> None:
+    """A loose object just below the floor of a cabinet, drawer or safe, over its footprint, lies
+    in it: our box's floor is guessed from the type table, the object's pose is AI2-THOR's. The
+    container's box reaches down to hold it (otherwise its floor would hide the object when it is
+    open) and the object is in it."""
+    boxes = [o for o in objects.values() if o.static and o.openable and TYPES.get(o.object_type) is not None
+             and TYPES[o.object_type].contained]
+    for o in objects.values():
+        if o.static or o.parent is not None:
+            continue
+        c = o.center
+        best = None
+        for b in boxes:
+            lo, hi = b.lo, b.hi
+            if not (lo[0] <= c[0] <= hi[0] and lo[2] <= c[2] <= hi[2]):
+                continue
+            drop = lo[1] - o.lo[1]
+            if 0.0 < drop <= reach and o.hi[1] < hi[1] and (best is None or drop < best[0]):
+                best = (drop, b)
+        if best is None:
+            continue
+        b = best[1]
+        blo, bhi = b.lo.copy(), b.hi
+        blo[1] = o.lo[1] - 0.01
+        b.center, b.size = (blo + bhi) / 2, bhi - blo
+        o.parent = b.object_id
+
+
+def infer_containment(objects: dict[str, WorldObject]) -> None:
+    """Set each movable object's ``parent``: the container whose box holds its centre, else the
+    highest receptacle whose footprint is under it and whose top is just below its bottom."""
+    recs = [o for o in objects.values() if o.receptacle]
+    placed: list[WorldObject] = []
+    for o in objects.values():
+        if o.static or o.parent is not None:
+            continue
+        c = o.center
+        bottom = o.lo[1]
+        best: tuple[float, WorldObject] | None = None
+        for r in recs:
+            if r is o or r.object_id == o.object_id:
+                continue
+            lo, hi = r.lo, r.hi
+            if not r.static and r.object_type in MOVABLE_HOLDERS and not o.receptacle:
+                # A spoon leaning in a cup or a knife lying across a plate has its pivot off the
+                # holder's footprint; a box overlap AI2-THOR's physics would not allow says it is in it.
+                frac = _overlap_fraction(o, r)
+                if frac >= 0.1:
+                    score = -0.5 - frac
+                    if best is None or score < best[0]:
+                        best = (score, r)
+                    continue
+            info = TYPES.get(r.object_type)
+            contained = info is not None and info.contained
+            # Inside a container: the centre well within its box (boxes are generous guesses);
+            # on a surface: the centre over its footprint.
+            pad = -0.03 if contained else 0.06
+            if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
+                continue
+            if contained:
+                # Inside means its bottom is below the container's top: a CD lying on a
+                # nightstand is on it, not in its drawer.
+                if not (lo[1] - 0.05 <= c[1] and o.lo[1] <= hi[1] - 0.03):
+                    continue
+                score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins
+            else:
+                gap = bottom - hi[1]
+                if not -0.12 <= gap <= 0.12:
+                    continue
+                score = abs(gap) + (0.0 if not r.static else 0.01)  # a plate on a counter beats the counter
+            if best is None or score < best[0]:
+                best = (score, r)
+        if best is not None:
+            o.parent = best[1].object_id
+            placed.append(o)
+    # Then rest each on its surface (parents decided first, from the poses as they are: a mug raised
+    # onto its table before the spoon in it was looked at would leave the spoon behind), carrying
+    # what is in or on it.
+    children: dict[str, list[WorldObject]] = {}
+    for o in placed:
+        children.setdefault(o.parent, []).append(o)
+    for o in placed:
+        r = objects[o.parent]
+        info = TYPES.get(r.object_type)
+        if not (info is not None and info.contained) and r.hi[1] - 0.06 <= o.lo[1] < r.hi[1]:
+            # Rest it on the surface: pose heights are a few cm off our box tops, and an object
+            # sunk into its support would be hidden by it (deeper means our top is wrong).
+            lift = np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])
+            todo, seen = [o], set()
+            while todo:
+                x = todo.pop()
+                if x.object_id in seen:
+                    continue
+                seen.add(x.object_id)
+                x.center = x.center + lift
+                todo.extend(children.get(x.object_id, []))
+
+
+def basins_hold_what_lies_in_sinks(objects: dict[str, WorldObject]) -> None:
+    """What lies in a sink or a tub lies in its basin (AI2-THOR's receptacle there is the basin,
+    ``Sink|...|SinkBasin``; our sink box's top is a guess a few cm off the basin's)."""
+    for o in objects.values():
+        p = objects.get(o.parent) if o.parent else None
+        if o.static or p is None or p.object_type not in ("Sink", "Bathtub"):
+            continue
+        basin = f"{p.object_id}|{p.object_type}Basin"
+        if basin in objects:
+            o.parent = basin
+
+
+def settle_unsupported(objects: dict[str, WorldObject], reach: float = 0.3, gap: float = 0.12) -> None:
+    """Nothing movable floats in AI2-THOR: a loose object above the floor that our boxes left without
+    a support lies on the surface (a fixed, non-openable receptacle) whose top is at its bottom's
+    height and whose footprint is nearest to it, within ``reach`` (our surfaces are cut-back guesses)."""
+    surfaces = [r for r in objects.values() if r.static and r.receptacle and not r.openable
+                and not (TYPES.get(r.object_type) is not None and TYPES[r.object_type].contained)]
+    for o in objects.values():
+        if o.static or o.parent is not None or o.lo[1] < 0.1:
+            continue
+        c = o.center
+        best = None
+        for r in surfaces:
+            if abs(o.lo[1] - r.hi[1]) > gap:
+                continue
+            dx = max(r.lo[0] - c[0], c[0] - r.hi[0], 0.0)
+            dz = max(r.lo[2] - c[2], c[2] - r.hi[2], 0.0)
+            d = math.hypot(dx, dz)
+            if d <= reach and (best is None or (d, abs(o.lo[1] - r.hi[1])) < best[0]):
+                best = ((d, abs(o.lo[1] - r.hi[1])), r)
+        if best is not None:
+            o.parent = best[1].object_id
+
+
+def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = 0.3,
+                                          floor: float = 0.25) -> None:
+    """A loose object lying low just outside a bathtub's guessed box lies on the tub's floor (nothing is
+    dropped behind a tub in AI2-THOR's scenes; our box is the type's size around the id): the tub and
+    its basin grow horizontally to hold it, and it is in the basin."""
+    for basin in [o for o in objects.values() if o.static and o.object_type == "BathtubBasin"]:
+        tub = objects.get("|".join(basin.object_id.split("|")[:4]))
+        for o in objects.values():
+            if o.static or o.parent is not None or o.lo[1] >= floor:
+                continue
+            c = o.center
+            dx = max(basin.lo[0] - c[0], c[0] - basin.hi[0], 0.0)
+            dz = max(basin.lo[2] - c[2], c[2] - basin.hi[2], 0.0)
+            if (dx == 0.0 and dz == 0.0) or math.hypot(dx, dz) > reach:
+                continue
+            for b in (basin, tub):
+                if b is None:
+                    continue
+                lo, hi = b.lo.copy(), b.hi.copy()
+                for a in (0, 2):
+                    lo[a] = min(lo[a], o.lo[a] - 0.02)
+                    hi[a] = max(hi[a], o.hi[a] + 0.02)
+                b.center, b.size = (lo + hi) / 2, hi - lo
+            o.parent = basin.object_id
+
+
+def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Trajectory,
+                                    aliases: dict[str, str]) -> None:
+    """An object the trajectory picks up (or slices) before it ever opens the closed container our
+    boxes put it in is not in that container (AI2-THOR does not let anything be taken out of a closed one):
+    it is freed, and the container's box is then cut back from it like any furniture."""
+    opened: set[str] = set()
+    for a in traj.low_actions:
+        oid = aliases.get(a.object_id, a.object_id) if a.object_id else None
+        if a.action == "OpenObject" and oid:
+            opened.add(oid)
+        elif a.action in ("PickupObject", "SliceObject") and oid:
+            if "Sliced_" in oid:
+                oid = "|".join(oid.split("|")[:4])  # a piece was in whatever its whole was in
+            o = objects.get(oid)
+            if o is None:
+                continue
+            p = objects.get(o.parent) if o.parent else None
+            if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
+                o.parent = None
