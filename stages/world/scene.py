@@ -53,6 +53,16 @@ class WorldObject:
     def hi(self) -> np.ndarray:
         return self.center + self.size / 2
 
+    def set_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Make the box span ``lo``..``hi`` (arrays of x, y, z)."""
+        self.center, self.size = (lo + hi) / 2, hi - lo
+
+    def set_span(self, axis: int, lo: float, hi: float) -> None:
+        """Make the box span ``lo``..``hi`` along ``axis`` only; the other axes keep their centre and size."""
+        center, size = self.center.copy(), self.size.copy()
+        center[axis], size[axis] = (lo + hi) / 2, hi - lo
+        self.center, self.size = center, size
+
 
 @dataclass
 class AgentPose:

@@ -36,7 +36,7 @@ from stages.world.reconstruct.fixtures import (
     _stand_appliances_on_surfaces,
     _stand_faucets_on_sinks,
 )
-from stages.world.reconstruct.index import _trajectory_ids, floor_plan_index
+from stages.world.reconstruct.index import DEFAULT_AGENT_Y, _trajectory_ids, floor_plan_index
 from stages.world.reconstruct.placement import (
     _free_what_is_taken_from_closed,
     basins_hold_what_lies_in_sinks,
@@ -56,6 +56,9 @@ from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
 # How far (metres) a pose-derived id may be from a trajectory's id of the same type and still match.
 ID_MATCH_TOL = 0.021
+KEEP_ABOVE_BOTTOM = 0.01  # the points a sight-line cut must keep in their holders: just above each pose's bottom
+MIN_EXTENT = 0.01  # no box is thinner than this (never an inverted one)
+WALL_GAP = 0.05  # the walls stand this far past every object
 
 
 @functools.lru_cache(maxsize=64)
@@ -91,11 +94,11 @@ def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num:
     _stand_appliances_on_surfaces(objs)
     _stand_faucets_on_sinks(objs)
     # Where the movable objects stand (just above their bottoms) over all the floor plan's trajectories.
-    keep = idx.pose_points[:, :3] + np.array([0.0, 0.01, 0.0]) if len(idx.pose_points) else None
+    keep = idx.pose_points[:, :3] + np.array([0.0, KEEP_ABOVE_BOTTOM, 0.0]) if len(idx.pose_points) else None
     _clear_sight_lines(objs, idx.sight_lines_without(leave_out), keep=keep)
     _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False, keep=keep)
     for o in objs.values():
-        o.size = np.maximum(o.size, 0.01)  # never an inverted box
+        o.size = np.maximum(o.size, MIN_EXTENT)
     for i, oid in enumerate(sorted(objs)):
         objs[oid].appearance = i
     return objs, tuple(problems), aliases
@@ -213,14 +216,14 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
 
     init = traj.scene.init_action
     start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
-                      horizon=int(round(float(init["horizon"]))), y=float(init.get("y", 0.9)))
+                      horizon=int(round(float(init["horizon"]))), y=float(init.get("y", DEFAULT_AGENT_Y)))
     if (round(start.x / GRID), round(start.z / GRID)) not in idx.reachable:
         scene_warnings.append(f"{traj.path}: init_action ({start.x}, {start.z}) is not a reachable grid cell")
     # The walls enclose every object (static ones near walls, movable ones on wall shelves).
     bounds = list(idx.bounds)
     for o in objects.values():
         lo, hi = o.lo, o.hi
-        bounds = [min(bounds[0], lo[0] - 0.05), max(bounds[1], hi[0] + 0.05),
-                  min(bounds[2], lo[2] - 0.05), max(bounds[3], hi[2] + 0.05)]
+        bounds = [min(bounds[0], lo[0] - WALL_GAP), max(bounds[1], hi[0] + WALL_GAP),
+                  min(bounds[2], lo[2] - WALL_GAP), max(bounds[3], hi[2] + WALL_GAP)]
     return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=tuple(bounds), start=start,
                  warnings=scene_warnings, aliases=dict(aliases))

@@ -10,32 +10,31 @@ from stages.world.scene import WorldObject
 # Tubs stand on the floor and are open above: what overlaps them lies in them (drawn by their far
 # faces, it shows), so they are never cut back from it.
 TUBS = frozenset({"Bathtub", "BathtubBasin"})
-
-
+MIN_KEEP = 0.35  # a furniture box is cut back from an object only if this share of it stays
+# A table top is what things are put on: it keeps at least TABLE_TOP_KEEP when cut.
 TABLE_TOPS = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable", "TVStand", "Dresser"})
-
-
 TABLE_TOP_KEEP = 0.6
-
-
 # Static receptacles that stand free on the floor, not built into the furniture around them.
 FREE_STANDING = frozenset({"GarbageCan", "LaundryHamper"})
-
-
 # Furniture whose guessed box overhangs what ALFRED's views show below its front edge: counters,
 # sinks, shelves, drawers and the tops of tables and desks (an object under a table's edge that an
 # expert picks up is in view in AI2-THOR, so the top does not reach over it there).
 OVERHANGING = frozenset({"CounterTop", "Drawer", "Shelf", "Sink", "SinkBasin", "Desk", "DiningTable", "SideTable",
                          "CoffeeTable", "TVStand", "Dresser"})
-
-
+# A box hangs over an object when its bottom is at most HANG_REACH above the object's top (or
+# HANG_TOUCH below it).
+HANG_REACH, HANG_TOUCH = 1.0, 0.02
 # A cabinet whose box starts between a counter top's height and 1.5 m is hung over the counter, where
 # the agent looks past its front edge; higher wall cabinets are above its view of the counter (cutting
 # them back from what stands a metre below hid them from where experts open them).
 HUNG_CABINET = (0.9, 1.5)
+# Furniture that is a top on legs: what stands under it is seen between the legs; its box is then
+# only the top, TOP_SLAB thick.
+OPEN_BELOW = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable"})
+TOP_SLAB = 0.06
 
 
-def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = 0.35) -> None:
+def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = MIN_KEEP) -> None:
     """Cut furniture boxes back where they run into (or, for counters, sinks, drawers and shelves,
     hang over) a movable object or a free-standing receptacle that is not on or in them.
 
@@ -58,7 +57,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
         olo, ohi = o.lo, o.hi
         foot = (s_lo[:, 0] < ohi[0]) & (olo[0] < s_hi[:, 0]) & (s_lo[:, 2] < ohi[2]) & (olo[2] < s_hi[:, 2])
         gap = s_lo[:, 1] - ohi[1]
-        near = foot & (((s_lo[:, 1] < ohi[1]) & (olo[1] < s_hi[:, 1])) | (hangs & (gap >= -0.02) & (gap <= 1.0)))
+        near = foot & (((s_lo[:, 1] < ohi[1]) & (olo[1] < s_hi[:, 1])) | (hangs & (gap >= -HANG_TOUCH) & (gap <= HANG_REACH)))
         for k in np.flatnonzero(near):
             s = statics[k]
             if s.object_id in keep or s.object_type in TUBS:
@@ -85,9 +84,7 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             if column and any(c.parent == s.object_id and not (new_lo <= c.center[axis] <= new_hi)
                               for c in objects.values()):
                 continue  # it would strand what stands on it
-            c, z = s.center.copy(), s.size.copy()
-            c[axis], z[axis] = (new_lo + new_hi) / 2, new_hi - new_lo
-            s.center, s.size = c, z
+            s.set_span(axis, new_lo, new_hi)
             s_lo[k], s_hi[k] = s.lo, s.hi
 
 
@@ -98,12 +95,12 @@ def _hangs_over(s: WorldObject) -> bool:
     return s.object_type in OVERHANGING or (s.object_type == "Cabinet" and lo <= s.lo[1] < hi)
 
 
-def _overhangs(s: WorldObject, o: WorldObject, reach: float = 1.0) -> bool:
+def _overhangs(s: WorldObject, o: WorldObject, reach: float = HANG_REACH) -> bool:
     """``s`` hangs over ``o``: above it (within ``reach``) with overlapping footprints. AI2-THOR's
     counters, sinks and shelves do not reach over what stands below them the way a box guessed
     from their id does; the agent looking down past their front edge sees it."""
     gap = s.lo[1] - o.hi[1]
-    return (-0.02 <= gap <= reach and s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0]
+    return (-HANG_TOUCH <= gap <= reach and s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0]
             and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2])
 
 
@@ -122,13 +119,6 @@ def _support_chain(objects: dict[str, WorldObject], o: WorldObject) -> set[str]:
     return out
 
 
-# Furniture that is a top on legs: what stands under it is seen between the legs.
-OPEN_BELOW = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable"})
-
-
-TOP_SLAB = 0.06
-
-
 def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None:
     """A table or desk is a top on legs: when a movable object stands under its top (a ball under a
     desk, AI2-THOR shows it between the legs), its box is only the top, TOP_SLAB thick."""
@@ -145,5 +135,5 @@ def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None
             if s.lo[0] < o.hi[0] and o.lo[0] < s.hi[0] and s.lo[2] < o.hi[2] and o.lo[2] < s.hi[2]:
                 lo, hi = s.lo.copy(), s.hi.copy()
                 lo[1] = top
-                s.center, s.size = (lo + hi) / 2, hi - lo
+                s.set_bounds(lo, hi)
                 break

@@ -16,6 +16,7 @@ from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
 from stages.world.objects import (
     CENTER,
+    DEFAULT_EXTENT,
     TYPES,
     id_position,
     type_of_id,
@@ -25,9 +26,14 @@ from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import GRID
 
 NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}
-
-
 LOOKS = {"LookUp": -15, "LookDown": 15}
+DEFAULT_AGENT_Y = 0.9  # the agent's y where a trajectory's init_action gives none (ALFRED's usual one)
+# The room reaches this far past the outermost navigable cell, and past a fixture's id beyond it
+# (counters along walls stand outside the grid).
+ROOM_MARGIN = 1.5 * GRID
+FIXTURE_WALL_GAP = 0.3
+# Pose points and sight lines are deduplicated at this many decimals (mm: files repeat the same poses).
+DEDUP_DECIMALS = 3
 
 
 @dataclass
@@ -39,10 +45,9 @@ class FloorPlanIndex:
     bounds: tuple[float, float, float, float]
     static_ids: dict[str, list[tuple[float, float, int, int]]]  # id -> agent poses (x, z, rot, hor)
     pose_points: np.ndarray  # (N, 4) movable objects over all its trajectories: x, bottom y, z, half width
-    sources: list[str] = field(default_factory=list)
     # (N, 6) expert camera x, y, z and the centre of the not-yet-moved movable object it interacted with
     sight_lines: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    agent_y: float = 0.9  # the agent's y in this floor plan (init_action's, median over its trajectories)
+    agent_y: float = DEFAULT_AGENT_Y  # the agent's y in this floor plan (init_action's, median over its trajectories)
     # the same lines by the task_id of the trajectory they come from (for leave-one-out scenes)
     sight_lines_by_task: dict[str, np.ndarray] = field(default_factory=dict)
 
@@ -100,7 +105,7 @@ def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
     movable object it has not moved yet (AI2-THOR only lets the expert act on what it sees, so
     that line of sight was clear); the target's centre is its id's pivot placed by its type's anchor.
     ``with_moved``: each line comes with the ids the trajectory had moved before it."""
-    y = float(doc["scene"]["init_action"].get("y", 0.9)) + CAMERA_HEIGHT
+    y = float(doc["scene"]["init_action"].get("y", DEFAULT_AGENT_Y)) + CAMERA_HEIGHT
     moved: set[str] = set()
     for api, x, z, _, _ in _walk(doc):
         act = api["action"]
@@ -142,9 +147,7 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
 
     static: dict[str, list[tuple[float, float, int, int]]] = {}
     opn = _layout_path(layouts, floor_plan, "openable.json")
-    sources = [str(lay)]
     if opn.is_file():
-        sources.append(str(opn))
         try:
             doc = json.loads(opn.read_text())
         except json.JSONDecodeError as exc:
@@ -167,11 +170,11 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
         for op in doc["scene"].get("object_poses", []):
             p = op["position"]
             info = TYPES.get(op["objectName"].split("_", 1)[0])
-            ext = info.extent if info is not None else (0.2, 0.2, 0.2)
+            ext = info.extent if info is not None else DEFAULT_EXTENT
             yb = p["y"] - (ext[1] / 2 if info is not None and info.anchor == CENTER else 0.0)
             points.append((p["x"], yb, p["z"], max(ext[0], ext[2]) / 2))
         by_task.setdefault(str(doc.get("task_id", tp.parent.name)), []).extend(_sight_lines(doc))
-        agent_ys.append(float(doc["scene"]["init_action"].get("y", 0.9)))
+        agent_ys.append(float(doc["scene"]["init_action"].get("y", DEFAULT_AGENT_Y)))
         for oid, pose in _expert_poses(doc, expert_cells):
             t = type_of_id(oid)
             info = TYPES.get(t)
@@ -181,26 +184,29 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
     reachable = frozenset(layout_cells | expert_cells)
     allc = np.array(sorted(reachable), dtype=np.float64) * GRID
     xs, zs = allc[:, 0], allc[:, 1]
-    margin = GRID * 1.5
-    bounds = (float(xs.min()) - margin, float(xs.max()) + margin, float(zs.min()) - margin, float(zs.max()) + margin)
+    m = ROOM_MARGIN
+    bounds = (float(xs.min()) - m, float(xs.max()) + m, float(zs.min()) - m, float(zs.max()) + m)
     # Static objects just outside the navigable area (counters along walls) widen the room.
     for oid in static:
         try:
             x, _, z = id_position(oid)
         except ValueError:
             continue
-        bounds = (min(bounds[0], x - 0.3), max(bounds[1], x + 0.3), min(bounds[2], z - 0.3), max(bounds[3], z + 0.3))
-    pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), 3), axis=0)
+        g = FIXTURE_WALL_GAP
+        bounds = (min(bounds[0], x - g), max(bounds[1], x + g), min(bounds[2], z - g), max(bounds[3], z + g))
+    pts = np.unique(np.round(np.asarray(points, dtype=np.float64).reshape(-1, 4), DEDUP_DECIMALS), axis=0)
+
     def unique_lines(ls: list[tuple[float, ...]]) -> np.ndarray:
-        return np.unique(np.round(np.asarray(ls, dtype=np.float64).reshape(-1, 6), 3), axis=0)
+        return np.unique(np.round(np.asarray(ls, dtype=np.float64).reshape(-1, 6), DEDUP_DECIMALS), axis=0)
 
     sight = unique_lines([line for ls in by_task.values() for line in ls])
-    agent_y = float(np.median(agent_ys)) if agent_ys else 0.9
-    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sources, sight, agent_y,
+    agent_y = float(np.median(agent_ys)) if agent_ys else DEFAULT_AGENT_Y
+    return FloorPlanIndex(floor_plan, reachable, bounds, static, pts, sight, agent_y,
                           {k: unique_lines(v) for k, v in by_task.items()})
 
 
 def _trajectory_ids(traj: Trajectory) -> list[str]:
+    """Every objectId the trajectory's actions name, in first-use order."""
     out: dict[str, None] = {}
     for a in traj.low_actions:
         for oid in (a.object_id, a.receptacle_object_id):

@@ -15,9 +15,32 @@ from stages.world.scene import WorldObject
 
 # Movable receptacles that hold things in or on them (ALFRED's movable receptacles).
 MOVABLE_HOLDERS = frozenset({"Bowl", "Box", "Cup", "Mug", "Pan", "Plate", "Pot"})
+MIN_OVERLAP_SCALE = 0.4  # two overlapping movables shrink to touch, to no less than this share of their size
+FLOOR_GAP = 0.001  # what lay under the floor lies this far above it
+# A loose object at most CONTAINER_REACH below a container's floor lies in it; the floor comes down to
+# CONTAINER_FLOOR_GAP under it.
+CONTAINER_REACH, CONTAINER_FLOOR_GAP = 0.15, 0.01
+# Containment (infer_containment): an object with LEANING_OVERLAP of its box inside a movable holder is
+# in it; in a container, its centre is CONTAINER_INSET inside the box's footprint, at most CONTAINER_BELOW
+# under its floor, and its bottom CONTAINER_TOP_INSET under its top; on a surface, its centre is over
+# the footprint widened by SURFACE_OVERHANG and its bottom within SURFACE_GAP of the top (a fixed surface
+# scores FIXED_SURFACE_PENALTY worse than a movable one). Containers rank before holders, holders
+# before surfaces (CONTAINER_RANK, HOLDER_RANK).
+LEANING_OVERLAP = 0.1
+CONTAINER_INSET, CONTAINER_BELOW, CONTAINER_TOP_INSET = 0.03, 0.05, 0.03
+SURFACE_OVERHANG, SURFACE_GAP = 0.06, 0.12
+FIXED_SURFACE_PENALTY = 0.01
+CONTAINER_RANK, HOLDER_RANK = -1.0, -0.5
+# An object sunk at most REST_DEPTH into its surface rests REST_LIFT above its top.
+REST_DEPTH, REST_LIFT = 0.06, 0.002
+# An unsupported object (bottom above ON_FLOOR) lies on the surface within SETTLE_REACH horizontally and
+# SETTLE_GAP vertically.
+ON_FLOOR, SETTLE_REACH, SETTLE_GAP = 0.1, 0.3, 0.12
+# What lies below TUB_FLOOR within TUB_REACH of a bathtub's basin lies in it; the tub grows to TUB_PAD past it.
+TUB_FLOOR, TUB_REACH, TUB_PAD = 0.25, 0.3, 0.02
 
 
-def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = 0.4, static: bool = False) -> None:
+def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = MIN_OVERLAP_SCALE, static: bool = False) -> None:
     """Shrink movable objects whose boxes interpenetrate until they only touch.
 
     AI2-THOR's physics never lets two objects overlap, so an overlap means our typical extents
@@ -49,10 +72,10 @@ def lift_above_floor(objects: dict[str, WorldObject]) -> None:
     half sunk) lies on the floor, where the agent sees it."""
     for o in objects.values():
         if not o.static and o.lo[1] < 0.0:
-            o.center = o.center + np.array([0.0, 0.001 - o.lo[1], 0.0])
+            o.center = o.center + np.array([0.0, FLOOR_GAP - o.lo[1], 0.0])
 
 
-def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = 0.15) -> None:
+def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = CONTAINER_REACH) -> None:
     """A loose object just below the floor of a cabinet, drawer or safe, over its footprint, lies
     in it: our box's floor is guessed from the type table, the object's pose is AI2-THOR's. The
     container's box reaches down to hold it (otherwise its floor would hide the object when it is
@@ -75,8 +98,8 @@ def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float =
             continue
         b = best[1]
         blo, bhi = b.lo.copy(), b.hi
-        blo[1] = o.lo[1] - 0.01
-        b.center, b.size = (blo + bhi) / 2, bhi - blo
+        blo[1] = o.lo[1] - CONTAINER_FLOOR_GAP
+        b.set_bounds(blo, bhi)
         o.parent = b.object_id
 
 
@@ -99,8 +122,8 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
                 # A spoon leaning in a cup or a knife lying across a plate has its pivot off the
                 # holder's footprint; a box overlap AI2-THOR's physics would not allow says it is in it.
                 frac = _overlap_fraction(o, r)
-                if frac >= 0.1:
-                    score = -0.5 - frac
+                if frac >= LEANING_OVERLAP:
+                    score = HOLDER_RANK - frac
                     if best is None or score < best[0]:
                         best = (score, r)
                     continue
@@ -108,20 +131,20 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
             contained = info is not None and info.contained
             # Inside a container: the centre well within its box (boxes are generous guesses);
             # on a surface: the centre over its footprint.
-            pad = -0.03 if contained else 0.06
+            pad = -CONTAINER_INSET if contained else SURFACE_OVERHANG
             if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
                 continue
             if contained:
                 # Inside means its bottom is below the container's top: a CD lying on a
                 # nightstand is on it, not in its drawer.
-                if not (lo[1] - 0.05 <= c[1] and o.lo[1] <= hi[1] - 0.03):
+                if not (lo[1] - CONTAINER_BELOW <= c[1] and o.lo[1] <= hi[1] - CONTAINER_TOP_INSET):
                     continue
-                score = -1.0 - float(np.prod(r.size))  # the smallest container holding it wins
+                score = CONTAINER_RANK - float(np.prod(r.size))  # the smallest container holding it wins
             else:
                 gap = bottom - hi[1]
-                if not -0.12 <= gap <= 0.12:
+                if not -SURFACE_GAP <= gap <= SURFACE_GAP:
                     continue
-                score = abs(gap) + (0.0 if not r.static else 0.01)  # a plate on a counter beats the counter
+                score = abs(gap) + (0.0 if not r.static else FIXED_SURFACE_PENALTY)  # a plate on a counter beats the counter
             if best is None or score < best[0]:
                 best = (score, r)
         if best is not None:
@@ -136,10 +159,10 @@ def infer_containment(objects: dict[str, WorldObject]) -> None:
     for o in placed:
         r = objects[o.parent]
         info = TYPES.get(r.object_type)
-        if not (info is not None and info.contained) and r.hi[1] - 0.06 <= o.lo[1] < r.hi[1]:
+        if not (info is not None and info.contained) and r.hi[1] - REST_DEPTH <= o.lo[1] < r.hi[1]:
             # Rest it on the surface: pose heights are a few cm off our box tops, and an object
             # sunk into its support would be hidden by it (deeper means our top is wrong).
-            lift = np.array([0.0, r.hi[1] - o.lo[1] + 0.002, 0.0])
+            lift = np.array([0.0, r.hi[1] - o.lo[1] + REST_LIFT, 0.0])
             todo, seen = [o], set()
             while todo:
                 x = todo.pop()
@@ -162,14 +185,14 @@ def basins_hold_what_lies_in_sinks(objects: dict[str, WorldObject]) -> None:
             o.parent = basin
 
 
-def settle_unsupported(objects: dict[str, WorldObject], reach: float = 0.3, gap: float = 0.12) -> None:
+def settle_unsupported(objects: dict[str, WorldObject], reach: float = SETTLE_REACH, gap: float = SETTLE_GAP) -> None:
     """Nothing movable floats in AI2-THOR: a loose object above the floor that our boxes left without
     a support lies on the surface (a fixed, non-openable receptacle) whose top is at its bottom's
     height and whose footprint is nearest to it, within ``reach`` (our surfaces are cut-back guesses)."""
     surfaces = [r for r in objects.values() if r.static and r.receptacle and not r.openable
                 and not (TYPES.get(r.object_type) is not None and TYPES[r.object_type].contained)]
     for o in objects.values():
-        if o.static or o.parent is not None or o.lo[1] < 0.1:
+        if o.static or o.parent is not None or o.lo[1] < ON_FLOOR:
             continue
         c = o.center
         best = None
@@ -185,8 +208,8 @@ def settle_unsupported(objects: dict[str, WorldObject], reach: float = 0.3, gap:
             o.parent = best[1].object_id
 
 
-def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = 0.3,
-                                          floor: float = 0.25) -> None:
+def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = TUB_REACH,
+                                          floor: float = TUB_FLOOR) -> None:
     """A loose object lying low just outside a bathtub's guessed box lies on the tub's floor (nothing is
     dropped behind a tub in AI2-THOR's scenes; our box is the type's size around the id): the tub and
     its basin grow horizontally to hold it, and it is in the basin."""
@@ -205,9 +228,9 @@ def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach
                     continue
                 lo, hi = b.lo.copy(), b.hi.copy()
                 for a in (0, 2):
-                    lo[a] = min(lo[a], o.lo[a] - 0.02)
-                    hi[a] = max(hi[a], o.hi[a] + 0.02)
-                b.center, b.size = (lo + hi) / 2, hi - lo
+                    lo[a] = min(lo[a], o.lo[a] - TUB_PAD)
+                    hi[a] = max(hi[a], o.hi[a] + TUB_PAD)
+                b.set_bounds(lo, hi)
             o.parent = basin.object_id
 
 

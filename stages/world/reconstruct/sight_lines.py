@@ -10,6 +10,14 @@ from stages.world.reconstruct.index import _sight_lines, _trajectory_ids
 from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import WorldObject
 
+# A line of sight cuts a box back by at most MAX_SIGHT_CUT of its size, to CUT_MARGIN past the line; the
+# line stops SHORT_OF_TARGET before its target (not the target's own box), and a line shorter than
+# MIN_SIGHT_LINE says nothing.
+MAX_SIGHT_CUT = 0.5
+CUT_MARGIN = 0.005
+SHORT_OF_TARGET = 0.02
+MIN_SIGHT_LINE = 0.05
+
 
 def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tuple[float, float, int, int]]],
                          agent_y: float) -> np.ndarray:
@@ -28,7 +36,7 @@ def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tup
     return np.asarray(rows, dtype=np.float64).reshape(-1, 6)
 
 
-def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = 0.5,
+def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = MAX_SIGHT_CUT,
                        skip_in_openable: bool = True, keep: np.ndarray | None = None) -> None:
     """Every expert interaction saw its target: a fixture's box that the line from the expert's camera
     to a not-yet-moved target crosses is too big there (boxes fill the gaps of AI2-THOR's meshes:
@@ -52,9 +60,9 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
             continue
         ray = tgt - cam
         length = float(np.linalg.norm(ray))
-        if length < 0.05:
+        if length < MIN_SIGHT_LINE:
             continue
-        end = tgt - ray * (0.02 / length)  # stop short of the target itself
+        end = tgt - ray * (SHORT_OF_TARGET / length)  # stop short of the target itself
         # Slab test of the segment against every box at once; the few it crosses are cut one by one.
         d = np.where(np.abs(end - cam) < 1e-12, 1e-12, end - cam)
         u, v = (los - cam) / d, (his - cam) / d
@@ -77,10 +85,10 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
                 ka = cam[k] + iv[0] * (end[k] - cam[k])
                 kb = cam[k] + iv[1] * (end[k] - cam[k])
                 if side == 0:
-                    new = min(max(ka, kb), hi[k]) + 0.005
+                    new = min(max(ka, kb), hi[k]) + CUT_MARGIN
                     cut = new - lo[k]
                 else:
-                    new = max(min(ka, kb), lo[k]) - 0.005
+                    new = max(min(ka, kb), lo[k]) - CUT_MARGIN
                     cut = hi[k] - new
                 frac = cut / max(o.size[k], 1e-9)
                 if held is not None and len(held) and (held[:, k] < new if side == 0 else held[:, k] > new).any():
@@ -92,7 +100,7 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
             _, k, side, new = best
             lo, hi = lo.copy(), hi.copy()
             (lo if side == 0 else hi)[k] = new
-            o.center, o.size = (lo + hi) / 2, hi - lo
+            o.set_bounds(lo, hi)
             los[i], his[i] = lo, hi
 
 
