@@ -220,6 +220,11 @@ def type_info(object_type: str, warn: bool = True) -> TypeInfo:
     return TypeInfo(name=object_type, extent=DEFAULT_EXTENT)
 
 
+def unknown_type_message(where, object_type: str, what: str) -> str:
+    """The warning for a type the table lacks (it gets the default box): ``where`` and ``what`` name it."""
+    return f"{where}: unknown object type '{object_type}' ({what}): default extent {DEFAULT_EXTENT} m"
+
+
 class UnknownTypeWarning(UserWarning):
     """An object type that the table does not know (the message names it)."""
 

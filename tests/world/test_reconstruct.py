@@ -13,23 +13,23 @@ from stages.world.objects import CENTER, type_info
 from stages.world.reconstruct import (
     _center_from_anchor,
     _clear_sight_lines,
-    _clear_trajectory_sight_lines,
-    _end_cabinets_below_basins,
     _fixture_sight_lines,
-    _free_what_is_taken_from_closed,
-    _make_static,
     _segment_interval,
     _sight_lines,
-    _stand_appliances_on_surfaces,
-    _stand_faucets_on_sinks,
     basins_hold_what_lies_in_sinks,
     clear_furniture_from_objects,
+    clear_trajectory_sight_lines,
+    end_cabinets_below_basins,
+    fixture_from_id,
+    free_what_is_taken_from_closed,
     grow_tubs_to_what_lies_at_their_floor,
     infer_containment,
     lift_above_floor,
     lower_containers_to_contents,
     open_tables_above_what_stands_under,
     settle_unsupported,
+    stand_appliances_on_surfaces,
+    stand_faucets_on_sinks,
 )
 from tests.world.kitchen import obj
 
@@ -61,7 +61,7 @@ def test_a_wall_faucet_reaches_down_to_its_sink():
     faucet = obj("Faucet|-01.39|+01.37|+00.17", "Faucet", (-1.39, 1.37, 0.17), (0.2, 0.16, 0.04))
     far = obj("Faucet|+03.00|+01.37|+00.17", "Faucet", (3.0, 1.37, 0.17), (0.2, 0.16, 0.04))
     objs = {o.object_id: o for o in (sink, faucet, far)}
-    _stand_faucets_on_sinks(objs)
+    stand_faucets_on_sinks(objs)
     assert faucet.lo[1] == sink.hi[1] and faucet.hi[1] == pytest.approx(1.45)
     assert far.lo[1] == pytest.approx(1.37 - 0.08)  # no sink within reach: unchanged
 
@@ -92,11 +92,11 @@ def test_a_counter_does_not_overhang_the_garbage_can_below_it():
 
 def test_a_cabinet_box_goes_back_from_its_door_away_from_the_agent():
     # opened from x = -1.5 facing -x (rotation 270): the door is at the id's x, the box behind it
-    cab = _make_static("Cabinet|-02.41|+00.37|+02.91", [(-1.5, 2.75, 270, 30)], np.zeros((0, 4)))
+    cab = fixture_from_id("Cabinet|-02.41|+00.37|+02.91", [(-1.5, 2.75, 270, 30)], np.zeros((0, 4)))
     np.testing.assert_allclose(cab.hi[0], -2.41, atol=1e-9)
     assert cab.lo[0] < -2.8 and cab.lo[2] < 2.91 < cab.hi[2]
     # opened from z = 1.0 facing -z: it goes back along -z
-    cab = _make_static("Cabinet|-01.73|+00.39|+00.73", [(-1.75, 1.0, 180, 30)], np.zeros((0, 4)))
+    cab = fixture_from_id("Cabinet|-01.73|+00.39|+00.73", [(-1.75, 1.0, 180, 30)], np.zeros((0, 4)))
     np.testing.assert_allclose(cab.hi[2], 0.73, atol=1e-9)
 
 
@@ -122,7 +122,7 @@ def test_a_microwave_stands_on_the_table_top_it_was_sunk_into_and_a_cloth_on_the
     table = obj("SideTable|+01.02|+01.24|+00.87", "SideTable", (1.02, 1.215, 0.87), (0.5, 0.05, 0.6))
     micro = obj("Microwave|+01.16|+01.19|+00.85", "Microwave", (1.16, 1.19 + 0.173, 0.85), (0.32, 0.346, 0.64))
     objs = {o.object_id: o for o in (table, micro)}
-    _stand_appliances_on_surfaces(objs)
+    stand_appliances_on_surfaces(objs)
     assert micro.lo[1] == pytest.approx(1.24, abs=0.002)
     cloth = obj("Cloth|+00.71|00.00|-02.75", "Cloth", (0.71, 0.0, -2.75), (0.16, 0.02, 0.21))
     cloth.static = False
@@ -144,7 +144,7 @@ def test_what_is_picked_up_before_its_closed_cabinet_is_opened_was_not_in_it():
     traj = types.SimpleNamespace(low_actions=[act("PickupObject", key.object_id),
                                               act("PickupObject", apple.object_id + "|AppleSliced_2"),
                                               act("OpenObject", cab.object_id), act("PickupObject", cup.object_id)])
-    _free_what_is_taken_from_closed(objs, traj, {})
+    free_what_is_taken_from_closed(objs, traj, {})
     assert key.parent is None and apple.parent is None  # taken (a piece of it) while the cabinet was closed
     assert cup.parent == cab.object_id  # taken after opening it
 
@@ -153,7 +153,7 @@ def test_a_vanity_cabinet_ends_below_the_sink_basin_above_it():
     basin = obj("Sink|-01.83|+00.69|+02.78|SinkBasin", "SinkBasin", (-1.83, 0.58, 2.6), (0.5, 0.18, 0.45))
     cab = obj("Cabinet|-01.61|+00.31|+02.49", "Cabinet", (-1.84, 0.31, 2.56), (0.45, 0.6, 0.32))
     objs = {o.object_id: o for o in (basin, cab)}
-    _end_cabinets_below_basins(objs)
+    end_cabinets_below_basins(objs)
     assert cab.hi[1] == pytest.approx(basin.lo[1]) and cab.lo[1] == pytest.approx(0.01)
 
 
@@ -242,7 +242,7 @@ def test_a_vanity_drawer_goes_down_below_the_sink_basin_floor():
     basin = obj("Sink|-00.30|+00.81|+01.73|SinkBasin", "SinkBasin", (-0.30, 0.69, 1.8), (0.45, 0.18, 0.41))
     drawer = obj("Drawer|-00.32|+00.62|+01.98", "Drawer", (-0.32, 0.62, 1.98), (0.5, 0.18, 0.3))
     objs = {o.object_id: o for o in (basin, drawer)}
-    _end_cabinets_below_basins(objs)
+    end_cabinets_below_basins(objs)
     assert drawer.hi[1] == pytest.approx(basin.lo[1]) and drawer.size[1] == pytest.approx(0.18)
 
 
@@ -371,9 +371,9 @@ def test_a_statue_in_front_of_the_keychain_the_expert_picked_up_is_cut_back():
     before = statue.size.copy()
     moved_first = _traj(("PickupObject", {"objectId": statue.object_id}),
                         ("PutObject", {"objectId": statue.object_id, "receptacleObjectId": "Shelf|+00.00|+00.80|+01.00"}), picks)
-    _clear_trajectory_sight_lines(objs, moved_first, {})
+    clear_trajectory_sight_lines(objs, moved_first, {})
     assert np.allclose(statue.size, before)
-    _clear_trajectory_sight_lines(objs, _traj(picks), {})
+    clear_trajectory_sight_lines(objs, _traj(picks), {})
     assert not _crosses(statue, cam, key.center - 0.02 * (key.center - cam) / np.linalg.norm(key.center - cam))
     assert 0 < 1 - np.prod(statue.size) / np.prod(before) <= 0.5
 
@@ -401,7 +401,7 @@ def test_what_the_trajectory_handles_itself_keeps_its_box():
     traj = _traj(("PickupObject", {"objectId": key.object_id}),
                  ("PutObject", {"objectId": key.object_id, "receptacleObjectId": "Shelf|+00.00|+00.80|+01.00"}),
                  ("PickupObject", {"objectId": statue.object_id}))
-    _clear_trajectory_sight_lines({o.object_id: o for o in (key, statue)}, traj, {})
+    clear_trajectory_sight_lines({o.object_id: o for o in (key, statue)}, traj, {})
     assert np.allclose(statue.size, before)
 
 
@@ -440,8 +440,7 @@ def test_a_leave_one_out_scene_is_cut_only_by_the_other_trajectories(alfred_root
         seen.append(np.asarray(lines))
         return real(objs, lines, *args, **kwargs)
 
-    for module in (R.build, R.sight_lines):  # where the cut is looked up
-        monkeypatch.setattr(module, "_clear_sight_lines", recording)
+    monkeypatch.setattr(R.sight_lines, "_clear_sight_lines", recording)  # where the rules look it up
     R._static_objects.cache_clear()
     R.load_alfred_scene(traj, root.root, own_sight_lines=False)
     others = {tuple(r) for k, v in idx.sight_lines_by_task.items() if k != traj.task_id for r in v}

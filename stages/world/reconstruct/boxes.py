@@ -1,15 +1,16 @@
-"""Box geometry shared by the reconstruction's rules: anchors, orientation, overlaps, segment tests."""
+"""Helpers shared by the reconstruction's rules: box geometry (anchors, orientation, overlaps, segments), type tests."""
 
 from __future__ import annotations
 
+import contextlib
+import copy
 import math
+import warnings
+from collections.abc import Iterator
 
 import numpy as np
 
-from stages.world.objects import (
-    BOTTOM,
-    TOP,
-)
+from stages.world.objects import BOTTOM, TOP, TYPES, UnknownTypeWarning
 from stages.world.scene import WorldObject
 
 
@@ -22,6 +23,7 @@ def _oriented_extent(info_extent: tuple[float, float, float], yaw: float) -> np.
 
 
 def _center_from_anchor(pos: tuple[float, float, float], size: np.ndarray, anchor: str) -> np.ndarray:
+    """The centre of a box of ``size`` whose ``anchor`` point (bottom, centre or top) is at ``pos``."""
     x, y, z = pos
     if anchor == BOTTOM:
         y = y + size[1] / 2
@@ -30,7 +32,14 @@ def _center_from_anchor(pos: tuple[float, float, float], size: np.ndarray, ancho
     return np.array([x, y, z], dtype=np.float64)
 
 
+def _is_container(object_type: str) -> bool:
+    """A receptacle that holds things inside (a cabinet, a drawer), not on top."""
+    info = TYPES.get(object_type)
+    return info is not None and info.contained
+
+
 def _overlaps(a: WorldObject, b: WorldObject) -> bool:
+    """The two boxes interpenetrate (touching is not overlapping)."""
     return bool(np.all(a.lo < b.hi) and np.all(b.lo < a.hi))
 
 
@@ -59,9 +68,16 @@ def _segment_interval(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
 
 
 def _copy_obj(o: WorldObject) -> WorldObject:
-    import copy
-
+    """A copy of ``o`` whose box can change without changing ``o``'s (the cached fixtures stay as built)."""
     c = copy.copy(o)
     c.center = o.center.copy()
     c.size = o.size.copy()
     return c
+
+
+@contextlib.contextmanager
+def _recording_type_warnings() -> Iterator[None]:
+    """Swallow type_info's warnings (it warns once per process): the rules say it per floor plan and scene."""
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always", UnknownTypeWarning)
+        yield

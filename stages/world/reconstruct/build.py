@@ -1,115 +1,141 @@
-"""Assembling a scene: the floor plan's fixtures (cached), then one trajectory's objects and states."""
+"""Assembling a scene: the floor plan's fixtures by :data:`FIXTURE_RULES` (cached), then one trajectory's
+objects and states by :data:`SCENE_RULES`."""
 
 from __future__ import annotations
 
 import functools
 import os
-import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from stages.alfred.reader import locate
 from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
-from stages.world.objects import (
-    DEFAULT_EXTENT,
-    TYPES,
-    UnknownTypeWarning,
-    id_position,
-    object_id,
-    type_info,
-    type_of_id,
-)
-from stages.world.reconstruct.boxes import _center_from_anchor, _copy_obj, _oriented_extent
+from stages.world.reconstruct.boxes import _copy_obj
 from stages.world.reconstruct.clearance import (
     clear_furniture_from_objects,
     open_tables_above_what_stands_under,
 )
 from stages.world.reconstruct.fixtures import (
-    _cut_sinks_out_of_counters,
-    _end_cabinets_below_basins,
-    _make_static,
-    _merge_duplicates,
-    _open_up_furniture,
-    _reach_from_interactions,
-    _stand_appliances_on_surfaces,
-    _stand_faucets_on_sinks,
+    basins_imply_their_sinks,
+    cut_sinks_out_of_counters,
+    end_cabinets_below_basins,
+    long_surfaces_reach_where_experts_used_them,
+    merge_duplicate_ids,
+    no_inverted_boxes,
+    number_fixture_appearances,
+    open_up_furniture_with_drawers,
+    place_fixtures_at_their_ids,
+    report_unknown_types,
+    separate_same_type_fixtures,
+    stand_appliances_on_surfaces,
+    stand_burners_on_counters,
+    stand_faucets_on_sinks,
 )
-from stages.world.reconstruct.index import DEFAULT_AGENT_Y, _trajectory_ids, floor_plan_index
+from stages.world.reconstruct.index import DEFAULT_AGENT_Y, FloorPlanIndex, floor_plan_index
+from stages.world.reconstruct.movables import (
+    add_posed_objects,
+    add_what_the_actions_name,
+    apply_object_toggles,
+    dirty_what_can_be_dirty,
+    open_what_starts_open,
+)
 from stages.world.reconstruct.placement import (
-    _free_what_is_taken_from_closed,
     basins_hold_what_lies_in_sinks,
+    free_what_is_taken_from_closed,
     grow_tubs_to_what_lies_at_their_floor,
     infer_containment,
     lift_above_floor,
     lower_containers_to_contents,
-    separate_overlaps,
+    separate_overlapping_movables,
     settle_unsupported,
 )
+from stages.world.reconstruct.rules import Rule, apply_rules
 from stages.world.reconstruct.sight_lines import (
-    _clear_sight_lines,
-    _clear_trajectory_sight_lines,
-    _fixture_sight_lines,
+    clear_expert_sight_lines,
+    clear_fixture_sight_lines,
+    clear_trajectory_sight_lines,
 )
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
-# How far (metres) a pose-derived id may be from a trajectory's id of the same type and still match.
-ID_MATCH_TOL = 0.021
-KEEP_ABOVE_BOTTOM = 0.01  # the points a sight-line cut must keep in their holders: just above each pose's bottom
-MIN_EXTENT = 0.01  # no box is thinner than this (never an inverted one)
 WALL_GAP = 0.05  # the walls stand this far past every object
+
+
+@dataclass
+class FixtureContext:
+    """What the fixture rules read (the floor plan's index, a task whose sight lines are left out) and add to."""
+
+    index: FloorPlanIndex
+    leave_out: str | None = None
+    problems: list[str] = field(default_factory=list)
+    aliases: dict[str, str] = field(default_factory=dict)  # merged duplicate ids -> the id kept
+
+
+@dataclass
+class SceneContext:
+    """What the scene rules read (the trajectory, the floor plan's aliases, whether its own sight lines cut) and add to."""
+
+    traj: Trajectory
+    aliases: dict[str, str]
+    own_sight_lines: bool = True
+    warnings: list[str] = field(default_factory=list)
+
+
+# The floor plan's fixtures, in order: placed at their ids, merged, fitted to each other, then cut
+# back along the experts' lines of sight.
+FIXTURE_RULES: tuple[Rule, ...] = (
+    Rule(place_fixtures_at_their_ids, needs=("index", "problems")),
+    Rule(basins_imply_their_sinks, needs=("index",)),
+    Rule(report_unknown_types, needs=("index", "problems")),
+    Rule(merge_duplicate_ids, needs=("index", "aliases")),
+    Rule(separate_same_type_fixtures),
+    Rule(long_surfaces_reach_where_experts_used_them, needs=("index",)),
+    Rule(cut_sinks_out_of_counters),
+    Rule(end_cabinets_below_basins),
+    Rule(open_up_furniture_with_drawers),
+    Rule(stand_burners_on_counters),
+    Rule(stand_appliances_on_surfaces),
+    Rule(stand_faucets_on_sinks),
+    Rule(clear_expert_sight_lines, needs=("index", "leave_out")),
+    Rule(clear_fixture_sight_lines, needs=("index",)),
+    Rule(no_inverted_boxes),
+    Rule(number_fixture_appearances),
+)
+
+# One trajectory's scene, in order, on a copy of its floor plan's fixtures: its objects and states,
+# where they rest and what holds them, then furniture cleared around them.
+SCENE_RULES: tuple[Rule, ...] = (
+    Rule(add_posed_objects, needs=("traj", "warnings")),
+    Rule(add_what_the_actions_name, needs=("traj", "aliases", "warnings")),
+    Rule(open_what_starts_open),
+    Rule(apply_object_toggles, needs=("traj",)),
+    Rule(dirty_what_can_be_dirty, needs=("traj",)),
+    Rule(lift_above_floor),
+    Rule(grow_tubs_to_what_lies_at_their_floor),
+    Rule(infer_containment),
+    Rule(lower_containers_to_contents),
+    Rule(free_what_is_taken_from_closed, needs=("traj", "aliases")),
+    Rule(separate_overlapping_movables),
+    Rule(clear_trajectory_sight_lines, needs=("traj", "aliases"), when="own_sight_lines"),
+    Rule(clear_furniture_from_objects),
+    Rule(open_tables_above_what_stands_under),
+    Rule(basins_hold_what_lies_in_sinks),
+    Rule(settle_unsupported),
+)
 
 
 @functools.lru_cache(maxsize=64)
 def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int,
                     leave_out: str | None = None) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
-    """The floor plan's fixtures; ``leave_out``: a task_id whose sight lines are not used."""
-    idx = floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num)
+    """The floor plan's fixtures, its problems and its aliases; ``leave_out``: a task_id whose sight lines are not used."""
+    ctx = FixtureContext(floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num), leave_out)
     objs: dict[str, WorldObject] = {}
-    problems: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownTypeWarning)
-        for oid, poses in sorted(idx.static_ids.items()):
-            try:
-                objs[oid] = _make_static(oid, poses, idx.pose_points)
-            except ValueError as exc:
-                problems.append(f"{floor_plan}: objectId '{oid}' cannot be placed ({exc})")
-        # A basin implies its sink / bathtub (the parent part carries the faucet-side geometry).
-        for oid in list(objs):
-            parts = oid.split("|")
-            if len(parts) == 5 and parts[4] in ("SinkBasin", "BathtubBasin"):
-                root = "|".join(parts[:4])
-                if root not in objs:
-                    objs[root] = _make_static(root, idx.static_ids.get(oid, []), idx.pose_points)
-    del caught  # type_info warns once per process; say it for every floor plan instead
-    problems += [_unknown_type(floor_plan, o.object_type, f"objectId '{k}'")
-                 for k, o in objs.items() if o.object_type not in TYPES]
-    aliases = _merge_duplicates(objs, {k: len(v) for k, v in idx.static_ids.items()})
-    separate_overlaps(objs, static=True)
-    _reach_from_interactions(objs, idx.static_ids)
-    _cut_sinks_out_of_counters(objs)
-    _end_cabinets_below_basins(objs)
-    _open_up_furniture(objs)
-    _stand_appliances_on_surfaces(objs)
-    _stand_faucets_on_sinks(objs)
-    # Where the movable objects stand (just above their bottoms) over all the floor plan's trajectories.
-    keep = idx.pose_points[:, :3] + np.array([0.0, KEEP_ABOVE_BOTTOM, 0.0]) if len(idx.pose_points) else None
-    _clear_sight_lines(objs, idx.sight_lines_without(leave_out), keep=keep)
-    _clear_sight_lines(objs, _fixture_sight_lines(objs, idx.static_ids, idx.agent_y), skip_in_openable=False, keep=keep)
-    for o in objs.values():
-        o.size = np.maximum(o.size, MIN_EXTENT)
-    for i, oid in enumerate(sorted(objs)):
-        objs[oid].appearance = i
-    return objs, tuple(problems), aliases
-
-
-def _unknown_type(where, object_type: str, what: str) -> str:
-    """The warning for a type the extent table lacks (it gets the default box)."""
-    return f"{where}: unknown object type '{object_type}' ({what}): default extent {DEFAULT_EXTENT} m"
+    apply_rules(FIXTURE_RULES, objs, ctx)
+    return objs, tuple(ctx.problems), ctx.aliases
 
 
 def _resolve_root(alfred_root: str | os.PathLike | None, traj: Trajectory) -> tuple[Path, Path]:
+    """The json_2.1.0 and layouts directories of the ALFRED root (by default the one ``traj`` lies in)."""
     if alfred_root is None:
         # traj_data.json lives at <root>/json_2.1.0/<split>/<task>/<trial>/traj_data.json
         alfred_root = Path(traj.path).parents[4]
@@ -133,92 +159,14 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     leave_out = None if own_sight_lines else traj.task_id
     statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num, leave_out)
     objects = {k: _copy_obj(v) for k, v in statics.items()}
-    scene_warnings = list(problems)
-
-    # Movable objects from the trajectory's own poses (duplicates of one name are separate copies).
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownTypeWarning)
-        for op in traj.scene.object_poses:
-            t = op.object_type
-            if t not in TYPES:
-                # Said here as well as by type_info's warning (which Python shows once per process).
-                scene_warnings.append(_unknown_type(traj.path, t, f"object pose '{op.object_name}'"))
-            info = type_info(t)
-            oid = object_id(t, *op.position)
-            if oid in objects:
-                scene_warnings.append(f"{traj.path}: two objects share objectId '{oid}' (field 'scene.object_poses'); kept the first")
-                continue
-            size = _oriented_extent(info.extent, op.rotation[1])
-            objects[oid] = WorldObject(
-                object_id=oid, object_type=t, center=_center_from_anchor(op.position, size, info.anchor), size=size,
-                pickupable=info.pickupable or not info.static, receptacle=info.receptacle, openable=info.openable,
-                toggleable=info.toggleable, sliceable=info.sliceable, static=False,
-                appearance=len(objects), yaw=float(op.rotation[1]),
-            )
-    del caught  # unknown types are reported above, once per scene
-
-    # Every objectId the trajectory uses must be in the scene: match small rounding differences
-    # by type and position; anything else is placed at its id position with a warning.
-    for oid in _trajectory_ids(traj):
-        if oid in objects or oid in aliases:
-            continue
-        t = type_of_id(oid)
-        if "Sliced_" in oid:
-            continue  # pieces appear when their parent is sliced
-        try:
-            pos = np.array(id_position(oid))
-        except ValueError:
-            raise MtrackError(f"{traj.path}: objectId '{oid}' cannot be placed (field 'plan.low_actions')") from None
-        best = None
-        for k, o in objects.items():
-            if o.object_type == t and not o.static:
-                ip = np.array(id_position(k))
-                d = float(np.abs(ip - pos).max())
-                if d <= ID_MATCH_TOL and (best is None or d < best[0]):
-                    best = (d, k)
-        if best is not None:
-            o = objects.pop(best[1])
-            o.object_id = oid
-            objects[oid] = o
-            continue
-        info = type_info(t, warn=False)
-        size = np.array(info.extent, dtype=np.float64)
-        objects[oid] = WorldObject(object_id=oid, object_type=t, center=_center_from_anchor(tuple(pos), size, info.anchor),
-                                   size=size, pickupable=info.pickupable, receptacle=info.receptacle,
-                                   openable=info.openable, toggleable=info.toggleable, sliceable=info.sliceable,
-                                   static=info.static, appearance=len(objects))
-        scene_warnings.append(f"{traj.path}: objectId '{oid}' is in no object pose or layout; placed at its id position")
-
-    # States: AI2-THOR's defaults, toggles by type, dirty_and_empty, then containment.
-    for o in objects.values():
-        o.is_open = type_info(o.object_type, warn=False).starts_open
-    for tog in traj.scene.object_toggles:
-        t = tog.get("objectType")
-        for o in objects.values():
-            if o.object_type == t and o.toggleable:
-                o.is_on = bool(tog.get("isOn", False))
-    if traj.scene.dirty_and_empty:
-        for o in objects.values():
-            if type_info(o.object_type, warn=False).dirtyable:
-                o.is_dirty = True
-    lift_above_floor(objects)
-    grow_tubs_to_what_lies_at_their_floor(objects)
-    infer_containment(objects)
-    lower_containers_to_contents(objects)
-    _free_what_is_taken_from_closed(objects, traj, aliases)
-    separate_overlaps(objects)
-    if own_sight_lines:
-        _clear_trajectory_sight_lines(objects, traj, aliases)
-    clear_furniture_from_objects(objects)
-    open_tables_above_what_stands_under(objects)
-    basins_hold_what_lies_in_sinks(objects)
-    settle_unsupported(objects)
+    ctx = SceneContext(traj, aliases, own_sight_lines, list(problems))
+    apply_rules(SCENE_RULES, objects, ctx)
 
     init = traj.scene.init_action
     start = AgentPose(x=float(init["x"]), z=float(init["z"]), rotation=int(round(float(init["rotation"]))) % 360,
                       horizon=int(round(float(init["horizon"]))), y=float(init.get("y", DEFAULT_AGENT_Y)))
     if (round(start.x / GRID), round(start.z / GRID)) not in idx.reachable:
-        scene_warnings.append(f"{traj.path}: init_action ({start.x}, {start.z}) is not a reachable grid cell")
+        ctx.warnings.append(f"{traj.path}: init_action ({start.x}, {start.z}) is not a reachable grid cell")
     # The walls enclose every object (static ones near walls, movable ones on wall shelves).
     bounds = list(idx.bounds)
     for o in objects.values():
@@ -226,4 +174,4 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
         bounds = [min(bounds[0], lo[0] - WALL_GAP), max(bounds[1], hi[0] + WALL_GAP),
                   min(bounds[2], lo[2] - WALL_GAP), max(bounds[3], hi[2] + WALL_GAP)]
     return Scene(floor_plan=fp, reachable=set(idx.reachable), objects=objects, bounds=tuple(bounds), start=start,
-                 warnings=scene_warnings, aliases=dict(aliases))
+                 warnings=ctx.warnings, aliases=dict(aliases))

@@ -1,4 +1,8 @@
-"""Furniture cut back from the movable objects it does not hold (AI2-THOR's objects never interpenetrate)."""
+"""Clearance rules: furniture cut back from the movable objects it does not hold.
+
+AI2-THOR's objects never interpenetrate, and what stands below a counter's or a table's edge is in
+view there; our furniture boxes are guesses around their ids, too big in both ways.
+"""
 
 from __future__ import annotations
 
@@ -34,14 +38,30 @@ OPEN_BELOW = frozenset({"Desk", "DiningTable", "SideTable", "CoffeeTable"})
 TOP_SLAB = 0.06
 
 
-def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = MIN_KEEP) -> None:
-    """Cut furniture boxes back where they run into (or, for counters, sinks, drawers and shelves,
-    hang over) a movable object or a free-standing receptacle that is not on or in them.
+def _keep_part(s: WorldObject, o: WorldObject, column: bool, keep_at_least: float) -> tuple[int, float, float] | None:
+    """(axis, low, high) of the largest part of ``s`` beside ``o`` (for a ``column`` overhang, beside it
+    horizontally), if it keeps at least ``keep_at_least`` of ``s`` along that axis."""
+    best = None
+    for axis in ((0, 2) if column else range(3)):
+        # Keep the part of s below / above (or either side of) the object on this axis.
+        for lo_side in (True, False):
+            if lo_side:
+                new_lo, new_hi = s.lo[axis], o.lo[axis]
+            else:
+                new_lo, new_hi = o.hi[axis], s.hi[axis]
+            frac = (new_hi - new_lo) / s.size[axis]
+            if frac >= keep_at_least and (best is None or frac > best[0]):
+                best = (frac, axis, new_lo, new_hi)
+    return best[1:] if best is not None else None
 
-    AI2-THOR's objects never interpenetrate, so a cabinet box that holds part of a cup standing in
-    the neighbouring cabinet (one interior, two doors), or a drawer box around what lies in the
-    drawer below it, is too big there. Each such static box shrinks, from the side that costs it
-    least volume, just enough to clear the object, unless less than ``min_keep`` of it would stay."""
+
+def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: float = MIN_KEEP) -> None:
+    """AI2-THOR's objects never interpenetrate: furniture is cut back from what it does not hold (or overhangs)."""
+    # A cabinet box that holds part of a cup standing in the neighbouring cabinet (one interior, two
+    # doors), or a drawer box around what lies in the drawer below it, is too big there. Each such box
+    # shrinks, from the side that costs it least, just enough to clear the object, unless less than
+    # ``min_keep`` of it would stay; counters, sinks, drawers and shelves are also cut back from what
+    # stands below their front edge, or from a free-standing receptacle.
     statics = [o for o in objects.values() if o.static]
     if not statics:
         return
@@ -63,24 +83,13 @@ def clear_furniture_from_objects(objects: dict[str, WorldObject], min_keep: floa
             if s.object_id in keep or s.object_type in TUBS:
                 continue
             column = _hangs_over(s) and _overhangs(s, o)
-            # A table top is what things are put on: it loses at most 40% to what stands below it.
             keep_at_least = max(min_keep, TABLE_TOP_KEEP) if s.object_type in TABLE_TOPS else min_keep
             if not (column or _overlaps(o, s)):
                 continue
-            best = None
-            for axis in ((0, 2) if column else range(3)):
-                # Keep the part of s below / above (or either side of) the object on this axis.
-                for lo_side in (True, False):
-                    if lo_side:
-                        new_lo, new_hi = s.lo[axis], o.lo[axis]
-                    else:
-                        new_lo, new_hi = o.hi[axis], s.hi[axis]
-                    frac = (new_hi - new_lo) / s.size[axis]
-                    if frac >= keep_at_least and (best is None or frac > best[0]):
-                        best = (frac, axis, new_lo, new_hi)
-            if best is None:
+            part = _keep_part(s, o, column, keep_at_least)
+            if part is None:
                 continue
-            _, axis, new_lo, new_hi = best
+            axis, new_lo, new_hi = part
             if column and any(c.parent == s.object_id and not (new_lo <= c.center[axis] <= new_hi)
                               for c in objects.values()):
                 continue  # it would strand what stands on it
@@ -120,8 +129,7 @@ def _support_chain(objects: dict[str, WorldObject], o: WorldObject) -> set[str]:
 
 
 def open_tables_above_what_stands_under(objects: dict[str, WorldObject]) -> None:
-    """A table or desk is a top on legs: when a movable object stands under its top (a ball under a
-    desk, AI2-THOR shows it between the legs), its box is only the top, TOP_SLAB thick."""
+    """AI2-THOR shows what stands under a table or desk between its legs: its box is then only its top."""
     movables = [o for o in objects.values() if not o.static and not o.removed]
     for s in objects.values():
         if not s.static or s.object_type not in OPEN_BELOW:

@@ -1,4 +1,8 @@
-"""Movable objects: where they rest and what holds them."""
+"""Placement rules: where a scene's movable objects rest and what holds them.
+
+Each rule changes the dict of a scene's objects in place; :data:`SCENE_RULES` in ``build`` lists
+them, with the other scene rules, in the order they run.
+"""
 
 from __future__ import annotations
 
@@ -7,15 +11,12 @@ import math
 import numpy as np
 
 from stages.alfred.records import Trajectory
-from stages.world.objects import (
-    TYPES,
-)
-from stages.world.reconstruct.boxes import _overlap_fraction
+from stages.world.reconstruct.boxes import _is_container, _overlap_fraction
 from stages.world.scene import WorldObject
 
 # Movable receptacles that hold things in or on them (ALFRED's movable receptacles).
 MOVABLE_HOLDERS = frozenset({"Bowl", "Box", "Cup", "Mug", "Pan", "Plate", "Pot"})
-MIN_OVERLAP_SCALE = 0.4  # two overlapping movables shrink to touch, to no less than this share of their size
+MIN_OVERLAP_SCALE = 0.4  # two overlapping boxes shrink to touch, to no less than this share of their size
 FLOOR_GAP = 0.001  # what lay under the floor lies this far above it
 # A loose object at most CONTAINER_REACH below a container's floor lies in it; the floor comes down to
 # CONTAINER_FLOOR_GAP under it.
@@ -41,12 +42,11 @@ TUB_FLOOR, TUB_REACH, TUB_PAD = 0.25, 0.3, 0.02
 
 
 def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = MIN_OVERLAP_SCALE, static: bool = False) -> None:
-    """Shrink movable objects whose boxes interpenetrate until they only touch.
+    """Shrink movable objects (``static=True``: fixtures of one type) whose boxes interpenetrate until they only touch.
 
-    AI2-THOR's physics never lets two objects overlap, so an overlap means our typical extents
-    are too big for where the poses put them (a knife beside a lettuce); shrinking along the axis
-    on which they are furthest apart keeps every position and lets each be seen. With
-    ``static=True`` the same goes for furniture of one type (two side-by-side cabinets)."""
+    An overlap means our typical extents are too big for where the poses put them (a knife beside a
+    lettuce); shrinking along the axis on which they are furthest apart keeps every position and lets
+    each be seen."""
     mov = [o for o in objects.values() if o.static == static]
     for i, a in enumerate(mov):
         for b in mov[i + 1:]:
@@ -67,21 +67,118 @@ def separate_overlaps(objects: dict[str, WorldObject], min_scale: float = MIN_OV
                 o.size[axis] *= scale
 
 
+def separate_overlapping_movables(objects: dict[str, WorldObject]) -> None:
+    """AI2-THOR's physics never lets two objects overlap: overlapping movable boxes shrink until they touch."""
+    separate_overlaps(objects)
+
+
 def lift_above_floor(objects: dict[str, WorldObject]) -> None:
-    """Nothing movable lies under the floor: a cloth whose pose is its centre at y = 0 (its box
-    half sunk) lies on the floor, where the agent sees it."""
+    """Nothing movable lies under the floor: a cloth whose pose is its centre at y = 0 lies on the floor."""
     for o in objects.values():
         if not o.static and o.lo[1] < 0.0:
             o.center = o.center + np.array([0.0, FLOOR_GAP - o.lo[1], 0.0])
 
 
+def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = TUB_REACH,
+                                          floor: float = TUB_FLOOR) -> None:
+    """Nothing is dropped behind a tub in AI2-THOR: what lies low just outside one lies in its (grown) basin."""
+    for basin in [o for o in objects.values() if o.static and o.object_type == "BathtubBasin"]:
+        tub = objects.get("|".join(basin.object_id.split("|")[:4]))
+        for o in objects.values():
+            if o.static or o.parent is not None or o.lo[1] >= floor:
+                continue
+            c = o.center
+            dx = max(basin.lo[0] - c[0], c[0] - basin.hi[0], 0.0)
+            dz = max(basin.lo[2] - c[2], c[2] - basin.hi[2], 0.0)
+            if (dx == 0.0 and dz == 0.0) or math.hypot(dx, dz) > reach:
+                continue
+            for b in (basin, tub):  # both grow horizontally to hold it
+                if b is None:
+                    continue
+                lo, hi = b.lo.copy(), b.hi.copy()
+                for a in (0, 2):
+                    lo[a] = min(lo[a], o.lo[a] - TUB_PAD)
+                    hi[a] = max(hi[a], o.hi[a] + TUB_PAD)
+                b.set_bounds(lo, hi)
+            o.parent = basin.object_id
+
+
+def _holding_score(o: WorldObject, r: WorldObject, contained: bool) -> float | None:
+    """How well receptacle ``r`` (``contained``: a container) holds ``o`` (lower is better; containers, then
+    holders, then surfaces), or None."""
+    lo, hi = r.lo, r.hi
+    if not r.static and r.object_type in MOVABLE_HOLDERS and not o.receptacle:
+        # A spoon leaning in a cup or a knife lying across a plate has its pivot off the
+        # holder's footprint; a box overlap AI2-THOR's physics would not allow says it is in it.
+        frac = _overlap_fraction(o, r)
+        if frac >= LEANING_OVERLAP:
+            return HOLDER_RANK - frac
+    c = o.center
+    # Inside a container: the centre well within its box (boxes are generous guesses);
+    # on a surface: the centre over its footprint.
+    pad = -CONTAINER_INSET if contained else SURFACE_OVERHANG
+    if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
+        return None
+    if contained:
+        # Inside means its bottom is below the container's top: a CD lying on a
+        # nightstand is on it, not in its drawer.
+        if not (lo[1] - CONTAINER_BELOW <= c[1] and o.lo[1] <= hi[1] - CONTAINER_TOP_INSET):
+            return None
+        return CONTAINER_RANK - float(np.prod(r.size))  # the smallest container holding it wins
+    gap = o.lo[1] - hi[1]
+    if not -SURFACE_GAP <= gap <= SURFACE_GAP:
+        return None
+    return abs(gap) + (0.0 if not r.static else FIXED_SURFACE_PENALTY)  # a plate on a counter beats the counter
+
+
+def _rest_on_parents(objects: dict[str, WorldObject], placed: list[WorldObject]) -> None:
+    """Lift each object sunk into its surface onto the surface's top, carrying what is in or on it."""
+    children: dict[str, list[WorldObject]] = {}
+    for o in placed:
+        children.setdefault(o.parent, []).append(o)
+    for o in placed:
+        r = objects[o.parent]
+        if not _is_container(r.object_type) and r.hi[1] - REST_DEPTH <= o.lo[1] < r.hi[1]:
+            # Pose heights are a few cm off our box tops, and an object sunk into its support would be
+            # hidden by it (deeper means our top is wrong).
+            lift = np.array([0.0, r.hi[1] - o.lo[1] + REST_LIFT, 0.0])
+            todo, seen = [o], set()
+            while todo:
+                x = todo.pop()
+                if x.object_id in seen:
+                    continue
+                seen.add(x.object_id)
+                x.center = x.center + lift
+                todo.extend(children.get(x.object_id, []))
+
+
+def infer_containment(objects: dict[str, WorldObject]) -> None:
+    """Each movable object is in the container holding its centre, else on the receptacle right under it."""
+    recs = [(o, _is_container(o.object_type)) for o in objects.values() if o.receptacle]
+    placed: list[WorldObject] = []
+    for o in objects.values():
+        if o.static or o.parent is not None:
+            continue
+        best: tuple[float, WorldObject] | None = None
+        for r, contained in recs:
+            if r is o or r.object_id == o.object_id:
+                continue
+            score = _holding_score(o, r, contained)
+            if score is not None and (best is None or score < best[0]):
+                best = (score, r)
+        if best is not None:
+            o.parent = best[1].object_id
+            placed.append(o)
+    # Parents are decided first, from the poses as they are (a mug raised onto its table before the
+    # spoon in it was looked at would leave the spoon behind); then each rests on its surface.
+    _rest_on_parents(objects, placed)
+
+
 def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float = CONTAINER_REACH) -> None:
-    """A loose object just below the floor of a cabinet, drawer or safe, over its footprint, lies
-    in it: our box's floor is guessed from the type table, the object's pose is AI2-THOR's. The
-    container's box reaches down to hold it (otherwise its floor would hide the object when it is
-    open) and the object is in it."""
-    boxes = [o for o in objects.values() if o.static and o.openable and TYPES.get(o.object_type) is not None
-             and TYPES[o.object_type].contained]
+    """A loose object just below a cabinet's, drawer's or safe's floor lies in it: the floor comes down to hold it."""
+    # Our box's floor is guessed from the type table, the object's pose is AI2-THOR's; left as it was,
+    # the floor would hide the object when the container is open.
+    boxes = [o for o in objects.values() if o.static and o.openable and _is_container(o.object_type)]
     for o in objects.values():
         if o.static or o.parent is not None:
             continue
@@ -103,79 +200,28 @@ def lower_containers_to_contents(objects: dict[str, WorldObject], reach: float =
         o.parent = b.object_id
 
 
-def infer_containment(objects: dict[str, WorldObject]) -> None:
-    """Set each movable object's ``parent``: the container whose box holds its centre, else the
-    highest receptacle whose footprint is under it and whose top is just below its bottom."""
-    recs = [o for o in objects.values() if o.receptacle]
-    placed: list[WorldObject] = []
-    for o in objects.values():
-        if o.static or o.parent is not None:
-            continue
-        c = o.center
-        bottom = o.lo[1]
-        best: tuple[float, WorldObject] | None = None
-        for r in recs:
-            if r is o or r.object_id == o.object_id:
+def free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Trajectory,
+                                   aliases: dict[str, str]) -> None:
+    """AI2-THOR lets nothing be taken out of a closed container: what is taken before it is opened was not in it."""
+    # Freed, it is then cut clear of the container's box like any furniture.
+    opened: set[str] = set()
+    for a in traj.low_actions:
+        oid = aliases.get(a.object_id, a.object_id) if a.object_id else None
+        if a.action == "OpenObject" and oid:
+            opened.add(oid)
+        elif a.action in ("PickupObject", "SliceObject") and oid:
+            if "Sliced_" in oid:
+                oid = "|".join(oid.split("|")[:4])  # a piece was in whatever its whole was in
+            o = objects.get(oid)
+            if o is None:
                 continue
-            lo, hi = r.lo, r.hi
-            if not r.static and r.object_type in MOVABLE_HOLDERS and not o.receptacle:
-                # A spoon leaning in a cup or a knife lying across a plate has its pivot off the
-                # holder's footprint; a box overlap AI2-THOR's physics would not allow says it is in it.
-                frac = _overlap_fraction(o, r)
-                if frac >= LEANING_OVERLAP:
-                    score = HOLDER_RANK - frac
-                    if best is None or score < best[0]:
-                        best = (score, r)
-                    continue
-            info = TYPES.get(r.object_type)
-            contained = info is not None and info.contained
-            # Inside a container: the centre well within its box (boxes are generous guesses);
-            # on a surface: the centre over its footprint.
-            pad = -CONTAINER_INSET if contained else SURFACE_OVERHANG
-            if not (lo[0] - pad <= c[0] <= hi[0] + pad and lo[2] - pad <= c[2] <= hi[2] + pad):
-                continue
-            if contained:
-                # Inside means its bottom is below the container's top: a CD lying on a
-                # nightstand is on it, not in its drawer.
-                if not (lo[1] - CONTAINER_BELOW <= c[1] and o.lo[1] <= hi[1] - CONTAINER_TOP_INSET):
-                    continue
-                score = CONTAINER_RANK - float(np.prod(r.size))  # the smallest container holding it wins
-            else:
-                gap = bottom - hi[1]
-                if not -SURFACE_GAP <= gap <= SURFACE_GAP:
-                    continue
-                score = abs(gap) + (0.0 if not r.static else FIXED_SURFACE_PENALTY)  # a plate on a counter beats the counter
-            if best is None or score < best[0]:
-                best = (score, r)
-        if best is not None:
-            o.parent = best[1].object_id
-            placed.append(o)
-    # Then rest each on its surface (parents decided first, from the poses as they are: a mug raised
-    # onto its table before the spoon in it was looked at would leave the spoon behind), carrying
-    # what is in or on it.
-    children: dict[str, list[WorldObject]] = {}
-    for o in placed:
-        children.setdefault(o.parent, []).append(o)
-    for o in placed:
-        r = objects[o.parent]
-        info = TYPES.get(r.object_type)
-        if not (info is not None and info.contained) and r.hi[1] - REST_DEPTH <= o.lo[1] < r.hi[1]:
-            # Rest it on the surface: pose heights are a few cm off our box tops, and an object
-            # sunk into its support would be hidden by it (deeper means our top is wrong).
-            lift = np.array([0.0, r.hi[1] - o.lo[1] + REST_LIFT, 0.0])
-            todo, seen = [o], set()
-            while todo:
-                x = todo.pop()
-                if x.object_id in seen:
-                    continue
-                seen.add(x.object_id)
-                x.center = x.center + lift
-                todo.extend(children.get(x.object_id, []))
+            p = objects.get(o.parent) if o.parent else None
+            if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
+                o.parent = None
 
 
 def basins_hold_what_lies_in_sinks(objects: dict[str, WorldObject]) -> None:
-    """What lies in a sink or a tub lies in its basin (AI2-THOR's receptacle there is the basin,
-    ``Sink|...|SinkBasin``; our sink box's top is a guess a few cm off the basin's)."""
+    """AI2-THOR's receptacle in a sink or tub is its basin (``Sink|...|SinkBasin``): what lies in one is in it."""
     for o in objects.values():
         p = objects.get(o.parent) if o.parent else None
         if o.static or p is None or p.object_type not in ("Sink", "Bathtub"):
@@ -186,11 +232,11 @@ def basins_hold_what_lies_in_sinks(objects: dict[str, WorldObject]) -> None:
 
 
 def settle_unsupported(objects: dict[str, WorldObject], reach: float = SETTLE_REACH, gap: float = SETTLE_GAP) -> None:
-    """Nothing movable floats in AI2-THOR: a loose object above the floor that our boxes left without
-    a support lies on the surface (a fixed, non-openable receptacle) whose top is at its bottom's
-    height and whose footprint is nearest to it, within ``reach`` (our surfaces are cut-back guesses)."""
+    """Nothing movable floats in AI2-THOR: an unsupported object lies on the nearest fixed surface at its height."""
+    # A fixed, non-openable receptacle whose top is at the object's bottom and whose footprint is
+    # within ``reach`` (our surfaces are cut-back guesses).
     surfaces = [r for r in objects.values() if r.static and r.receptacle and not r.openable
-                and not (TYPES.get(r.object_type) is not None and TYPES[r.object_type].contained)]
+                and not _is_container(r.object_type)]
     for o in objects.values():
         if o.static or o.parent is not None or o.lo[1] < ON_FLOOR:
             continue
@@ -206,50 +252,3 @@ def settle_unsupported(objects: dict[str, WorldObject], reach: float = SETTLE_RE
                 best = ((d, abs(o.lo[1] - r.hi[1])), r)
         if best is not None:
             o.parent = best[1].object_id
-
-
-def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach: float = TUB_REACH,
-                                          floor: float = TUB_FLOOR) -> None:
-    """A loose object lying low just outside a bathtub's guessed box lies on the tub's floor (nothing is
-    dropped behind a tub in AI2-THOR's scenes; our box is the type's size around the id): the tub and
-    its basin grow horizontally to hold it, and it is in the basin."""
-    for basin in [o for o in objects.values() if o.static and o.object_type == "BathtubBasin"]:
-        tub = objects.get("|".join(basin.object_id.split("|")[:4]))
-        for o in objects.values():
-            if o.static or o.parent is not None or o.lo[1] >= floor:
-                continue
-            c = o.center
-            dx = max(basin.lo[0] - c[0], c[0] - basin.hi[0], 0.0)
-            dz = max(basin.lo[2] - c[2], c[2] - basin.hi[2], 0.0)
-            if (dx == 0.0 and dz == 0.0) or math.hypot(dx, dz) > reach:
-                continue
-            for b in (basin, tub):
-                if b is None:
-                    continue
-                lo, hi = b.lo.copy(), b.hi.copy()
-                for a in (0, 2):
-                    lo[a] = min(lo[a], o.lo[a] - TUB_PAD)
-                    hi[a] = max(hi[a], o.hi[a] + TUB_PAD)
-                b.set_bounds(lo, hi)
-            o.parent = basin.object_id
-
-
-def _free_what_is_taken_from_closed(objects: dict[str, WorldObject], traj: Trajectory,
-                                    aliases: dict[str, str]) -> None:
-    """An object the trajectory picks up (or slices) before it ever opens the closed container our
-    boxes put it in is not in that container (AI2-THOR does not let anything be taken out of a closed one):
-    it is freed, and the container's box is then cut back from it like any furniture."""
-    opened: set[str] = set()
-    for a in traj.low_actions:
-        oid = aliases.get(a.object_id, a.object_id) if a.object_id else None
-        if a.action == "OpenObject" and oid:
-            opened.add(oid)
-        elif a.action in ("PickupObject", "SliceObject") and oid:
-            if "Sliced_" in oid:
-                oid = "|".join(oid.split("|")[:4])  # a piece was in whatever its whole was in
-            o = objects.get(oid)
-            if o is None:
-                continue
-            p = objects.get(o.parent) if o.parent else None
-            if p is not None and p.static and p.openable and not p.is_open and p.object_id not in opened:
-                o.parent = None

@@ -1,4 +1,9 @@
-"""Lines of sight: what an expert interacted with was in view, so the boxes that hide it are too big."""
+"""Sight-line rules: what an expert interacted with was in view, so the boxes that hid it are too big there.
+
+AI2-THOR only lets the expert act on what it sees. Our boxes fill the gaps of AI2-THOR's meshes (the
+space under a shelf, a cabinet's underside) and our typical extents are bigger than many a statue or
+bottle, so a box that crosses the line from an expert's camera to its target is cut back from it.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +11,7 @@ import numpy as np
 
 from stages.alfred.records import Trajectory
 from stages.world.reconstruct.boxes import _segment_interval
-from stages.world.reconstruct.index import _sight_lines, _trajectory_ids
+from stages.world.reconstruct.index import FloorPlanIndex, _sight_lines, _trajectory_ids
 from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import WorldObject
 
@@ -17,6 +22,12 @@ MAX_SIGHT_CUT = 0.5
 CUT_MARGIN = 0.005
 SHORT_OF_TARGET = 0.02
 MIN_SIGHT_LINE = 0.05
+# The points a cut must keep in their holders: where the floor plan's movable objects stand, just above
+# each pose's bottom.
+KEEP_ABOVE_BOTTOM = 0.01
+# The cuts tried, as (axis, side): from the low side (0) or the high side (1) along x and z, or from
+# the bottom up.
+CUTS = ((0, 0), (0, 1), (2, 0), (2, 1), (1, 0))
 
 
 def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tuple[float, float, int, int]]],
@@ -36,17 +47,50 @@ def _fixture_sight_lines(objs: dict[str, WorldObject], poses: dict[str, list[tup
     return np.asarray(rows, dtype=np.float64).reshape(-1, 6)
 
 
+def _least_cut(o: WorldObject, cam: np.ndarray, end: np.ndarray, keep: np.ndarray | None,
+               max_cut: float) -> tuple[int, int, float] | None:
+    """(axis, side, new bound) of the cut that frees the segment ``cam``-``end`` from ``o``'s box at the
+    least share of it (at most ``max_cut``) and keeps the points ``keep`` it holds (if not openable)."""
+    lo, hi = o.lo, o.hi
+    if _segment_interval(cam, end, lo, hi) is None:
+        return None
+    held = None
+    if keep is not None and len(keep) and not o.openable:
+        held = keep[np.all((keep >= lo) & (keep <= hi), axis=1)]
+    best = None
+    for k, side in CUTS:
+        others = tuple(j for j in (0, 1, 2) if j != k)
+        iv = _segment_interval(cam, end, lo, hi, others)
+        if iv is None:
+            continue
+        ka = cam[k] + iv[0] * (end[k] - cam[k])
+        kb = cam[k] + iv[1] * (end[k] - cam[k])
+        if side == 0:
+            new = min(max(ka, kb), hi[k]) + CUT_MARGIN
+            cut = new - lo[k]
+        else:
+            new = max(min(ka, kb), lo[k]) - CUT_MARGIN
+            cut = hi[k] - new
+        frac = cut / max(o.size[k], 1e-9)
+        if held is not None and len(held) and (held[:, k] < new if side == 0 else held[:, k] > new).any():
+            continue  # it would no longer hold what stands in it
+        if frac < 1.0 and (best is None or frac < best[0]):
+            best = (frac, k, side, new)
+    if best is None or best[0] > max_cut:
+        return None
+    return best[1:]
+
+
 def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut: float = MAX_SIGHT_CUT,
                        skip_in_openable: bool = True, keep: np.ndarray | None = None) -> None:
-    """Every expert interaction saw its target: a fixture's box that the line from the expert's camera
-    to a not-yet-moved target crosses is too big there (boxes fill the gaps of AI2-THOR's meshes:
-    the space under a shelf, a cabinet's underside). Cut it back from a side, or its bottom up,
-    whichever frees the line at the least share of the box, at most ``max_cut``, and never so that one
-    of the points ``keep`` (where the floor plan's movable objects stand) falls out of an open-topped
-    holder: a garbage can or a basin goes on holding what the trajectories put in it (an openable's
-    contents are seen only once it is open, and its box is often what wrongly covers a shelf below).
-    A target inside an openable (whose contents move when it opens) or inside the crossing box itself
-    says nothing."""
+    """Cut back each box of ``objs`` that crosses one of ``lines`` (camera x, y, z, target x, y, z).
+
+    A box is cut from a side, or its bottom up, whichever frees the line at the least share of it, at
+    most ``max_cut``, and never so that one of the points ``keep`` falls out of an open-topped holder:
+    a garbage can or a basin goes on holding what the trajectories put in it (an openable's contents
+    are seen only once it is open, and its box is often what wrongly covers a shelf below). A target
+    inside an openable (whose contents move when it opens) or inside the crossing box itself says
+    nothing."""
     fixtures = [objs[k] for k in sorted(objs)]
     if not fixtures or len(lines) == 0:
         return
@@ -70,45 +114,37 @@ def _clear_sight_lines(objs: dict[str, WorldObject], lines: np.ndarray, max_cut:
         t1 = np.minimum(np.maximum(u, v).min(axis=1), 1.0)
         for i in np.flatnonzero((t0 < t1) & ~holds):
             o = fixtures[i]
-            lo, hi = o.lo, o.hi
-            if _segment_interval(cam, end, lo, hi) is None:
+            cut = _least_cut(o, cam, end, keep, max_cut)
+            if cut is None:
                 continue
-            held = None
-            if keep is not None and len(keep) and not o.openable:
-                held = keep[np.all((keep >= lo) & (keep <= hi), axis=1)]
-            best = None
-            for k, side in ((0, 0), (0, 1), (2, 0), (2, 1), (1, 0)):
-                others = tuple(j for j in (0, 1, 2) if j != k)
-                iv = _segment_interval(cam, end, lo, hi, others)
-                if iv is None:
-                    continue
-                ka = cam[k] + iv[0] * (end[k] - cam[k])
-                kb = cam[k] + iv[1] * (end[k] - cam[k])
-                if side == 0:
-                    new = min(max(ka, kb), hi[k]) + CUT_MARGIN
-                    cut = new - lo[k]
-                else:
-                    new = max(min(ka, kb), lo[k]) - CUT_MARGIN
-                    cut = hi[k] - new
-                frac = cut / max(o.size[k], 1e-9)
-                if held is not None and len(held) and (held[:, k] < new if side == 0 else held[:, k] > new).any():
-                    continue  # it would no longer hold what stands in it
-                if frac < 1.0 and (best is None or frac < best[0]):
-                    best = (frac, k, side, new)
-            if best is None or best[0] > max_cut:
-                continue
-            _, k, side, new = best
-            lo, hi = lo.copy(), hi.copy()
+            k, side, new = cut
+            lo, hi = o.lo.copy(), o.hi.copy()
             (lo if side == 0 else hi)[k] = new
             o.set_bounds(lo, hi)
             los[i], his[i] = lo, hi
 
 
-def _clear_trajectory_sight_lines(objects: dict[str, WorldObject], traj: Trajectory, aliases: dict[str, str]) -> None:
-    """The trajectory's own interactions saw their targets past its movable objects too: a movable box
-    (not yet moved) that crosses such a line is cut back like a fixture's (our typical extents are
-    bigger than many a statue or bottle). What the trajectory handles itself, and what holds
-    something, keep their boxes (they are to be seen, or to go on holding)."""
+def _standing_points(index: FloorPlanIndex) -> np.ndarray | None:
+    """Where the floor plan's movable objects stand, over all its trajectories (just above their bottoms)."""
+    pts = index.pose_points
+    return pts[:, :3] + np.array([0.0, KEEP_ABOVE_BOTTOM, 0.0]) if len(pts) else None
+
+
+def clear_expert_sight_lines(objs: dict[str, WorldObject], index: FloorPlanIndex, leave_out: str | None) -> None:
+    """Each expert of the floor plan (but ``leave_out``) saw the movable objects it acted on past the fixtures."""
+    _clear_sight_lines(objs, index.sight_lines_without(leave_out), keep=_standing_points(index))
+
+
+def clear_fixture_sight_lines(objs: dict[str, WorldObject], index: FloorPlanIndex) -> None:
+    """Each expert saw the face of the fixture it used: a box between them is cut back (a dresser top over a drawer)."""
+    lines = _fixture_sight_lines(objs, index.static_ids, index.agent_y)
+    _clear_sight_lines(objs, lines, skip_in_openable=False, keep=_standing_points(index))
+
+
+def clear_trajectory_sight_lines(objects: dict[str, WorldObject], traj: Trajectory, aliases: dict[str, str]) -> None:
+    """The trajectory's expert saw its targets past its movable objects too: a crossing movable box is cut back."""
+    # Only boxes not yet moved at that line; what the trajectory handles itself, and what holds
+    # something, keep their boxes (they are to be seen, or to go on holding).
     doc = {"scene": {"init_action": traj.scene.init_action},
            "plan": {"low_actions": [{"api_action": a.api} for a in traj.low_actions]}}
     handled = {aliases.get(i, i) for i in _trajectory_ids(traj)}
