@@ -38,6 +38,14 @@ def _is_container(object_type: str) -> bool:
     return info is not None and info.contained
 
 
+def _footprint_distance(b: WorldObject, x: float, z: float) -> float:
+    """The horizontal distance from (``x``, ``z``) to ``b``'s footprint (0 inside it)."""
+    lo, hi = b.lo, b.hi
+    dx = max(lo[0] - x, x - hi[0], 0.0)
+    dz = max(lo[2] - z, z - hi[2], 0.0)
+    return math.hypot(dx, dz)
+
+
 def _overlaps(a: WorldObject, b: WorldObject) -> bool:
     """The two boxes interpenetrate (touching is not overlapping)."""
     return bool(np.all(a.lo < b.hi) and np.all(b.lo < a.hi))

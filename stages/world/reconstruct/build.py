@@ -11,51 +11,10 @@ from pathlib import Path
 from stages.alfred.reader import locate
 from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
+from stages.world.reconstruct import clearance, fixtures, movables, placement, sight_lines
 from stages.world.reconstruct.boxes import _copy_obj
-from stages.world.reconstruct.clearance import (
-    clear_furniture_from_objects,
-    open_tables_above_what_stands_under,
-)
-from stages.world.reconstruct.fixtures import (
-    basins_imply_their_sinks,
-    cut_sinks_out_of_counters,
-    end_cabinets_below_basins,
-    long_surfaces_reach_where_experts_used_them,
-    merge_duplicate_ids,
-    no_inverted_boxes,
-    number_fixture_appearances,
-    open_up_furniture_with_drawers,
-    place_fixtures_at_their_ids,
-    report_unknown_types,
-    separate_same_type_fixtures,
-    stand_appliances_on_surfaces,
-    stand_burners_on_counters,
-    stand_faucets_on_sinks,
-)
 from stages.world.reconstruct.index import DEFAULT_AGENT_Y, FloorPlanIndex, floor_plan_index
-from stages.world.reconstruct.movables import (
-    add_posed_objects,
-    add_what_the_actions_name,
-    apply_object_toggles,
-    dirty_what_can_be_dirty,
-    open_what_starts_open,
-)
-from stages.world.reconstruct.placement import (
-    basins_hold_what_lies_in_sinks,
-    free_what_is_taken_from_closed,
-    grow_tubs_to_what_lies_at_their_floor,
-    infer_containment,
-    lift_above_floor,
-    lower_containers_to_contents,
-    separate_overlapping_movables,
-    settle_unsupported,
-)
 from stages.world.reconstruct.rules import Rule, apply_rules
-from stages.world.reconstruct.sight_lines import (
-    clear_expert_sight_lines,
-    clear_fixture_sight_lines,
-    clear_trajectory_sight_lines,
-)
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
 WALL_GAP = 0.05  # the walls stand this far past every object
@@ -84,43 +43,43 @@ class SceneContext:
 # The floor plan's fixtures, in order: placed at their ids, merged, fitted to each other, then cut
 # back along the experts' lines of sight.
 FIXTURE_RULES: tuple[Rule, ...] = (
-    Rule(place_fixtures_at_their_ids, needs=("index", "problems")),
-    Rule(basins_imply_their_sinks, needs=("index",)),
-    Rule(report_unknown_types, needs=("index", "problems")),
-    Rule(merge_duplicate_ids, needs=("index", "aliases")),
-    Rule(separate_same_type_fixtures),
-    Rule(long_surfaces_reach_where_experts_used_them, needs=("index",)),
-    Rule(cut_sinks_out_of_counters),
-    Rule(end_cabinets_below_basins),
-    Rule(open_up_furniture_with_drawers),
-    Rule(stand_burners_on_counters),
-    Rule(stand_appliances_on_surfaces),
-    Rule(stand_faucets_on_sinks),
-    Rule(clear_expert_sight_lines, needs=("index", "leave_out")),
-    Rule(clear_fixture_sight_lines, needs=("index",)),
-    Rule(no_inverted_boxes),
-    Rule(number_fixture_appearances),
+    Rule(fixtures.place_fixtures_at_their_ids, needs=("index", "problems")),
+    Rule(fixtures.basins_imply_their_sinks, needs=("index",)),
+    Rule(fixtures.report_unknown_types, needs=("index", "problems")),
+    Rule(fixtures.merge_duplicate_ids, needs=("index", "aliases")),
+    Rule(fixtures.separate_same_type_fixtures),
+    Rule(fixtures.long_surfaces_reach_where_experts_used_them, needs=("index",)),
+    Rule(fixtures.cut_sinks_out_of_counters),
+    Rule(fixtures.end_cabinets_below_basins),
+    Rule(fixtures.open_up_furniture_with_drawers),
+    Rule(fixtures.stand_burners_on_counters),
+    Rule(fixtures.stand_appliances_on_surfaces),
+    Rule(fixtures.stand_faucets_on_sinks),
+    Rule(sight_lines.clear_expert_sight_lines, needs=("index", "leave_out")),
+    Rule(sight_lines.clear_fixture_sight_lines, needs=("index",)),
+    Rule(fixtures.no_inverted_boxes),
+    Rule(fixtures.number_fixture_appearances),
 )
 
 # One trajectory's scene, in order, on a copy of its floor plan's fixtures: its objects and states,
 # where they rest and what holds them, then furniture cleared around them.
 SCENE_RULES: tuple[Rule, ...] = (
-    Rule(add_posed_objects, needs=("traj", "warnings")),
-    Rule(add_what_the_actions_name, needs=("traj", "aliases", "warnings")),
-    Rule(open_what_starts_open),
-    Rule(apply_object_toggles, needs=("traj",)),
-    Rule(dirty_what_can_be_dirty, needs=("traj",)),
-    Rule(lift_above_floor),
-    Rule(grow_tubs_to_what_lies_at_their_floor),
-    Rule(infer_containment),
-    Rule(lower_containers_to_contents),
-    Rule(free_what_is_taken_from_closed, needs=("traj", "aliases")),
-    Rule(separate_overlapping_movables),
-    Rule(clear_trajectory_sight_lines, needs=("traj", "aliases"), when="own_sight_lines"),
-    Rule(clear_furniture_from_objects),
-    Rule(open_tables_above_what_stands_under),
-    Rule(basins_hold_what_lies_in_sinks),
-    Rule(settle_unsupported),
+    Rule(movables.add_posed_objects, needs=("traj", "warnings")),
+    Rule(movables.add_what_the_actions_name, needs=("traj", "aliases", "warnings")),
+    Rule(movables.open_what_starts_open),
+    Rule(movables.apply_object_toggles, needs=("traj",)),
+    Rule(movables.dirty_what_can_be_dirty, needs=("traj",)),
+    Rule(placement.lift_above_floor),
+    Rule(placement.grow_tubs_to_what_lies_at_their_floor),
+    Rule(placement.infer_containment),
+    Rule(placement.lower_containers_to_contents),
+    Rule(placement.free_what_is_taken_from_closed, needs=("traj", "aliases")),
+    Rule(placement.separate_overlapping_movables),
+    Rule(sight_lines.clear_trajectory_sight_lines, needs=("traj", "aliases"), when="own_sight_lines"),
+    Rule(clearance.clear_furniture_from_objects),
+    Rule(clearance.open_tables_above_what_stands_under),
+    Rule(placement.basins_hold_what_lies_in_sinks),
+    Rule(placement.settle_unsupported),
 )
 
 

@@ -11,7 +11,12 @@ import math
 import numpy as np
 
 from stages.world.objects import TYPES, id_position, unknown_type_message
-from stages.world.reconstruct.boxes import _is_container, _overlaps, _recording_type_warnings
+from stages.world.reconstruct.boxes import (
+    _footprint_distance,
+    _is_container,
+    _overlaps,
+    _recording_type_warnings,
+)
 from stages.world.reconstruct.index import FloorPlanIndex
 from stages.world.reconstruct.pivots import fixture_from_id
 from stages.world.reconstruct.placement import separate_overlaps
@@ -94,11 +99,9 @@ def long_surfaces_reach_where_experts_used_them(objs: dict[str, WorldObject], in
         if o.object_type not in LONG_SURFACES:
             continue
         for x, z, rot, _ in index.static_ids.get(oid, []):
-            lo, hi = o.lo, o.hi
-            dx = max(lo[0] - x, x - hi[0], 0.0)
-            dz = max(lo[2] - z, z - hi[2], 0.0)
-            if math.hypot(dx, dz) <= LONG_SURFACE_FAR:
+            if _footprint_distance(o, x, z) <= LONG_SURFACE_FAR:
                 continue
+            lo, hi = o.lo, o.hi
             px = x + LONG_SURFACE_AHEAD * round(math.sin(math.radians(rot)))
             pz = z + LONG_SURFACE_AHEAD * round(math.cos(math.radians(rot)))
             o.set_bounds(np.array([min(lo[0], px), lo[1], min(lo[2], pz)]),

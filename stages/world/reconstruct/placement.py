@@ -6,12 +6,10 @@ them, with the other scene rules, in the order they run.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from stages.alfred.records import Trajectory
-from stages.world.reconstruct.boxes import _is_container, _overlap_fraction
+from stages.world.reconstruct.boxes import _footprint_distance, _is_container, _overlap_fraction
 from stages.world.scene import WorldObject
 
 # Movable receptacles that hold things in or on them (ALFRED's movable receptacles).
@@ -87,10 +85,8 @@ def grow_tubs_to_what_lies_at_their_floor(objects: dict[str, WorldObject], reach
         for o in objects.values():
             if o.static or o.parent is not None or o.lo[1] >= floor:
                 continue
-            c = o.center
-            dx = max(basin.lo[0] - c[0], c[0] - basin.hi[0], 0.0)
-            dz = max(basin.lo[2] - c[2], c[2] - basin.hi[2], 0.0)
-            if (dx == 0.0 and dz == 0.0) or math.hypot(dx, dz) > reach:
+            d = _footprint_distance(basin, o.center[0], o.center[2])
+            if d == 0.0 or d > reach:  # in it already, or too far
                 continue
             for b in (basin, tub):  # both grow horizontally to hold it
                 if b is None:
@@ -245,9 +241,7 @@ def settle_unsupported(objects: dict[str, WorldObject], reach: float = SETTLE_RE
         for r in surfaces:
             if abs(o.lo[1] - r.hi[1]) > gap:
                 continue
-            dx = max(r.lo[0] - c[0], c[0] - r.hi[0], 0.0)
-            dz = max(r.lo[2] - c[2], c[2] - r.hi[2], 0.0)
-            d = math.hypot(dx, dz)
+            d = _footprint_distance(r, c[0], c[2])
             if d <= reach and (best is None or (d, abs(o.lo[1] - r.hi[1])) < best[0]):
                 best = ((d, abs(o.lo[1] - r.hi[1])), r)
         if best is not None:
