@@ -208,3 +208,31 @@ def test_no_box_is_left_inverted_by_the_cuts():
     o = obj("Shelf|+00.00|+00.50|+00.00", "Shelf", (0.0, 0.5, 0.0), (0.8, -0.02, 0.3))
     no_inverted_boxes({o.object_id: o})
     assert o.size[1] == pytest.approx(0.01) and o.size[0] == pytest.approx(0.8)
+
+
+# Expert replays that succeed today in their own and their leave-one-out scenes: kitchens, living rooms,
+# bedrooms and bathrooms, and among them replays that fail without high_furniture_ids_are_their_top,
+# cut_sinks_out_of_counters, separate_same_type_fixtures or infer_containment.
+SAMPLE = [
+    "pick_and_place_with_movable_recep-DishSponge-Pot-SinkBasin-1/trial_T20190908_103955_680867",
+    "pick_clean_then_place_in_recep-ButterKnife-None-Drawer-2/trial_T20190908_121728_511866",
+    "pick_and_place_with_movable_recep-ButterKnife-Cup-DiningTable-23/trial_T20190908_233553_192059",
+    "pick_and_place_with_movable_recep-Knife-Bowl-SideTable-28/trial_T20190907_074712_870488",
+    "pick_two_obj_and_place-KeyChain-None-Sofa-225/trial_T20190907_143000_904569",
+    "pick_two_obj_and_place-CD-None-Drawer-304/trial_T20190907_230232_832893",
+    "pick_and_place_simple-Mug-None-Dresser-311/trial_T20190909_152837_739016",
+    "pick_clean_then_place_in_recep-Cloth-None-BathtubBasin-402/trial_T20190909_154521_553270",
+    "pick_and_place_simple-SoapBottle-None-CounterTop-417/trial_T20190910_112922_368384",
+    "pick_and_place_simple-HandTowel-None-SinkBasin-422/trial_T20190907_061934_041977",
+]
+
+
+@pytest.mark.parametrize("task", SAMPLE, ids=[t.split("/")[0].rsplit("-", 1)[-1] for t in SAMPLE])
+def test_a_sample_of_expert_replays_succeeds_through_all_the_rules(alfred_root, task):
+    from stages.alfred import load_trajectory, locate
+    from stages.world import replay_trajectory
+
+    traj = load_trajectory(locate(alfred_root).traj_path("valid_seen", task), "valid_seen", task)
+    for own in (True, False):
+        res = replay_trajectory(traj, alfred_root, own_sight_lines=own, width=150, height=150)
+        assert res.success, (own, res.first_fail_step, res.reason)
