@@ -96,7 +96,7 @@ def _trajectory_samples(traj) -> list[dict]:
 def predict_boxes(d: pd.DataFrame, extent: np.ndarray, offset: float) -> tuple[np.ndarray, ...]:
     """Projected (x0, y0, x1, y1) of each sample's box and its nearest corner depth; ``offset`` is
     the box centre's height above the pivot. Static objects (NaN yaw) face the agent that used
-    them, as the reconstruction orients them (stages/world/reconstruct.py)."""
+    them, as the reconstruction orients them (stages/world/reconstruct/pivots.py)."""
     yaw = np.where(np.isnan(d["yaw"].to_numpy()), np.where(d["rot"].to_numpy() % 180 == 0, 0.0, 90.0), d["yaw"].to_numpy())
     r = np.radians(yaw)
     c, s = np.abs(np.cos(r)), np.abs(np.sin(r))
