@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stages.actions import is_navigation
 from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
 from stages.world.objects import (
@@ -25,6 +26,7 @@ from stages.world.reconstruct.boxes import _center_from_anchor
 from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import GRID
 
+# How each navigation action turns the agent or tilts its camera (degrees), to dead-reckon expert poses.
 NAV_TURNS = {"RotateLeft": -90, "RotateRight": 90}
 LOOKS = {"LookUp": -15, "LookDown": 15}
 DEFAULT_AGENT_Y = 0.9  # the agent's y where a trajectory's init_action gives none (ALFRED's usual one)
@@ -93,7 +95,7 @@ def _expert_poses(doc: dict, cells: set[tuple[int, int]] | None = None) -> Itera
         if act == "MoveAhead":
             if cells is not None:
                 cells.add((round(x / GRID), round(z / GRID)))
-        elif act not in NAV_TURNS and act not in LOOKS:
+        elif not is_navigation(act):
             for key in ("objectId", "receptacleObjectId"):
                 oid = api.get(key)
                 if oid:
@@ -109,7 +111,7 @@ def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
     moved: set[str] = set()
     for api, x, z, _, _ in _walk(doc):
         act = api["action"]
-        if act == "MoveAhead" or act in NAV_TURNS or act in LOOKS:
+        if is_navigation(act):
             continue
         oid = api.get("receptacleObjectId") if act == "PutObject" else api.get("objectId")
         info = TYPES.get(type_of_id(oid)) if isinstance(oid, str) else None
