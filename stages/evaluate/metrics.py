@@ -22,13 +22,48 @@ def _ratios(success, gc_met, gc_total, plw_sr, plw_gc, length) -> dict[str, np.n
         }
 
 
+IMPUTED = "trajectory unread: expert_length and gc_total are the run's means"
+UNREAD_NOTE = ("expert_length and gc_total of an episode whose trajectory could not be read are the mean of "
+               "the other episodes' (1 where none was read), so that it counts as a failure in every metric")
+
+
+def impute_unread(episodes: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """Give episodes whose trajectory was never read (gc_total 0: every task has a goal condition)
+    the mean expert length and goal-condition total of the others, as failures; returns how many.
+
+    Left at 0 they would drop out of GC, PLWSR and PLWGC while SR counts them as failures.
+    """
+    unread = np.asarray(episodes["gc_total"], dtype=np.int64) <= 0 if len(episodes) else np.zeros(0, bool)
+    k = int(unread.sum())
+    if k == 0:
+        return episodes, 0
+    out = episodes.copy()
+    read = out[~unread]
+    for col in ("expert_length", "gc_total"):
+        fill = max(1, int(round(float(read[col].mean())))) if len(read) else 1
+        out.loc[unread, col] = fill
+    out.loc[unread, ["success", "crashed"]] = [False, True]
+    out.loc[unread, ["gc_met", "plw_sr", "plw_gc"]] = [0, 0.0, 0.0]
+    if "error" in out:
+        out.loc[unread, "error"] = [f"{e} [{IMPUTED}]" for e in out.loc[unread, "error"].astype(str)]
+    return out, k
+
+
 def summarise(episodes: pd.DataFrame, params: EvaluateParams) -> dict[str, Any]:
-    """Point values and (1 - confidence) two-sided percentile intervals from ``params.bootstrap`` resamples."""
+    """Point values and (1 - confidence) two-sided percentile intervals from ``params.bootstrap`` resamples.
+
+    Crashed episodes count as failures of their task's length and goal conditions; episodes whose
+    trajectory was never read are first given the others' mean figures (:func:`impute_unread`).
+    """
+    episodes, unread = impute_unread(episodes)
     n = len(episodes)
     cols = [np.asarray(episodes[c], dtype=np.float64) for c in
             ("success", "gc_met", "gc_total", "plw_sr", "plw_gc", "expert_length")]
     out: dict[str, Any] = {"n": n, "crashed": int(np.asarray(episodes["crashed"], dtype=bool).sum()) if n else 0,
+                           "trajectory_unread": unread,
                            "confidence": params.confidence, "bootstrap": params.bootstrap, "seed": params.seed}
+    if unread:
+        out["note"] = UNREAD_NOTE
     if n == 0:
         for k in ("SR", "GC", "PLWSR", "PLWGC"):
             out[k] = {"value": 0.0, "lo": 0.0, "hi": 0.0}

@@ -30,7 +30,7 @@ from stages.agents.protocol import Observation, Task
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
 from stages.artifacts import atomic_path, plain_name, read_table, write_json, write_table
 from stages.errors import MtrackError
-from stages.evaluate.metrics import summarise
+from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
 from stages.evaluate.params import EvaluateParams
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS
@@ -41,6 +41,7 @@ from stages.track.milestones import BuilderMilestones, plan_targets, segments
 from stages.track.modes import MODES, tracks, uses_builder
 from stages.track.params import TrackParams
 from stages.track.tracker import Tracker
+from stages.world.goals import goal_total
 from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
@@ -121,6 +122,7 @@ class Worker:
     def __init__(self, spec: RunSpec):
         self.spec = spec
         self.root = locate(spec.alfred)
+        self._traj: tuple[str, Any] | None = None
         self._grounder = None
         # The checker grounds builder targets; the perturbed agent asks which wrong object is
         # most alike (WordNet too). Either loads WordNet on first use only.
@@ -177,6 +179,11 @@ class Worker:
             "injected": [],
         }
         try:
+            # The task's own length and goal conditions come first: an episode that crashes later
+            # still counts as a failure of that length on those conditions in every metric.
+            traj = self.trajectory(task)
+            ep.update(task_type=traj.task_type, expert_length=traj.expert_length,
+                      gc_total=goal_total(traj.task_type, traj.pddl), subtasks_total=len(traj.real_subgoals))
             self._run(task, repeat_idx, ep, rows)
         except Exception as exc:  # a crash is a result: record it and go on
             ep["crashed"] = True
@@ -184,16 +191,21 @@ class Worker:
             ep["error"] = f"{type(exc).__name__}: {exc} | " + traceback.format_exc(limit=3).replace("\n", " ")[-400:]
         return ep, rows
 
-    def _run(self, task: str, repeat_idx: int, ep: dict[str, Any], rows: list[dict[str, Any]]) -> None:
+    def trajectory(self, task: str):
+        """The task's trajectory, read once for the annotations of a task that follow each other."""
         from stages.alfred.reader import load_trajectory
+
+        if self._traj is None or self._traj[0] != task:
+            self._traj = (task, load_trajectory(self.root.traj_path(self.spec.split, task), self.spec.split, task))
+        return self._traj[1]
+
+    def _run(self, task: str, repeat_idx: int, ep: dict[str, Any], rows: list[dict[str, Any]]) -> None:
         from stages.world import Simulator, load_alfred_scene
         from stages.world.goals import final_score
 
         spec, p = self.spec, self.spec.world
-        traj = load_trajectory(self.root.traj_path(spec.split, task), spec.split, task)
+        traj = self.trajectory(task)
         ann = traj.annotation(repeat_idx)
-        ep.update(task_type=traj.task_type, expert_length=traj.expert_length,
-                  subtasks_total=len(traj.real_subgoals))
         sim = Simulator(load_alfred_scene(traj, self.root.root), width=p.width, height=p.height, fov=p.fov,
                         max_steps=p.max_steps, max_fails=p.max_fails, visibility_distance=p.visibility_distance)
         n_steps = len(ann.high_descs)
@@ -547,7 +559,8 @@ def merge(spec: RunSpec, out: Path, episodes: Sequence[tuple[str, int]], resumed
     steps = pd.concat(st_frames, ignore_index=True) if st_frames else _steps_frame([])
     steps = steps.drop_duplicates(["task", "repeat_idx", "t"], keep="last")
     inputs = [spec.alfred] + ([spec.milestones] if spec.milestones else [])
-    write_table(eps, out / "episodes.parquet", EPISODES, params=spec, inputs=inputs)
+    # The table holds the figures the metrics count, so that every reader of it agrees with metrics.json.
+    write_table(impute_unread(eps)[0], out / "episodes.parquet", EPISODES, params=spec, inputs=inputs)
     write_table(steps.reset_index(drop=True), out / "steps.parquet", STEPS, params=spec, inputs=inputs)
     metrics = summarise(eps, spec.evaluate)
     metrics = {"run": spec.run, **metrics}

@@ -15,7 +15,7 @@ from typing import Protocol
 
 from stages.alfred.records import TASK_TYPES, PddlParams
 
-# ALFRED's goal-condition counts per task type, and what a sliced target adds.
+# ALFRED's goal-condition counts per task type, and what a sliced target adds (see goal_total).
 GOAL_COUNTS: dict[str, tuple[int, int]] = {
     "pick_and_place_simple": (1, 1),
     "pick_two_obj_and_place": (2, 2),
@@ -43,14 +43,26 @@ def _with(sim, name: str, prop: str) -> list:
     return [o for o in sim.scene.objects.values() if not o.removed and name in o.object_id and getattr(o, prop)]
 
 
-def goal_conditions(sim, task_type: str, pddl: PddlParams) -> tuple[int, int]:
-    """(met, total) goal conditions of the task in the simulator's current state."""
+def _sliced_target(pddl: PddlParams) -> str:
+    return pddl.object_target + ("Sliced" if pddl.object_sliced else "")
+
+
+def goal_total(task_type: str, pddl: PddlParams) -> int:
+    """How many goal conditions the task has: a function of the task alone, known before any step
+    (so an episode that crashes still counts as a failure on all of them)."""
     if task_type not in GOAL_COUNTS:
         raise ValueError(f"unknown task type '{task_type}' (known: {', '.join(TASK_TYPES)})")
-    obj = pddl.object_target + ("Sliced" if pddl.object_sliced else "")
+    base, sliced_extra = GOAL_COUNTS[task_type]
+    return base + (sliced_extra if "Sliced" in _sliced_target(pddl) else 0)
+
+
+def goal_conditions(sim, task_type: str, pddl: PddlParams) -> tuple[int, int]:
+    """(met, total) goal conditions of the task in the simulator's current state."""
+    ts = goal_total(task_type, pddl)
+    obj = _sliced_target(pddl)
     sliced = "Sliced" in obj
     st = sim.state
-    ts, s = GOAL_COUNTS[task_type][0], 0
+    s = 0
     pick = _with(sim, obj, "pickupable")
     pick_ids = [p.object_id for p in pick]
 
@@ -59,7 +71,6 @@ def goal_conditions(sim, task_type: str, pddl: PddlParams) -> tuple[int, int]:
 
     if task_type == "look_at_obj_in_light":
         if sliced:
-            ts += 1
             s += n_sliced() >= 1
         if sim.held is not None and sim.held in pick_ids:
             s += 1
@@ -73,13 +84,11 @@ def goal_conditions(sim, task_type: str, pddl: PddlParams) -> tuple[int, int]:
 
     if task_type == "pick_two_obj_and_place":
         if sliced:
-            ts += 2
             s += min(n_sliced(), 2)
         best = max((sum(1 for p in pick_ids if p in c) for c in contents.values()), default=0)
         return int(s + min(best, 2)), ts
 
     if sliced:
-        ts += 1
         s += n_sliced() >= 1
 
     if task_type == "pick_and_place_simple":
