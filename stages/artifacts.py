@@ -214,6 +214,27 @@ def read_arrow(path: str | os.PathLike, schema: Schema, columns: Sequence[str] |
         raise ArtifactError(f"{path}: cannot read ({exc})") from exc
 
 
+def read_torch(path: str | os.PathLike, what: str, map_location: Any = "cpu") -> Any:
+    """Load a torch file holding tensors and plain data only (``weights_only=True``: loading it can
+    run no code); any failure is one error line naming the file and ``what`` it should be."""
+    import torch  # heavy: only the commands that read models pay for it
+
+    path = Path(path)
+    if not path.is_file():
+        raise ArtifactError(f"{path}: no such {what}")
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:  # torch raises many types for truncated, foreign or code-carrying files
+        msg = str(exc)
+        if msg.startswith("Weights only load failed"):  # the cause sits between torch's advice paragraphs
+            middle = [p.strip() for p in msg.split("\n\n")[1:] if p.strip() and not p.strip().startswith("Check the")]
+            msg = "a weights-only load refuses it: " + " ".join(middle).split("WeightsUnpickler error:")[-1].strip()
+        else:
+            msg = f"{type(exc).__name__}: {msg}"
+        text = " ".join(msg.split())
+        raise ArtifactError(f"{path}: not a readable {what} ({text[:200]}{'...' if len(text) > 200 else ''})") from exc
+
+
 def write_json(obj: Any, path: str | os.PathLike, schema_name: str, version: int = 1) -> Path:
     """Write a JSON document with an ``mtrack.schema`` header, atomically."""
     path = Path(path)

@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-from stages.artifacts import atomic_path
+from stages.artifacts import atomic_path, read_torch
 from stages.detect.model import MaskRCNNConfig, ReachMaskRCNN, build_model
 from stages.errors import ArtifactError, MtrackError
 
@@ -37,10 +37,7 @@ def read_checkpoint(path: str | Path, device: str = "cpu") -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         raise MtrackError(f"{path}: no such checkpoint (train one with `mtrack detect train`)")
-    try:
-        ckpt = torch.load(path, map_location=device, weights_only=True)
-    except Exception as exc:  # torch raises many types for truncated or foreign files
-        raise ArtifactError(f"{path}: not a readable detector checkpoint ({type(exc).__name__}: {exc})") from exc
+    ckpt = read_torch(path, "detector checkpoint", map_location=device)
     if not isinstance(ckpt, dict):
         raise ArtifactError(f"{path}: not a detector checkpoint (top level is {type(ckpt).__name__})")
     for key in REQUIRED:

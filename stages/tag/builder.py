@@ -17,6 +17,7 @@ from pathlib import Path
 
 import torch
 
+from stages.artifacts import read_torch
 from stages.errors import MtrackError
 from stages.tag.lexicon import words
 from stages.tag.model import (
@@ -70,17 +71,23 @@ class MilestoneBuilder:
         path = Path(model_dir) / MODEL_FILE
         if not path.is_file():
             raise MtrackError(f"{path}: no trained milestone builder here (run `mtrack tag train`)")
+        blob = read_torch(path, "milestone-builder model")
+        if not isinstance(blob, dict):
+            raise MtrackError(f"{path}: not a milestone-builder model (top level is {type(blob).__name__})")
         try:
-            blob = torch.load(path, map_location="cpu", weights_only=False)
             cfg = TaggerConfig.from_dict(blob["config"])
-        except (KeyError, TypeError, RuntimeError, EOFError) as exc:
-            raise MtrackError(f"{path}: not a milestone-builder model ({exc})") from exc
-        params = blob.get("params", {})
+            params = dict(blob.get("params") or {})
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise MtrackError(f"{path}: not a milestone-builder model (field 'config': {exc})") from exc
         encoder = WordEncoder(resolve_encoder_dir(cfg.encoder), cfg.encoder_layers, cfg.max_tokens)
-        if blob.get("encoder_state") is not None:
-            encoder.bert.load_state_dict(blob["encoder_state"])
         head = TaggerHead(cfg)
-        head.load_state_dict(blob["head_state"])
+        try:
+            if blob.get("encoder_state") is not None:
+                encoder.bert.load_state_dict(blob["encoder_state"])
+            head.load_state_dict(blob["head_state"])
+        except (KeyError, TypeError, RuntimeError) as exc:
+            text = " ".join(str(exc).split())[:200]
+            raise MtrackError(f"{path}: field 'head_state' or 'encoder_state' does not fit field 'config' ({text})") from exc
         return cls(encoder, head, cfg, device or params.get("device", "cpu"),
                    precision or params.get("precision", "bfloat16"),
                    batch_size or int(params.get("encode_batch_size", 256)))

@@ -23,7 +23,8 @@ from pathlib import Path
 import torch
 
 from stages.alfred import iter_split, locate
-from stages.artifacts import atomic_path, write_json
+from stages.artifacts import atomic_path, read_torch, write_json
+from stages.errors import MtrackError
 from stages.params import as_dict
 from stages.progress import track
 from stages.schedules import Schedule
@@ -128,7 +129,11 @@ def cached_features(encoder: WordEncoder, examples: Sequence[Example], params: T
         chunk = examples[c:c + CACHE_CHUNK]
         path = cache_dir / f"{what}-{_cache_key(params, chunk)}.pt"
         if path.is_file():
-            blob = torch.load(path, map_location="cpu", weights_only=True)
+            blob = read_torch(path, "feature cache (delete it to encode again)")
+            if not (isinstance(blob, dict) and isinstance(blob.get("feats"), torch.Tensor)
+                    and isinstance(blob.get("offsets"), torch.Tensor)):
+                raise MtrackError(f"{path}: feature cache fields 'feats' and 'offsets' are not tensors "
+                                  "(delete it to encode again)")
             parts.append(FeatureCache(blob["feats"], blob["offsets"]))
             continue
         t0 = time.time()
@@ -220,14 +225,22 @@ def run_train(params: TagParams, root: str | Path, out_dir: str | Path, log=prin
     ckpt_path = out_dir / CHECKPOINT_FILE
     start_epoch, step, history, best = 0, 0, [], {"epoch": -1, "f1": -1.0}
     if ckpt_path.is_file():
-        ck = torch.load(ckpt_path, map_location="cpu", weights_only=False)
+        ck = read_torch(ckpt_path, "training checkpoint (delete it to train from scratch)")
+        if not isinstance(ck, dict):
+            raise MtrackError(f"{ckpt_path}: not a training checkpoint (top level is {type(ck).__name__}); "
+                              "delete it to train from scratch")
         if _resumable(ck.get("params"), as_dict(params)) and ck.get("labels") == labels:
-            head.load_state_dict(ck["head_state"])
-            opt.load_state_dict(ck["optimizer"])
-            if ck.get("encoder_state") is not None:
-                encoder.bert.load_state_dict(ck["encoder_state"])
-            start_epoch, step, history, best = ck["epoch"], ck["step"], ck["history"], ck["best"]
-            torch.set_rng_state(ck["torch_rng"])
+            try:
+                head.load_state_dict(ck["head_state"])
+                opt.load_state_dict(ck["optimizer"])
+                if ck.get("encoder_state") is not None:
+                    encoder.bert.load_state_dict(ck["encoder_state"])
+                start_epoch, step, history, best = ck["epoch"], ck["step"], ck["history"], ck["best"]
+                torch.set_rng_state(ck["torch_rng"])
+            except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+                text = " ".join(str(exc).split())[:200]
+                raise MtrackError(f"{ckpt_path}: training checkpoint does not fit this model ({type(exc).__name__}: "
+                                  f"{text}); delete it to train from scratch") from exc
             log(f"resuming from {ckpt_path} after epoch {start_epoch}")
         else:
             log(f"{ckpt_path}: parameters changed since it was written; training from scratch")
