@@ -1,7 +1,7 @@
 """What every command shares: the rich consoles and the error convention.
 
-Any :class:`stages.errors.MtrackError` (and a few plain OS errors) raised by a stage becomes one
-red line on stderr and exit code 2; tracebacks are kept for genuine bugs.
+Any :class:`stages.errors.MtrackError` or OSError raised by a stage becomes one red line on stderr
+(naming the path for an OSError) and exit code 2; tracebacks are kept for genuine bugs.
 Heavy libraries (torch, transformers) are imported inside command bodies so that
 ``mtrack --help`` stays fast.
 """
@@ -36,6 +36,21 @@ def fail(message: str) -> None:
     raise typer.Exit(EXIT_USER_ERROR)
 
 
+def os_error_line(exc: OSError) -> str:
+    """``<path>: <reason>`` for an OS error (both paths of a rename), or its text where it names none."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    if isinstance(exc, FileNotFoundError) and not exc.strerror:
+        reason = "no such file or directory"
+    elif isinstance(exc, FileExistsError):  # makedirs over a file
+        reason = "exists and is not a folder"
+    elif isinstance(exc, NotADirectoryError):
+        reason = "a part of this path is a file, not a folder"
+    elif isinstance(exc, IsADirectoryError):
+        reason = "is a folder, not a file"
+    paths = [os.fsdecode(p) for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
 def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE") -> Any:
     """Decorate a command so user errors print one line and exit 2.
 
@@ -60,8 +75,8 @@ def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE
             return fn(*args, **kwargs)
         except MtrackError as exc:
             fail(str(exc))
-        except FileNotFoundError as exc:
-            fail(f"{exc.filename}: no such file or directory")
+        except OSError as exc:  # unreadable input, read-only or full output, a file where a folder goes, ...
+            fail(os_error_line(exc))
         except KeyboardInterrupt:
             err_console.print("[yellow]interrupted[/]; completed work is kept and the next run resumes")
             raise typer.Exit(130) from None

@@ -79,6 +79,17 @@ def plain_name(name: str, option: str) -> str:
 
 
 @contextlib.contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """Give an OSError that names no file (a full disk while writing) the artifact's path."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None:
+            raise OSError(exc.errno, exc.strerror or str(exc), os.fspath(path)) from exc
+        raise
+
+
+@contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success rename it over ``path``.
 
@@ -90,11 +101,41 @@ def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
     os.close(fd)
     tmp_path = Path(tmp)
     try:
-        yield tmp_path
-        os.replace(tmp_path, path)
+        with _naming(path):
+            yield tmp_path
+            os.replace(tmp_path, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        raise
+
+
+@contextlib.contextmanager
+def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
+    """Temporary paths beside ``paths`` that are renamed into place together, all or none.
+
+    The last path is the set's completion mark: it is removed before the others are replaced and
+    renamed into place last, so a reader that finds it finds the rest of the same set. On any
+    exception every temporary file is removed and the old files are left as they were.
+    """
+    paths = [Path(p) for p in paths]
+    tmps: list[Path] = []
+    try:
+        with _naming(paths[-1].parent):
+            for p in paths:
+                p.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+                os.close(fd)
+                tmps.append(Path(tmp))
+            yield list(tmps)
+            with contextlib.suppress(FileNotFoundError):
+                paths[-1].unlink()
+            for tmp, p in zip(tmps, paths, strict=True):
+                os.replace(tmp, p)
+    except BaseException:
+        for tmp in tmps:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
         raise
 
 

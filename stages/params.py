@@ -17,6 +17,7 @@ import os
 import types
 import typing
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -109,6 +110,44 @@ def _coerce(value: Any, typ: Any, where: str) -> Any:
     if typ is Path:
         return Path(value)
     return value
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric parameter may take: ``lo``/``hi`` bounds, each closed unless marked open."""
+
+    lo: float | None = None
+    hi: float | None = None
+    open_lo: bool = False
+    open_hi: bool = False
+
+    def __str__(self) -> str:
+        if self.hi is None:
+            return f"{'greater than' if self.open_lo else 'at least'} {self.lo:g}"
+        if self.lo is None:
+            return f"{'less than' if self.open_hi else 'at most'} {self.hi:g}"
+        return f"in {'(' if self.open_lo else '['}{self.lo:g}, {self.hi:g}{')' if self.open_hi else ']'}"
+
+    def holds(self, v: float) -> bool:
+        if v != v:  # NaN is in no range
+            return False
+        lo_ok = self.lo is None or (v > self.lo if self.open_lo else v >= self.lo)
+        hi_ok = self.hi is None or (v < self.hi if self.open_hi else v <= self.hi)
+        return lo_ok and hi_ok
+
+
+AT_LEAST_1 = Range(1)
+NON_NEGATIVE = Range(0)
+POSITIVE = Range(0, open_lo=True)
+PROBABILITY = Range(0, 1)
+
+
+def check_ranges(params: Any, ranges: Mapping[str, Range]) -> None:
+    """Raise ValueError naming the first field of ``params`` outside its range (``build`` adds the file)."""
+    for name, rng in ranges.items():
+        value = getattr(params, name)
+        if value is not None and not rng.holds(value):
+            raise ValueError(f"{name} must be {rng}, got {value!r}")
 
 
 def build(cls: type[T], values: Mapping[str, Any], where: str) -> T:

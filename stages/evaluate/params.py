@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stages.params import AT_LEAST_1, NON_NEGATIVE, PROBABILITY, Range, check_ranges
+
 
 @dataclass
 class EvaluateParams:
@@ -22,9 +24,8 @@ class EvaluateParams:
     detector_score: float = 0.3
 
     def __post_init__(self) -> None:
-        if self.workers < 1 or self.chunk < 1:
-            raise ValueError("workers and chunk must be at least 1")
-        if not 0.0 < self.confidence < 1.0:
-            raise ValueError(f"confidence must be in (0, 1), got {self.confidence}")
-        if self.bootstrap < 0:
-            raise ValueError("bootstrap must be >= 0")
+        check_ranges(self, RANGES)
+
+
+RANGES = {"workers": AT_LEAST_1, "chunk": AT_LEAST_1, "bootstrap": NON_NEGATIVE,
+          "confidence": Range(0, 1, open_lo=True, open_hi=True), "detector_score": PROBABILITY}

@@ -22,13 +22,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from stages.actions import STOP, is_interaction
 from stages.agents import AGENTS, LEARNED, AgentParams, make_agent
 from stages.agents.protocol import Observation, Task
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
-from stages.artifacts import atomic_path, plain_name, read_table, write_json, write_table
+from stages.artifacts import atomic_path, atomic_paths, plain_name, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
@@ -442,6 +443,24 @@ def select(episodes: Sequence[tuple[str, int]], limit: int | None = None,
     return eps
 
 
+def check_inputs(spec: RunSpec, root: AlfredRoot, episodes: Sequence[tuple[str, int]]) -> None:
+    """Fail on inputs that do not belong together here, in the parent, before the first episode:
+    otherwise every episode crashes alike and the run holds nothing but crashes."""
+    missing = [t for t in dict.fromkeys(t for t, _ in episodes) if not root.traj_path(spec.split, t).is_file()]
+    if missing:
+        src = root.splits_file or root.split_dir(spec.split)
+        raise MtrackError(
+            f"{src}: {len(missing)} trajectories of split '{spec.split}' it names are not under {root.json_dir} "
+            f"(first: {root.traj_path(spec.split, missing[0])})"
+        )
+    if uses_builder(spec.tracker):
+        builder_milestones(spec).check_covers(episodes, spec.split)
+    if (tracks(spec.tracker) or spec.learned) and spec.perception == "detector":
+        make_perception(spec)
+    if spec.learned:
+        make_agent(spec.agent, spec.agents, checkpoint=spec.checkpoint)  # an unreadable or foreign checkpoint fails here
+
+
 def read_run_info(info: Path) -> dict[str, Any]:
     """A run folder's run.json, or one error line naming it."""
     try:
@@ -485,17 +504,14 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
     plain_name(spec.run, "--run")
     out = Path(out_dir)
     parts = out / "parts"
+    for flag, value in (("--limit", limit), ("--sample", sample)):
+        if value is not None and value < 1:
+            raise MtrackError(f"{flag}: must be at least 1, got {value}")
     root = locate(spec.alfred)
     episodes = select(episode_list(root, spec.split), limit, sample)
     if not episodes:
         raise MtrackError(f"{root.root}: split '{spec.split}' has no episodes")
-    # Fail on bad inputs here, in the parent, before any worker starts.
-    if uses_builder(spec.tracker):
-        builder_milestones(spec)
-    if (tracks(spec.tracker) or spec.learned) and spec.perception == "detector":
-        make_perception(spec)
-    if spec.learned:
-        make_agent(spec.agent, spec.agents, checkpoint=spec.checkpoint)  # an unreadable or foreign checkpoint fails here
+    check_inputs(spec, root, episodes)
 
     if fresh:
         discard_run(out, spec.run)
@@ -543,13 +559,14 @@ def merge(spec: RunSpec, out: Path, episodes: Sequence[tuple[str, int]], resumed
     ep_frames, st_frames = [], []
     for f, s in _done_parts(out / "parts"):
         e = read_table(f, EPISODES)
-        keep = [(str(a), int(b)) in want for a, b in zip(e["task"], e["repeat_idx"], strict=True)]
+        # Row masks as arrays: an empty Python list would select no columns instead of no rows.
+        keep = np.array([(str(a), int(b)) in want for a, b in zip(e["task"], e["repeat_idx"], strict=True)], bool)
         e = e[keep]
         if e.empty:
             continue
         st = read_table(s, STEPS)
         keys = set(zip(e["task"], e["repeat_idx"].astype(int), strict=True))
-        st = st[[(a, int(b)) in keys for a, b in zip(st["task"], st["repeat_idx"], strict=True)]]
+        st = st[np.array([(a, int(b)) in keys for a, b in zip(st["task"], st["repeat_idx"], strict=True)], bool)]
         ep_frames.append(e)
         st_frames.append(st)
     eps = pd.concat(ep_frames, ignore_index=True) if ep_frames else pd.DataFrame(columns=list(EPISODES.columns))
@@ -559,10 +576,11 @@ def merge(spec: RunSpec, out: Path, episodes: Sequence[tuple[str, int]], resumed
     steps = pd.concat(st_frames, ignore_index=True) if st_frames else _steps_frame([])
     steps = steps.drop_duplicates(["task", "repeat_idx", "t"], keep="last")
     inputs = [spec.alfred] + ([spec.milestones] if spec.milestones else [])
-    # The table holds the figures the metrics count, so that every reader of it agrees with metrics.json.
-    write_table(impute_unread(eps)[0], out / "episodes.parquet", EPISODES, params=spec, inputs=inputs)
-    write_table(steps.reset_index(drop=True), out / "steps.parquet", STEPS, params=spec, inputs=inputs)
-    metrics = summarise(eps, spec.evaluate)
-    metrics = {"run": spec.run, **metrics}
-    write_json(metrics, out / "metrics.json", METRICS)
+    metrics = {"run": spec.run, **summarise(eps, spec.evaluate)}
+    # All three or none, metrics.json last: a reader that finds metrics.json finds the other two of
+    # the same merge. The episodes table holds the figures the metrics count, so its readers agree.
+    with atomic_paths([out / "episodes.parquet", out / "steps.parquet", out / "metrics.json"]) as (te, ts, tm):
+        write_table(impute_unread(eps)[0], te, EPISODES, params=spec, inputs=inputs)
+        write_table(steps.reset_index(drop=True), ts, STEPS, params=spec, inputs=inputs)
+        write_json(metrics, tm, METRICS)
     return RunResult(out, eps, metrics, resumed)

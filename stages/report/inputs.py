@@ -38,7 +38,7 @@ class Run:
     name: str
     path: Path
     episodes: pd.DataFrame
-    metrics: dict[str, Any] | None
+    metrics: dict[str, Any] | None  # None only for runs built in memory (load_run requires metrics.json)
 
     @property
     def split(self) -> str:
@@ -78,17 +78,19 @@ def resolve_runs(names: list[str] | None, root: str | Path) -> list[Path]:
 
 
 def load_run(path: str | Path) -> Run:
-    """Read a run's episodes (checked against the contract) and, when present, its metrics.json."""
+    """Read a finished run's episodes (checked against the contract) and its metrics.json."""
     path = Path(path)
+    if not (path / "metrics.json").exists():
+        # The evaluation writes metrics.json last: without it the folder's tables are not a finished run's.
+        raise MtrackError(f"{path}: incomplete run (no metrics.json: its evaluation stopped before the end; rerun the "
+                          "same `mtrack evaluate` to finish it, or leave the run out)")
     episodes = read_table(path / "episodes.parquet", EPISODES)
     _check_success_rule(path / "episodes.parquet", episodes)
-    metrics = None
-    if (path / "metrics.json").exists():
-        metrics = read_json(path / "metrics.json", METRICS_SCHEMA)
-        for key in METRIC_NAMES:
-            entry = metrics.get(key)
-            if not isinstance(entry, dict) or not isinstance(entry.get("value"), int | float):
-                raise ArtifactError(f"{path / 'metrics.json'}: field '{key}.value' is missing or not a number")
+    metrics = read_json(path / "metrics.json", METRICS_SCHEMA)
+    for key in METRIC_NAMES:
+        entry = metrics.get(key)
+        if not isinstance(entry, dict) or not isinstance(entry.get("value"), int | float):
+            raise ArtifactError(f"{path / 'metrics.json'}: field '{key}.value' is missing or not a number")
     names = sorted(set(episodes["run"].astype(str)))
     name = names[0] if len(names) == 1 else path.name
     return Run(name=name, path=path, episodes=episodes, metrics=metrics)

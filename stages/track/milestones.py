@@ -171,6 +171,18 @@ class BuilderMilestones:
     def __len__(self) -> int:
         return len(self._rows)
 
+    def check_covers(self, episodes: Sequence[tuple[str, int]], split: str) -> None:
+        """Every (task, repeat_idx) of ``episodes`` has milestones, or one error naming the file: a
+        table tagged on another world or split would otherwise crash episode after episode."""
+        missing = [(t, r) for t, r in episodes if (t, int(r)) not in self._rows]
+        if missing:
+            t, r = missing[0]
+            raise MtrackError(
+                f"{self.path}: no milestones for {len(missing)} of the {len(episodes)} episodes of split '{split}' "
+                f"(first: task {t} repeat {r}): tagged on another world? (run `mtrack tag --split {split} "
+                "--root` on the evaluated root)"
+            )
+
     def get(self, task: str, repeat_idx: int, n_steps: int) -> list[list[Target]]:
         """The per-step targets of an annotation, padded to ``n_steps`` (missing steps: no target)."""
         steps = self._rows.get((task, repeat_idx))

@@ -4,6 +4,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stages.params import AT_LEAST_1, NON_NEGATIVE, POSITIVE, Range, check_ranges
+
+# Values outside these would build a world that crashes every episode (or a camera that sees nothing).
+RANGES = {
+    "width": AT_LEAST_1, "height": AT_LEAST_1, "fov": Range(0, 180, open_lo=True, open_hi=True),
+    "visibility_distance": POSITIVE, "max_steps": AT_LEAST_1, "max_fails": AT_LEAST_1, "replay_workers": AT_LEAST_1,
+    "render_every": AT_LEAST_1, "frames_per_shard": AT_LEAST_1, "max_trajectories": NON_NEGATIVE,
+    "show_frames": AT_LEAST_1, "calibrate_min_samples": AT_LEAST_1, "calibrate_huber_px": POSITIVE,
+    "calibrate_prior_px": NON_NEGATIVE,
+}
+
 
 @dataclass
 class WorldParams:
@@ -29,3 +40,6 @@ class WorldParams:
     calibrate_min_samples: int = 20  # interactions a type needs to be fitted
     calibrate_huber_px: float = 3.0  # edge errors beyond this count linearly (occlusion, odd poses)
     calibrate_prior_px: float = 5.0  # pull towards the hand table, pixels per unit of log-extent
+
+    def __post_init__(self) -> None:
+        check_ranges(self, RANGES)
