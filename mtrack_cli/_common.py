@@ -16,24 +16,37 @@ from typing import Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from stages.errors import MtrackError
 from stages.wordnet import use_project_nltk_data
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-console = Console()
-err_console = Console(stderr=True)
+# Markup off: what the consoles print (paths, task and run names, messages) is printed literally;
+# colour is given as a style, never inside the text.
+console = Console(markup=False)
+err_console = Console(stderr=True, markup=False)
 
 EXIT_USER_ERROR = 2
 
-PARAMS_OPTION = typer.Option(Path("params.yaml"), "--params", help="params.yaml to read (CLI flags override it).")
-
-
 def fail(message: str) -> None:
-    """Print one error line and exit with code 2."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    """Print one error line and exit with code 2 (the message is printed literally, never as markup)."""
+    err_console.print(Text.assemble(("error:", "bold red"), " ", message), highlight=False, soft_wrap=True)
     raise typer.Exit(EXIT_USER_ERROR)
+
+
+def _params_given(ctx: typer.Context, param: typer.CallbackParam, value: Path) -> Path:
+    """A --params file given on the command line must exist (only the default may be absent)."""
+    source = ctx.get_parameter_source(param.name)
+    # By name: typer ships its own copy of click, whose ParameterSource is another enum.
+    if getattr(source, "name", None) != "DEFAULT" and not value.is_file():
+        fail(f"{value}: --params: {'is a folder, not a params file' if value.is_dir() else 'no such params file'}")
+    return value
+
+
+PARAMS_OPTION = typer.Option(Path("params.yaml"), "--params", callback=_params_given,
+                             help="params.yaml to read (CLI flags override it); without it, ./params.yaml if present.")
 
 
 def os_error_line(exc: OSError) -> str:
@@ -78,7 +91,7 @@ def handle_errors(fn: F | None = None, *, omp_wait_policy: str | None = "PASSIVE
         except OSError as exc:  # unreadable input, read-only or full output, a file where a folder goes, ...
             fail(os_error_line(exc))
         except KeyboardInterrupt:
-            err_console.print("[yellow]interrupted[/]; completed work is kept and the next run resumes")
+            err_console.print("interrupted; completed work is kept and the next run resumes", style="yellow")
             raise typer.Exit(130) from None
 
     return wrapper  # type: ignore[return-value]

@@ -103,6 +103,6 @@ def evaluate(
         table.add_row(k, f"{100 * m[k]['value']:.2f}", f"[{100 * m[k]['lo']:.2f}, {100 * m[k]['hi']:.2f}]")
     console.print(table)
     if m.get("trajectory_unread"):
-        err_console.print(f"[yellow]{m['trajectory_unread']} crashed episodes could not read their trajectory[/]: "
-                          f"{m['note']}", highlight=False)
+        err_console.print(f"{m['trajectory_unread']} crashed episodes could not read their trajectory: {m['note']}",
+                          style="yellow", highlight=False)
     console.print(f"wrote {out_dir}/episodes.parquet, steps.parquet, metrics.json")

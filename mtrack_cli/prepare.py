@@ -68,15 +68,15 @@ def prepare(
         table.add_row(sp, *(f"{c[n]:,}" for n in names))
     console.print(table)
     if res.skipped:
-        err_console.print(f"[yellow]skipped {len(res.skipped)} invalid trajectories:[/]")
+        err_console.print(f"skipped {len(res.skipped)} invalid trajectories:", style="yellow")
         for _p, e in res.skipped[:20]:
             err_console.print(f"  {e}", highlight=False)
         if len(res.skipped) > 20:
             err_console.print(f"  ... and {len(res.skipped) - 20} more (see {res.out_dir}/summary.json)")
     if res.short_annotations:
-        err_console.print(f"[yellow]{len(res.short_annotations)} annotations have fewer step sentences than "
-                          f"subgoals[/] (kept; listed in {res.out_dir}/summary.json)")
+        err_console.print(f"{len(res.short_annotations)} annotations have fewer step sentences than "
+                          f"subgoals (kept; listed in {res.out_dir}/summary.json)", style="yellow")
     if res.unknown_fields:
-        err_console.print("[yellow]unknown fields[/] (kept out of the tables): " +
+        err_console.print("unknown fields (kept out of the tables): " +
                           ", ".join(f"{k} x{v}" for k, v in sorted(res.unknown_fields.items())))
     console.print(f"done in {res.seconds:.1f} s")

@@ -60,12 +60,12 @@ def _resolve_plan(plan: str, run_dirs: list[Path]) -> Path | None:
     best, cover, total = find_plan(PLAN_CANDIDATES, run_dirs)
     if best is None:
         err_console.print(
-            f"[yellow]no prepare actions table holds these runs' tasks ({', '.join(map(str, PLAN_CANDIDATES))}): "
+            f"no prepare actions table holds these runs' tasks ({', '.join(map(str, PLAN_CANDIDATES))}): "
             "without the plan, 'other object' and 'next subtask' are guessed from reachability alone "
-            "(give --plan, or run `mtrack prepare`)[/]", highlight=False)
+            "(give --plan, or run `mtrack prepare`)", style="yellow", highlight=False)
     elif cover < total:
-        err_console.print(f"[yellow]{best} holds the plans of {cover} of {total} tasks; the rest are "
-                          "classified without a plan[/]", highlight=False)
+        err_console.print(f"{best} holds the plans of {cover} of {total} tasks; the rest are "
+                          "classified without a plan", style="yellow", highlight=False)
     return best
 
 
@@ -173,4 +173,4 @@ def all_tables(
     if files:
         _show(builder_report(params, files, out), params.decimals)
     else:
-        err_console.print(f"[yellow]no {tag_dir}/score_*.json: builder table skipped[/]", highlight=False)
+        err_console.print(f"no {tag_dir}/score_*.json: builder table skipped", style="yellow", highlight=False)

@@ -28,17 +28,37 @@ from stages.errors import ParamsError
 T = TypeVar("T")
 
 DEFAULT_PARAMS = Path("params.yaml")
+# Every stage's section (stages/<stage>/params.py); any other top-level key is a typo.
+SECTIONS = ("prepare", "generate", "tag", "report", "detect", "world", "track", "agents", "evaluate")
 
 
-def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS) -> dict[str, Any]:
-    """Read params.yaml as a mapping of sections; a missing file is an empty mapping."""
+def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS, missing_ok: bool | None = None) -> dict[str, Any]:
+    """Read params.yaml as a mapping of sections.
+
+    A missing file is an empty mapping only where ``missing_ok`` (by default: only for the
+    default ./params.yaml, so that a checkout without one runs on the defaults); a file that was
+    asked for by name must exist. Syntax errors are one line with the file, line and column.
+    """
     path = Path(path)
-    if not path.exists():
-        return {}
+    if missing_ok is None:
+        missing_ok = path == DEFAULT_PARAMS
+    if not path.exists() and not path.is_symlink():
+        if missing_ok:
+            return {}
+        raise ParamsError(f"{path}: no such params file")
+    if path.is_dir():
+        raise ParamsError(f"{path}: is a folder, not a params file")
     try:
-        doc = yaml.safe_load(path.read_text()) or {}
+        doc = yaml.safe_load(path.read_bytes().decode("utf-8")) or {}
+    except UnicodeDecodeError as exc:
+        raise ParamsError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "somewhere"
+        what = " ".join(str(exc.problem or exc.context or "syntax error").split())
+        raise ParamsError(f"{path}: not valid YAML at {where}: {what}") from exc
     except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML ({exc})") from exc
+        raise ParamsError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from exc
     if not isinstance(doc, dict):
         raise ParamsError(f"{path}: expected a mapping of sections at the top level")
     return doc
@@ -175,10 +195,17 @@ def load_section(
     Override keys may be dotted (``"train.lr"``) to reach nested dataclasses.
     """
     doc = read_params_file(path) if path is not None else {}
+    unknown = sorted(str(k) for k in doc if k not in SECTIONS and k != section)
+    if unknown:
+        raise ParamsError(f"{path}: unknown section(s) {', '.join(repr(k) for k in unknown)} "
+                          f"(known: {', '.join(SECTIONS)})")
     raw = doc.get(section, {}) or {}
     if not isinstance(raw, Mapping):
         raise ParamsError(f"{path}: section '{section}' must be a mapping")
-    merged: dict[str, Any] = _deep_copy(raw)
+    try:
+        merged: dict[str, Any] = _deep_copy(raw)
+    except RecursionError as exc:
+        raise ParamsError(f"{path}: section '{section}' holds itself (a YAML alias inside its own anchor)") from exc
     for key, value in (overrides or {}).items():
         if value is None:
             continue

@@ -31,7 +31,7 @@ def enabled() -> bool:
 
 def make_progress() -> Progress:
     return Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),  # descriptions hold run names: literal
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),

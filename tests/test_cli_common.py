@@ -67,3 +67,37 @@ def test_user_errors_exit_2() -> None:
     with pytest.raises(typer.Exit) as exc:
         body()
     assert exc.value.exit_code == EXIT_USER_ERROR
+
+
+def test_text_a_user_controls_is_printed_literally(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from mtrack_cli.main import app
+
+    weird = tmp_path / "[bold red]runs[/] [link=x]"
+    res = CliRunner().invoke(app, ["report", "results", "--evaluate-dir", str(weird), "--out", str(tmp_path / "o")])
+    assert res.exit_code == EXIT_USER_ERROR
+    assert res.stderr.strip().splitlines() == [f"error: {weird}: no evaluation runs directory (run `mtrack evaluate` first)"]
+
+
+def test_os_errors_are_one_line_naming_the_path(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from mtrack_cli.main import app
+    from stages.report.synthetic import SyntheticConfig, make_run
+
+    make_run(tmp_path / "runs" / "r", SyntheticConfig(episodes=4, max_steps=40), seed=0, split="valid_unseen",
+             tracker="none")
+    (tmp_path / "afile").write_text("x")
+    for out, reason in ((tmp_path / "afile", "exists and is not a folder"),
+                        (tmp_path / "afile" / "sub", "is a file, not a folder")):
+        res = CliRunner().invoke(app, ["report", "results", "--evaluate-dir", str(tmp_path / "runs"), "--out", str(out)])
+        assert res.exit_code == EXIT_USER_ERROR, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(tmp_path / "afile") in lines[0] and reason in lines[0], res.output
+    if os.geteuid() != 0:  # root writes anywhere
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        res = CliRunner().invoke(app, ["report", "results", "--evaluate-dir", str(tmp_path / "runs"), "--out", str(ro)])
+        assert res.exit_code == EXIT_USER_ERROR and "Permission denied" in res.stderr and str(ro) in res.stderr

@@ -25,9 +25,10 @@ class Section:
     maybe: str | None = None
 
 
-def test_precedence_defaults_file_flags(tmp_path):
+def test_precedence_defaults_file_flags(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert load_section(Section, "s") == Section()  # no ./params.yaml: defaults
     p = tmp_path / "params.yaml"
-    assert load_section(Section, "s", p) == Section()  # no file: defaults
     p.write_text("s:\n  name: file\n  train:\n    lr: 0.5\n")
     got = load_section(Section, "s", p)
     assert got.name == "file" and got.train.lr == 0.5 and got.train.epochs == 2
@@ -44,5 +45,25 @@ def test_errors_name_the_file_and_key(tmp_path):
     with pytest.raises(ParamsError, match=r"params.yaml:s.train.epochs: expected an integer, got 'many'"):
         load_section(Section, "s", p)
     p.write_text("s: [1, 2\n")
-    with pytest.raises(ParamsError, match="not valid YAML"):
+    with pytest.raises(ParamsError, match=r"params.yaml: not valid YAML at line 2, column 1: expected ',' or ']'"):
+        load_section(Section, "s", p)
+
+
+def test_a_params_file_asked_for_by_name_must_exist(tmp_path):
+    with pytest.raises(ParamsError, match=r"missing.yaml: no such params file"):
+        load_section(Section, "s", tmp_path / "missing.yaml")
+    with pytest.raises(ParamsError, match=r"is a folder, not a params file"):
+        load_section(Section, "s", tmp_path)
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("evalute:\n  workers: 1\n", r"params.yaml: unknown section\(s\) 'evalute' \(known: prepare,"),
+    (b"s:\n  name: caf\xe9\n", r"params.yaml: not UTF-8 text"),
+    ("s: &x\n  name: a\n  train: *x\n", r"params.yaml: section 's' holds itself"),
+    ("s:\n\tname: a\n", r"params.yaml: not valid YAML at line 2, column 1: found character '\\t'"),
+])
+def test_unknown_sections_encodings_and_loops_name_the_file(tmp_path, text, match):
+    p = tmp_path / "params.yaml"
+    p.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(ParamsError, match=match):
         load_section(Section, "s", p)

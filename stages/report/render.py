@@ -233,7 +233,7 @@ def print_table(table: Table, console: Console, decimals: int = 2) -> None:
         rt.add_row(*row)
     console.print(rt)
     for n in table.notes:
-        console.print(f"[dim]{n}[/]", highlight=False)
+        console.print(n, style="dim", highlight=False, markup=False)
 
 
 def write_all(table: Table, out_dir: Path, decimals: int = 2, dpi: int = 110) -> dict[str, Path]:
