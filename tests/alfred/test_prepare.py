@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -63,8 +64,11 @@ def test_short_annotation_policy(tmp_path):
     assert len(read_table(res.tables["steps"], STEPS)) == 11
 
 
+DEFAULTS = Path(__file__).with_name("defaults_params.yaml")
+
+
 def _cli(*args):
-    return runner.invoke(app, ["prepare", *args, "--params", "/nonexistent/params.yaml"])
+    return runner.invoke(app, ["prepare", *args, "--params", str(DEFAULTS)])
 
 
 def _text(result) -> str:
