@@ -42,6 +42,7 @@ from stages.track.milestones import BuilderMilestones, plan_targets, segments
 from stages.track.modes import MODES, tracks, uses_builder
 from stages.track.params import TrackParams
 from stages.track.tracker import Tracker
+from stages.workers import deferred, pool_initializer
 from stages.world.goals import goal_total
 from stages.world.params import WorldParams
 
@@ -546,7 +547,7 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
                 _write_part(parts, u, eps, steps, spec)
         else:
             ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(spec,)) as pool:
+            with ctx.Pool(workers, initializer=pool_initializer, initargs=deferred(_init_worker, spec)) as pool:
                 it = pool.imap(_do_unit, units)
                 for u, (eps, steps) in track(zip(units, it, strict=True), f"evaluate {spec.run}", total=len(units)):
                     _write_part(parts, u, eps, steps, spec)

@@ -89,13 +89,13 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
     done = {r["task"] for r in rows}
     todo = [t for t in tasks if t not in done]
     if params.replay_workers > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor
+        from stages.workers import process_pool
 
         # Chunks of a few hundred: each worker builds a floor plan's scene once per chunk, and a
         # partial table is saved after every chunk.
         chunks = [todo[k:k + 250] for k in range(0, len(todo), 250)]
         jobs = [(str(root.root), split, c, _sim_kwargs(params), params.replay_own_sight_lines) for c in chunks]
-        with ProcessPoolExecutor(max_workers=params.replay_workers) as ex:
+        with process_pool(params.replay_workers) as ex:
             for res in track(ex.map(_replay_chunk, jobs), f"replay {split}", total=len(jobs)):
                 rows.extend(res)
                 write_table(_frame(rows), partial, REPLAY_SCHEMA, params)

@@ -14,8 +14,10 @@ from __future__ import annotations
 import functools
 import io
 import json
+import os
 import random
 import shutil
+import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -141,13 +143,13 @@ def _draw_all(params: GenerateParams, split: str, n: int, fps: list[FloorPlan]) 
     """First draws of tasks 0..n-1 of ``split``, in ``params.workers`` processes."""
     if params.workers <= 1 or n < 40:
         return [draw_from(params, split, i, 0, fps) for i in track(range(n), f"generate {split}")]
-    from concurrent.futures import ProcessPoolExecutor
+    from stages.workers import process_pool
 
     key = tuple(sorted(asdict(params).items()))
     step = max(10, n // (params.workers * 4))
     chunks = [list(range(k, min(n, k + step))) for k in range(0, n, step)]
     out: list[tuple[int, str, str, dict]] = []
-    with ProcessPoolExecutor(max_workers=params.workers) as ex:
+    with process_pool(params.workers) as ex:
         for res in track(ex.map(_draw_chunk, [key] * len(chunks), [split] * len(chunks), chunks),
                          f"generate {split}", total=len(chunks)):
             out.extend(res)
@@ -221,9 +223,9 @@ def _replay_all(out_dir: Path, jobs: list[tuple[str, int, str, str]], workers: i
             for k, ok in zip(c, _replay_chunk(out_dir, [jobs[k] for k in c]), strict=True):
                 results[k] = ok
         return results
-    from concurrent.futures import ProcessPoolExecutor
+    from stages.workers import process_pool
 
-    with ProcessPoolExecutor(max_workers=workers) as ex:
+    with process_pool(workers) as ex:
         futs = [(c, ex.submit(_replay_chunk, out_dir, [jobs[k] for k in c])) for c in chunks]
         for c, f in track(futs, "replay"):
             for k, ok in zip(c, f.result(), strict=True):
@@ -238,18 +240,59 @@ def _clear_world_caches() -> None:
     reconstruct._static_objects.cache_clear()
 
 
+# What a generated root consists of; procgen.json, its mark, is replaced last.
+WORLD_ENTRIES = ("json_2.1.0", "layouts", "splits")
+MARK = "procgen.json"
+STAGING_PREFIX = ".generate-"
+
+
 def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
-    """Write a generated ALFRED root into ``out_dir`` (replacing a previous one there)."""
+    """Write a generated ALFRED root into ``out_dir``, replacing a previous one there whole.
+
+    The world is generated (and replay-checked) in a staging folder inside ``out_dir`` and swapped in
+    only when complete, so an interrupted run leaves the old world as it was.
+    """
     out_dir = Path(out_dir)
     if params.validate not in ("world", "geometry"):
         raise MtrackError(f"params.yaml: field 'generate.validate' must be 'world' or 'geometry', got '{params.validate}'")
-    if (out_dir / "json_2.1.0").exists() and not (out_dir / "procgen.json").exists():
+    if (out_dir / "json_2.1.0").exists() and not (out_dir / MARK).exists():
         # never wipe a real ALFRED copy: only a root this generator wrote (it has procgen.json)
         raise MtrackError(f"{out_dir}: holds a json_2.1.0/ that was not generated here (no procgen.json); "
                           "refusing to overwrite it, choose another --out")
-    for d in ("json_2.1.0", "layouts", "splits"):
-        if (out_dir / d).exists():
-            shutil.rmtree(out_dir / d)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in out_dir.glob(f"{STAGING_PREFIX}*"):  # left by a run that was killed
+        shutil.rmtree(stale, ignore_errors=True)
+    staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out_dir))
+    try:
+        info = _generate_into(params, staging)
+        _swap_in(staging, out_dir)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        _clear_world_caches()  # they are keyed by the staging folder's paths
+    info.out_dir = out_dir
+    return info
+
+
+def _swap_in(staging: Path, out_dir: Path) -> None:
+    """Replace ``out_dir``'s world (and the prepare tables made from it) by the one in ``staging``.
+
+    Everything old is moved aside first, the new entries are renamed in, procgen.json last; renames
+    within one file system, so a reader sees the old world or the new one, not a mix of the two.
+    """
+    from stages.alfred.prepare import SCHEMAS
+
+    old = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}old-", dir=out_dir))
+    derived = [f"{name}.parquet" for name in SCHEMAS] + ["summary.json"]  # describe the old world
+    for name in (*WORLD_ENTRIES, *derived):
+        if (out_dir / name).exists():
+            os.replace(out_dir / name, old / name)
+    for name in (*WORLD_ENTRIES, MARK):
+        os.replace(staging / name, out_dir / name)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _generate_into(params: GenerateParams, out_dir: Path) -> GeneratedInfo:
+    """Generate the world into the empty folder ``out_dir``."""
     fps_by_split = floor_plans(params)
     counts = {"train": params.n_train, "valid_seen": params.n_valid, "valid_unseen": params.n_valid}
     # per split: index -> (key, doc, fp)
@@ -338,5 +381,5 @@ def generate(params: GenerateParams, out_dir: str | Path) -> GeneratedInfo:
     summary = {"params": {k: v for k, v in asdict(params).items() if k != "workers"}, "counts": info.counts, "floor_plans": info.floor_plans,
                "validate": info.validate, "replayed": info.replayed, "replay_success": info.replay_success,
                "replaced": info.replaced}
-    write_json(summary, out_dir / "procgen.json", "generate.summary")
+    write_json(summary, out_dir / MARK, "generate.summary")
     return info
