@@ -38,7 +38,10 @@ def _params(params_path: Path, overrides: dict[str, Any]):
 def _frames(root: Path, split: str, max_frames: int = 0):
     from stages.detect.data import EvenSubset
     from stages.detect.shards import ShardFrames
+    from stages.errors import MtrackError
 
+    if max_frames < 0:
+        raise MtrackError(f"--max-frames: must be 0 (all) or more, got {max_frames}")
     frames = ShardFrames(root / split)
     return EvenSubset(frames, max_frames) if max_frames > 0 else frames
 
@@ -134,10 +137,11 @@ def score(
     """Box and mask AP@0.5 and mAP@0.5:0.95 (pycocotools), reachability accuracy and F1, per class."""
     from rich.table import Table
 
+    from stages.artifacts import plain_name
     from stages.detect import stage
 
     p = _params(params_path, {"train.num_threads": threads})
-    out = out or Path(f"data/detect/score_{split}.json")
+    out = out or Path(f"data/detect/score_{plain_name(split, '--split')}.json")
     s = stage.score(p, checkpoint, _frames(frames, split, max_frames), out, source_name=str(frames / split))
     table = Table(title=f"detect score: {split} ({s['frames']} frames, {s['objects']} objects)")
     for col in ("class", "objects", "box AP50", "box mAP", "mask AP50", "mask mAP", "reach acc", "reach F1"):

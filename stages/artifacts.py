@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -78,6 +79,26 @@ def plain_name(name: str, option: str) -> str:
     return name
 
 
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; return the ones created, deepest first."""
+    made = []
+    p = folder
+    while not p.exists() and p != p.parent:
+        made.append(p)
+        p = p.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return made
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Undo :func:`_make_parents` after a failed write: a failed stage leaves no empty folders behind."""
+    for f in folders:
+        try:
+            f.rmdir()
+        except OSError:
+            return
+
+
 @contextlib.contextmanager
 def _naming(path: Path) -> Iterator[None]:
     """Give an OSError that names no file (a full disk while writing) the artifact's path."""
@@ -96,7 +117,7 @@ def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
     On any exception the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    made = _make_parents(path.parent)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
@@ -107,6 +128,7 @@ def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        _remove_empty(made)
         raise
 
 
@@ -120,10 +142,11 @@ def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
     """
     paths = [Path(p) for p in paths]
     tmps: list[Path] = []
+    made: list[Path] = []
     try:
         with _naming(paths[-1].parent):
             for p in paths:
-                p.parent.mkdir(parents=True, exist_ok=True)
+                made += _make_parents(p.parent)
                 fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
                 os.close(fd)
                 tmps.append(Path(tmp))
@@ -136,6 +159,33 @@ def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
         for tmp in tmps:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
+        _remove_empty(made)
+        raise
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield an empty staging folder beside ``path``; on success it replaces ``path`` whole.
+
+    The old folder is renamed aside, the staging folder renamed in, the old one deleted; on any
+    exception the staging folder is deleted and ``path`` is left as it was.
+    """
+    path = Path(path)
+    made = _make_parents(path.parent)
+    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".staging", dir=path.parent))
+    try:
+        with _naming(path):
+            yield staging
+            old = None
+            if path.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+                os.replace(path, old / path.name)
+            os.replace(staging, path)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        _remove_empty(made)
         raise
 
 
@@ -285,15 +335,25 @@ def write_json(obj: Any, path: str | os.PathLike, schema_name: str, version: int
     return path
 
 
+def read_json_file(path: str | os.PathLike) -> Any:
+    """Any JSON file's document; a file that is not UTF-8 or not JSON (truncated, say) is one error naming it."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ArtifactError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
+    except json.JSONDecodeError as exc:
+        raise ArtifactError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from exc
+    except RecursionError as exc:
+        raise ArtifactError(f"{path}: JSON nested too deeply to read") from exc
+
+
 def read_json(path: str | os.PathLike, schema_name: str, version: int = 1) -> dict[str, Any]:
     """Read a JSON artifact written by :func:`write_json`, checking its schema header."""
     path = Path(path)
     if not path.exists():
         raise ArtifactError(f"{path}: no such artifact")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ArtifactError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    doc = read_json_file(path)
     tag = doc.pop("mtrack.schema", None) if isinstance(doc, dict) else None
     if tag != {"name": schema_name, "version": version}:
         raise ArtifactError(f"{path}: field 'mtrack.schema' is {tag}, expected {schema_name}/v{version}")

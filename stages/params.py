@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -49,7 +50,7 @@ def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS, missing_ok: bool 
     if path.is_dir():
         raise ParamsError(f"{path}: is a folder, not a params file")
     try:
-        doc = yaml.safe_load(path.read_bytes().decode("utf-8")) or {}
+        doc = yaml.safe_load(path.read_bytes().decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise ParamsError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from exc
     except yaml.MarkedYAMLError as exc:
@@ -59,8 +60,13 @@ def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS, missing_ok: bool 
         raise ParamsError(f"{path}: not valid YAML at {where}: {what}") from exc
     except yaml.YAMLError as exc:
         raise ParamsError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from exc
+    if doc is None:  # an empty file (a falsy scalar such as 0 or [] is no mapping either)
+        return {}
     if not isinstance(doc, dict):
         raise ParamsError(f"{path}: expected a mapping of sections at the top level")
+    for name, section in doc.items():
+        if section is not None and not isinstance(section, Mapping):
+            raise ParamsError(f"{path}: section '{name}' must be a mapping of keys, got {section!r:.40}")
     return doc
 
 
@@ -214,7 +220,15 @@ def load_section(
         for p in parts[:-1]:
             node = node.setdefault(p, {})
         node[parts[-1]] = value
-    return build(cls, merged, f"{path}:{section}" if path is not None else section)
+    try:
+        return build(cls, merged, f"{path}:{section}" if path is not None else section)
+    except ParamsError as exc:
+        # An override that is out of range came from a flag, not from the file the message names.
+        flagged = [k for k, v in (overrides or {}).items() if v is not None and re.search(
+            rf"(^|[\s.:]){re.escape(k.split('.')[-1])}( |:)", str(exc))]
+        if flagged:
+            raise ParamsError(f"{exc} (set by a command-line flag)") from exc
+        raise
 
 
 def _deep_copy(m: Mapping[str, Any]) -> dict[str, Any]:

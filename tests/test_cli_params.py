@@ -33,7 +33,7 @@ def test_a_params_file_that_was_asked_for_must_exist(tmp_path, command):
 def test_a_typo_in_params_is_one_line_naming_the_file(tmp_path, text, expect):
     p = tmp_path / "my params.yaml"
     p.write_text(text)
-    res = runner.invoke(app, [*argv("world replay", out=tmp_path / "out", alfred=tmp_path), "--params", str(p)])
+    res = runner.invoke(app, [*argv("world replay", out=tmp_path / "out", world=tmp_path), "--params", str(p)])
     line = one_error_line(res)
     assert str(p) in line and expect in line
     assert not (tmp_path / "out").exists()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stages.params import AT_LEAST_1, PROBABILITY, Range, check_ranges
+
 
 @dataclass
 class AgentParams:
@@ -28,9 +30,11 @@ class AgentParams:
     n_candidates: int = 6
 
     def __post_init__(self) -> None:
-        for name in ("p_move_on", "p_wrong_object", "p_wander", "p_wander_endless", "p_collide"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name} must be a probability in [0, 1], got {v}")
-        if self.n_candidates < 2:
-            raise ValueError(f"n_candidates must be at least 2, got {self.n_candidates}")
+        check_ranges(self, RANGES)
+
+
+RANGES = {
+    "p_move_on": PROBABILITY, "p_wrong_object": PROBABILITY, "p_wander": PROBABILITY, "p_wander_endless": PROBABILITY,
+    "p_collide": PROBABILITY, "wander_max": Range(3), "collide_max": AT_LEAST_1, "patience": AT_LEAST_1,
+    "n_candidates": Range(2),
+}

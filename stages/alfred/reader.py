@@ -94,11 +94,10 @@ def locate(root: str | os.PathLike, splits_file: str | os.PathLike | None = None
 
 def read_splits(path: str | os.PathLike, splits: Sequence[str] | None = None) -> dict[str, list[tuple[str, int]]]:
     """Read a splits file into ``{split: [(task, repeat_idx), ...]}``, checking split names."""
+    from stages.artifacts import read_json_file  # pandas and pyarrow: only once a splits file is read
+
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise MtrackError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    doc = read_json_file(path)
     if not isinstance(doc, dict):
         raise MtrackError(f"{path}: expected a mapping of split name to entries")
     if splits is not None:
@@ -115,7 +114,7 @@ def read_splits(path: str | os.PathLike, splits: Sequence[str] | None = None) ->
         for i, e in enumerate(entries):
             try:
                 rows.append((str(e["task"]), int(e["repeat_idx"])))
-            except (KeyError, TypeError, ValueError) as exc:
+            except (KeyError, TypeError, ValueError, OverflowError) as exc:
                 raise MtrackError(f"{path}: field '{name}[{i}]' needs 'task' and an integer 'repeat_idx'") from exc
         out[name] = rows
     return out

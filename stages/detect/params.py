@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from stages.detect.model import MaskRCNNConfig
+from stages.params import AT_LEAST_1, NON_NEGATIVE, POSITIVE, PROBABILITY, Range, check_ranges
 from stages.precision import resolve
 
 OPTIMIZERS = ("adamw", "sgd")
@@ -45,8 +46,7 @@ class TrainParams:
             raise ValueError(f"optimizer is {self.optimizer!r}, expected one of {', '.join(OPTIMIZERS)}")
         if self.crop < 0:
             raise ValueError(f"train.crop is {self.crop}: a crop size in pixels, or 0 for whole frames")
-        if self.steps < 1 or self.batch_size < 1:
-            raise ValueError("steps and batch_size must be at least 1")
+        check_ranges(self, TRAIN_RANGES)
 
 
 @dataclass
@@ -79,5 +79,18 @@ class DetectParams:
 
     def __post_init__(self) -> None:
         self.train.precision = resolve(self.train.precision, self.device, "train.precision")
-        if self.nms_thresh is not None and not 0.0 < self.nms_thresh <= 1.0:
+        if self.nms_thresh is not None and not Range(0, 1, open_lo=True).holds(self.nms_thresh):
             raise ValueError(f"nms_thresh is {self.nms_thresh}: an IoU in (0, 1], or null for the checkpoint's own")
+        check_ranges(self, RANGES)
+
+
+TRAIN_RANGES = {
+    "steps": AT_LEAST_1, "batch_size": AT_LEAST_1, "lr": POSITIVE, "weight_decay": NON_NEGATIVE,
+    "momentum": Range(0, 1), "warmup_steps": NON_NEGATIVE, "grad_clip": POSITIVE, "flip": PROBABILITY,
+    "jitter": NON_NEGATIVE, "crop": NON_NEGATIVE, "repeat_thresh": Range(0, 1), "checkpoint_every": AT_LEAST_1,
+    "log_every": AT_LEAST_1, "time_limit_min": NON_NEGATIVE, "num_threads": NON_NEGATIVE,
+}
+RANGES = {
+    "min_pixels": NON_NEGATIVE, "score_thresh": PROBABILITY, "eval_score_thresh": PROBABILITY,
+    "eval_max_detections": AT_LEAST_1, "mask_thresh": PROBABILITY, "batch_size": AT_LEAST_1,
+}

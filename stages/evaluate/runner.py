@@ -454,6 +454,25 @@ def check_inputs(spec: RunSpec, root: AlfredRoot, episodes: Sequence[tuple[str, 
             f"{src}: {len(missing)} trajectories of split '{spec.split}' it names are not under {root.json_dir} "
             f"(first: {root.traj_path(spec.split, missing[0])})"
         )
+    # A broken trajectory or layout is a broken input, not an agent's failure: refuse it here rather
+    # than count its episodes as crashed (reading them all costs about 1.5 ms a trajectory).
+    from stages.alfred.reader import load_trajectory
+    from stages.world.reconstruct import check_layouts
+
+    n_anns: dict[str, int] = {}
+    floor_plans: set[str] = set()
+    for task in dict.fromkeys(t for t, _ in episodes):
+        traj = load_trajectory(root.traj_path(spec.split, task), spec.split, task)
+        n_anns[task] = len(traj.annotations)
+        floor_plans.add(traj.scene.floor_plan)
+    for task, r in episodes:
+        if not 0 <= r < n_anns[task]:
+            raise MtrackError(f"{root.splits_file}: split '{spec.split}' asks for repeat_idx {r} of {task}, which has "
+                              f"{n_anns[task]} annotations")
+    if root.layouts_dir is None:
+        raise MtrackError(f"{root.root}: no layouts/ directory (the scenes are built from it)")
+    for fp in sorted(floor_plans):
+        check_layouts(root.layouts_dir, fp)
     if uses_builder(spec.tracker):
         builder_milestones(spec).check_covers(episodes, spec.split)
     if (tracks(spec.tracker) or spec.learned) and spec.perception == "detector":

@@ -17,7 +17,7 @@ from typing import Any
 import pandas as pd
 
 from stages.alfred.prepare import ACTIONS
-from stages.artifacts import read_json, read_table
+from stages.artifacts import read_json, read_json_file, read_table
 from stages.errors import ArtifactError, MtrackError
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS  # cheap: the runner loads lazily
 from stages.world.goals import episode_success
@@ -243,10 +243,7 @@ def read_builder_scores(path: str | Path) -> dict[str, float]:
     path = Path(path)
     if not path.exists():
         raise MtrackError(f"{path}: no such file (run `mtrack tag score` first)")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ArtifactError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
+    doc = read_json_file(path)
     if not isinstance(doc, dict):
         raise ArtifactError(f"{path}: expected a JSON object at the top level")
     doc.pop("mtrack.schema", None)
@@ -268,8 +265,8 @@ def read_builder_scores(path: str | Path) -> dict[str, float]:
 def score_root(path: str | Path) -> str | None:
     """The data the tagger scored (its ``root`` field), to say beside the paper's ALFRED figures."""
     try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError):
+        doc = json.loads(Path(path).read_bytes())
+    except (OSError, ValueError):
         return None
     root = doc.get("root") if isinstance(doc, dict) else None
     return str(root) if isinstance(root, str) and root else None

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from stages.params import NON_NEGATIVE, POSITIVE, Range, check_ranges
+
 
 def _default_aliases() -> dict[str, list[str]]:
     # Substrings of the perturbed agent's injected-failure labels, per error category; matched
@@ -35,6 +37,9 @@ class ErrorParams:
     approach_window: int = 40
 
 
+ERROR_RANGES = {"reach_distance": POSITIVE, "approach_m": POSITIVE, "approach_margin": NON_NEGATIVE}
+
+
 @dataclass
 class ReportParams:
     """Everything the report tables need besides their inputs."""
@@ -46,6 +51,8 @@ class ReportParams:
     dpi: int = 110
 
     def __post_init__(self) -> None:
+        check_ranges(self.errors, ERROR_RANGES)
+        check_ranges(self, {"decimals": Range(0, 10), "dpi": Range(10, 1200)})
         if self.errors.collision_run < 2:
             raise ValueError("errors.collision_run must be at least 2")
         if self.errors.wander_repeats < 2 or self.errors.wander_max_period < 1:

@@ -54,8 +54,19 @@ def errors_report(
 ) -> tuple[Table, dict[str, Path]]:
     """First fatal error table, one column per run; ``plan`` is prepare's actions.parquet (optional)."""
     runs = _load(run_dirs)
+    notes = []
+    if plan is not None:  # a plan table of another world would silently classify every episode without it
+        tasks = set().union(*(set(r.episodes["task"].astype(str)) for r in runs))
+        covered = len(tasks & set(load_plan_targets(plan, tasks)))
+        if covered == 0:
+            raise MtrackError(f"{plan}: holds the plan of none of the runs' {len(tasks)} tasks (a plan table of "
+                              "another world?): give the evaluated root's prepare actions.parquet, or --plan none")
+        if covered < len(tasks):
+            notes.append(f"{plan} holds the plans of {covered} of the runs' {len(tasks)} tasks; the rest are "
+                         "classified without a plan.")
     classified = classify_runs(params, runs, plan)
     table = tables.errors_table(classified)
+    table.notes += notes
     if plan is None:
         table.notes.append(
             "No plan table (--plan): 'other object' means an interaction while the target was out of reach, and "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from stages.params import AT_LEAST_1, NON_NEGATIVE, POSITIVE, Range, check_ranges
 from stages.precision import resolve
 from stages.schedules import SCHEDULES
 
@@ -59,5 +60,13 @@ class TagParams:
             raise ValueError(f"lr_schedule must be one of {', '.join(SCHEDULES)}, got {self.lr_schedule!r}")
         if self.train_on not in ("all", "aligned"):
             raise ValueError(f"train_on must be 'all' or 'aligned', got {self.train_on!r}")
-        if self.max_tokens < 8:
-            raise ValueError(f"max_tokens must be at least 8, got {self.max_tokens}")
+        check_ranges(self, RANGES)
+
+
+RANGES = {
+    "encoder_layers": NON_NEGATIVE, "max_tokens": Range(8), "threads": NON_NEGATIVE, "lstm_hidden": AT_LEAST_1,
+    "proj_dim": NON_NEGATIVE, "dropout": Range(0, 1, open_hi=True), "epochs": AT_LEAST_1, "min_steps": NON_NEGATIVE,
+    "batch_size": AT_LEAST_1, "lr": POSITIVE, "encoder_lr": POSITIVE, "weight_decay": NON_NEGATIVE,
+    "max_train_sentences": NON_NEGATIVE, "max_valid_sentences": NON_NEGATIVE, "encode_batch_size": AT_LEAST_1,
+    "fuzzy_min_len": AT_LEAST_1,
+}

@@ -16,7 +16,7 @@ import pandas as pd
 import pyarrow as pa
 
 from stages.alfred import iter_split, locate
-from stages.artifacts import Schema, write_json, write_table
+from stages.artifacts import Schema, plain_name, write_json, write_table
 from stages.params import as_dict
 from stages.progress import track
 from stages.tag.builder import Milestone, MilestoneBuilder
@@ -120,6 +120,7 @@ def run_score(params: TagParams, root: str | Path, split: str, model_dir: str | 
     ``all`` scores every sentence of the aligned annotations (sentences whose metadata target is
     not named keep no gold entity); ``fully_aligned`` only those whose every target was found.
     """
+    plain_name(split, "--split")  # it names the score file
     set_threads(params.threads)
     mb = builder or MilestoneBuilder.load(model_dir, device=params.device, precision=params.precision)
     examples, stats = label_split(root, split, lexicon_for(params))

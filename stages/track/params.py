@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stages.params import AT_LEAST_1, NON_NEGATIVE, PROBABILITY, check_ranges
+
 
 @dataclass
 class TrackParams:
@@ -32,7 +34,8 @@ class TrackParams:
     def __post_init__(self) -> None:
         if self.nav_require not in ("any", "all"):
             raise ValueError(f"nav_require must be 'any' or 'all', got {self.nav_require!r}")
-        if self.skip_after_fails < 0:
-            raise ValueError(f"skip_after_fails must be 0 (never) or more, got {self.skip_after_fails}")
-        if self.top_n < 1:
-            raise ValueError(f"top_n must be at least 1, got {self.top_n}")
+        check_ranges(self, RANGES)
+
+
+RANGES = {"wup_threshold": PROBABILITY, "reachable_threshold": PROBABILITY, "min_score": PROBABILITY,
+          "iou_threshold": PROBABILITY, "top_n": AT_LEAST_1, "skip_after_fails": NON_NEGATIVE}

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from stages.alfred.reader import load_trajectory, locate, split_tasks
+from stages.artifacts import atomic_path
 from stages.world.objects import BOTTOM, CENTER, HAND_TYPES, TOP, id_position, object_id, type_of_id
 from stages.world.render.camera import CAMERA_HEIGHT
 from stages.world.scene import GRID
@@ -228,7 +229,8 @@ def write_module(fits: list[TypeFit], path: str | os.PathLike, n_samples: int) -
         lines.append(f'    "{f.object_type}": ({f.extent!r}, "{f.anchor}"),  # n={f.n}, {f.err_table} -> {f.err_fit} px')
     lines.append("}")
     path = Path(path)
-    path.write_text("\n".join(lines) + "\n")
+    with atomic_path(path, ".py") as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
     return path
 
 

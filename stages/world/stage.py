@@ -31,7 +31,7 @@ import pyarrow as pa
 
 from stages.alfred.reader import iter_split, load_trajectory, locate, split_tasks
 from stages.alfred.records import Trajectory
-from stages.artifacts import Schema, atomic_path, read_table, write_json, write_table
+from stages.artifacts import Schema, atomic_dir, atomic_path, plain_name, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.progress import track
 from stages.world.params import WorldParams
@@ -75,6 +75,9 @@ def run_replay(params: WorldParams, alfred_root: str | os.PathLike, split: str, 
                limit: int = 0) -> tuple[Path, dict]:
     """Replay every expert trajectory of ``split``; write the table and its summary. Resumes from
     ``replay_<split>.partial.parquet`` when an earlier run was interrupted."""
+    plain_name(split, "--split")  # it names the output files
+    if limit < 0:
+        raise MtrackError(f"--limit: must be 0 (all) or more, got {limit}")
     root = locate(alfred_root)
     out_dir = Path(out_dir)
     tasks = _select(split_tasks(root, split), params)
@@ -183,12 +186,17 @@ def _write_shard(path: Path, recs: list[dict], arrays: list[tuple[np.ndarray, np
 
 def run_render(params: WorldParams, alfred_root: str | os.PathLike, split: str, out_dir: str | os.PathLike) -> Path:
     """Render frames along the expert trajectories of ``split`` into shards plus a Parquet index."""
+    plain_name(split, "--split")  # it names the output folder
     root = locate(alfred_root)
-    out = Path(out_dir) / split
-    out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob("shard_*.npz"):
-        old.unlink()  # a re-render replaces the whole split (shard numbering depends on params)
     tasks = _select(split_tasks(root, split), params)
+    # A re-render replaces the whole split (shard numbering depends on params), and only once it is
+    # complete: an interrupted or failed render leaves the previous one as it was.
+    with atomic_dir(Path(out_dir) / split) as staging:
+        _render_into(params, root, split, tasks, staging)
+    return Path(out_dir) / split / "index.parquet"
+
+
+def _render_into(params: WorldParams, root, split: str, tasks: list[str], out: Path) -> Path:
     rows: list[dict] = []
     recs: list[dict] = []
     arrays: list = []
@@ -265,6 +273,8 @@ def show(params: WorldParams, alfred_root: str | os.PathLike, task: str, out_pat
          frames: int | None = None) -> Path:
     """A PNG strip of a trajectory: RGB with the segmentation overlaid at evenly spaced steps,
     always including the interaction steps' views (labelled with the action)."""
+    if frames is not None and frames < 1:
+        raise MtrackError(f"--frames: must be at least 1, got {frames}")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from stages.params import AT_LEAST_1, NON_NEGATIVE, PROBABILITY, check_ranges
+
 
 @dataclass
 class GenerateParams:
@@ -27,3 +29,13 @@ class GenerateParams:
     validate: str = "world"
     max_attempts: int = 6  # replay rounds: failed tasks are replaced and everything replayed again
     workers: int = 2  # processes for the replay check (results do not depend on it)
+
+    def __post_init__(self) -> None:
+        check_ranges(self, RANGES)
+
+
+RANGES = {
+    "n_train": AT_LEAST_1, "n_valid": AT_LEAST_1, "train_floor_plans": AT_LEAST_1, "unseen_floor_plans": AT_LEAST_1,
+    "annotations": AT_LEAST_1, "sliced_fraction": PROBABILITY, "objects_per_task": NON_NEGATIVE,
+    "max_attempts": AT_LEAST_1, "workers": AT_LEAST_1,
+}

@@ -42,7 +42,7 @@ from stages.world.reconstruct.fixtures import (
     stand_burners_on_counters,
     stand_faucets_on_sinks,
 )
-from stages.world.reconstruct.index import FloorPlanIndex, _sight_lines, floor_plan_index
+from stages.world.reconstruct.index import FloorPlanIndex, _sight_lines, check_layouts, floor_plan_index
 from stages.world.reconstruct.pivots import PIVOT_RULES, fixture_from_id
 from stages.world.reconstruct.placement import (
     basins_hold_what_lies_in_sinks,
@@ -63,7 +63,7 @@ from stages.world.reconstruct.sight_lines import (
 __all__ = [
     "FIXTURE_RULES", "LONG_SURFACES", "PIVOT_RULES", "SCENE_RULES", "FloorPlanIndex", "Rule", "_center_from_anchor",
     "_clear_sight_lines", "_fixture_sight_lines", "_resolve_root", "_segment_interval", "_sight_lines",
-    "_static_objects", "apply_rules", "basins_hold_what_lies_in_sinks", "clear_furniture_from_objects",
+    "_static_objects", "apply_rules", "basins_hold_what_lies_in_sinks", "check_layouts", "clear_furniture_from_objects",
     "clear_trajectory_sight_lines", "cut_sinks_out_of_counters", "end_cabinets_below_basins", "fixture_from_id",
     "floor_plan_index", "free_what_is_taken_from_closed", "grow_tubs_to_what_lies_at_their_floor",
     "infer_containment", "lift_above_floor", "load_alfred_scene", "long_surfaces_reach_where_experts_used_them",

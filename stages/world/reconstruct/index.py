@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -128,19 +129,54 @@ def _sight_lines(doc: dict, with_moved: bool = False) -> Iterable:
             moved.add(api["objectId"])
 
 
+def read_layout(lay: Path, floor_plan: str) -> np.ndarray:
+    """A floor plan's navigable grid: an (N, 2) array of x, z positions, or one error naming the file."""
+    if not lay.is_file():
+        raise MtrackError(f"{lay}: no layout for floor plan '{floor_plan}' (field 'scene.floor_plan')")
+    try:
+        cells = np.load(lay)  # allow_pickle stays False: a layout file cannot run code
+    except (OSError, ValueError, EOFError) as exc:
+        raise MtrackError(f"{lay}: not a readable layout array ({' '.join(str(exc).split())[:160]})") from exc
+    if not isinstance(cells, np.ndarray) or cells.ndim != 2 or cells.shape[1] != 2 or len(cells) == 0 \
+            or not np.issubdtype(cells.dtype, np.number) or not np.isfinite(cells).all():
+        raise MtrackError(f"{lay}: expected an (N, 2) array of finite x, z grid positions, got "
+                          f"{getattr(cells, 'shape', type(cells).__name__)} {getattr(cells, 'dtype', '')}")
+    return cells
+
+
+def read_openable(opn: Path) -> dict[str, tuple[float, float, int, int] | None]:
+    """AI2-THOR's openable poses (objectId -> x, z, rotation, horizon; None where the file gives none)."""
+    from stages.artifacts import read_json_file
+
+    doc = read_json_file(opn)
+    if not isinstance(doc, dict):
+        raise MtrackError(f"{opn}: expected a mapping of objectId to [x, z, rotation, horizon]")
+    out: dict[str, tuple[float, float, int, int] | None] = {}
+    for oid, pose in doc.items():
+        out[oid] = None
+        if isinstance(pose, list) and len(pose) == 4:
+            try:
+                out[oid] = (float(pose[0]), float(pose[1]), int(pose[2]) % 360, int(pose[3]))
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise MtrackError(f"{opn}: field '{oid}' is {pose!r}, expected [x, z, rotation, horizon]") from exc
+    return out
+
+
+def check_layouts(layouts_dir: str | os.PathLike, floor_plan: str) -> None:
+    """Read a floor plan's layout files as the scene builder will (an evaluation checks them up front)."""
+    layouts = Path(layouts_dir)
+    read_layout(_layout_path(layouts, floor_plan, "layout.npy"), floor_plan)
+    opn = _layout_path(layouts, floor_plan, "openable.json")
+    if opn.is_file():
+        read_openable(opn)
+
+
 @functools.lru_cache(maxsize=64)
 def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> FloorPlanIndex:
     """Build (once) the shared part of ``floor_plan`` from its layout files and all its trajectories."""
     layouts = Path(layouts_dir)
     lay = _layout_path(layouts, floor_plan, "layout.npy")
-    if not lay.is_file():
-        raise MtrackError(f"{lay}: no layout for floor plan '{floor_plan}' (field 'scene.floor_plan')")
-    try:
-        cells = np.load(lay)
-    except (OSError, ValueError) as exc:
-        raise MtrackError(f"{lay}: not a readable layout array ({exc})") from exc
-    if cells.ndim != 2 or cells.shape[1] != 2 or len(cells) == 0:
-        raise MtrackError(f"{lay}: expected an (N, 2) array of x, z grid positions, got shape {cells.shape}")
+    cells = read_layout(lay, floor_plan)
     layout_cells = {(round(float(x) / GRID), round(float(z) / GRID)) for x, z in cells}
     # ALFRED's layouts are conservative: about half of the expert paths step one cell beyond them
     # (AI2-THOR's own reachability is finer). Cells an expert of this floor plan stood on are
@@ -150,24 +186,18 @@ def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num
     static: dict[str, list[tuple[float, float, int, int]]] = {}
     opn = _layout_path(layouts, floor_plan, "openable.json")
     if opn.is_file():
-        try:
-            doc = json.loads(opn.read_text())
-        except json.JSONDecodeError as exc:
-            raise MtrackError(f"{opn}: not valid JSON (line {exc.lineno}: {exc.msg})") from exc
-        for oid, pose in doc.items():
-            if isinstance(pose, list) and len(pose) == 4:
-                static.setdefault(oid, []).append((float(pose[0]), float(pose[1]), int(pose[2]) % 360, int(pose[3])))
-            else:
-                static.setdefault(oid, [])
+        for oid, pose in read_openable(opn).items():
+            static.setdefault(oid, []).extend([pose] if pose is not None else [])
     points: list[tuple[float, float, float]] = []
     by_task: dict[str, list[tuple[float, ...]]] = {}  # sight lines by the task_id they come from
     agent_ys: list[float] = []
     for tp in sorted(Path(json_dir).glob(f"*/*-{scene_num}/*/traj_data.json")):
         try:
             doc = json.loads(tp.read_bytes())
-        except (OSError, json.JSONDecodeError):
+        except (OSError, ValueError):  # not JSON, not UTF-8
             continue  # a broken trajectory is reported when it is itself loaded
-        if doc.get("scene", {}).get("floor_plan") != floor_plan:
+        if not isinstance(doc, dict) or not isinstance(doc.get("scene"), dict) \
+                or doc["scene"].get("floor_plan") != floor_plan:
             continue
         for op in doc["scene"].get("object_poses", []):
             p = op["position"]
