@@ -41,7 +41,9 @@ def _params_given(ctx: typer.Context, param: typer.CallbackParam, value: Path) -
     source = ctx.get_parameter_source(param.name)
     # By name: typer ships its own copy of click, whose ParameterSource is another enum.
     if getattr(source, "name", None) != "DEFAULT" and not value.is_file():
-        fail(f"{value}: --params: {'is a folder, not a params file' if value.is_dir() else 'no such params file'}")
+        reason = ("is a folder, not a params file" if value.is_dir() else
+                  "is not a regular file" if os.path.lexists(value) else "no such params file")
+        fail(f"{value}: --params: {reason}")
     return value
 
 

@@ -25,6 +25,11 @@ import pyarrow.parquet as pq
 
 from stages.errors import ArtifactError, MtrackError
 
+# mkstemp and mkdtemp create files 0600 and folders 0700; an artifact gets the modes the user's umask
+# gives anything else (read once, at import, while nothing runs beside it).
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 SCHEMA_KEY = b"mtrack.schema"
 PARAMS_KEY = b"mtrack.params"
 INPUTS_KEY = b"mtrack.inputs"
@@ -124,6 +129,7 @@ def atomic_path(path: str | os.PathLike, suffix: str = "") -> Iterator[Path]:
     try:
         with _naming(path):
             yield tmp_path
+            os.chmod(tmp_path, 0o666 & ~_UMASK)
             os.replace(tmp_path, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -154,6 +160,7 @@ def atomic_paths(paths: Sequence[str | os.PathLike]) -> Iterator[list[Path]]:
             with contextlib.suppress(FileNotFoundError):
                 paths[-1].unlink()
             for tmp, p in zip(tmps, paths, strict=True):
+                os.chmod(tmp, 0o666 & ~_UMASK)
                 os.replace(tmp, p)
     except BaseException:
         for tmp in tmps:
@@ -176,6 +183,7 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     try:
         with _naming(path):
             yield staging
+            os.chmod(staging, 0o777 & ~_UMASK)
             old = None
             if path.exists():
                 old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
@@ -312,7 +320,7 @@ def read_torch(path: str | os.PathLike, what: str, map_location: Any = "cpu") ->
 
     path = Path(path)
     if not path.is_file():
-        raise ArtifactError(f"{path}: no such {what}")
+        raise ArtifactError(f"{path}: {'is a folder, not a' if path.is_dir() else 'no such'} {what}")
     try:
         return torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:  # torch raises many types for truncated, foreign or code-carrying files

@@ -49,6 +49,8 @@ def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS, missing_ok: bool 
         raise ParamsError(f"{path}: no such params file")
     if path.is_dir():
         raise ParamsError(f"{path}: is a folder, not a params file")
+    if not path.is_file():
+        raise ParamsError(f"{path}: is not a regular file (a device, a pipe or a link loop), not a params file")
     try:
         doc = yaml.safe_load(path.read_bytes().decode("utf-8"))
     except UnicodeDecodeError as exc:

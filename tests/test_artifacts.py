@@ -56,3 +56,32 @@ def test_json_schema_header(tmp_path):
     with pytest.raises(ArtifactError, match="bad.json: not valid JSON"):
         read_json(tmp_path / "bad.json", "test.metrics")
     assert json.loads(p.read_text())["mtrack.schema"] == {"name": "test.metrics", "version": 1}
+
+
+def test_artifacts_get_the_umasks_modes_not_mkstemps(tmp_path):
+    """mkstemp's 0600 would hide every artifact from the other users of a shared machine."""
+    import stat
+
+    import stages.artifacts as art
+
+    path = write_json({"a": 1}, tmp_path / "sub" / "m.json", "x")
+    with art.atomic_dir(tmp_path / "folder") as d:
+        (d / "f").write_text("x")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~art._UMASK
+    assert stat.S_IMODE((tmp_path / "folder").stat().st_mode) == 0o777 & ~art._UMASK
+
+
+def test_a_set_of_files_is_renamed_in_together_or_not_at_all(tmp_path):
+    from stages.artifacts import atomic_paths
+
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    with atomic_paths([a, b]) as (ta, tb):
+        ta.write_text("1")
+        tb.write_text("1")
+    with pytest.raises(RuntimeError), atomic_paths([a, b]) as (ta, tb):
+        ta.write_text("2")
+        raise RuntimeError("full disk")
+    assert a.read_text() == b.read_text() == "1" and sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+    with pytest.raises(RuntimeError), atomic_paths([tmp_path / "new" / "c", tmp_path / "new" / "d"]):
+        raise RuntimeError("interrupted")
+    assert not (tmp_path / "new").exists()  # the folder it made for them is gone too
