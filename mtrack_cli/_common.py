@@ -30,6 +30,7 @@ err_console = Console(stderr=True, markup=False)
 
 EXIT_USER_ERROR = 2
 
+
 def fail(message: str) -> None:
     """Print one error line and exit with code 2 (the message is printed literally, never as markup)."""
     err_console.print(Text.assemble(("error:", "bold red"), " ", message), highlight=False, soft_wrap=True)

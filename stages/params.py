@@ -30,7 +30,7 @@ T = TypeVar("T")
 
 DEFAULT_PARAMS = Path("params.yaml")
 # Every stage's section (stages/<stage>/params.py); any other top-level key is a typo.
-SECTIONS = ("prepare", "generate", "tag", "report", "detect", "world", "track", "agents", "evaluate")
+SECTIONS = ("prepare", "generate", "tag", "report", "detect", "world", "track", "agents", "evaluate", "train_agent")
 
 
 def read_params_file(path: str | os.PathLike = DEFAULT_PARAMS, missing_ok: bool | None = None) -> dict[str, Any]:

@@ -64,8 +64,9 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     write_split(d / "frames", "valid_unseen", 2, seed=1, per_shard=2)
     _invoke("detect", "train", "--frames", d / "frames", "--out", d / "detector", *p)
     _milestones(world, d / "milestones.parquet")
-    (d / "model").mkdir()
-    (d / "model" / "model.pt").write_bytes(b"")  # only ever read as the file under attack
+    for folder in ("model", "agent"):  # a milestone builder's and a learned agent's: only ever read as the file under attack
+        (d / folder).mkdir()
+        (d / folder / "model.pt").write_bytes(b"")
     (d / "score_valid_seen.json").write_text(json.dumps({"all": {"per_type": {"nav": {"f1": 90.0},
                                                                               "inter": {"f1": 95.0}}}}))
     first = json.loads((world / "splits" / "oct21.json").read_text())["valid_unseen"][0]["task"]
@@ -74,7 +75,7 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
     train = sorted((world / "json_2.1.0" / "train").glob("*/*/traj_data.json"))[0]
     return {
         "dir": d, "params": params, "world": world, "runs": d / "runs", "frames": d / "frames",
-        "checkpoint": d / "detector" / "checkpoint.pt", "detector": d / "detector", "milestones": d / "milestones.parquet", "model": d / "model",
+        "checkpoint": d / "detector" / "checkpoint.pt", "detector": d / "detector", "milestones": d / "milestones.parquet", "model": d / "model", "agent": d / "agent",
         "score": d / "score_valid_seen.json", "plan": d / "prepare" / "actions.parquet", "task": first,
         "splits": world / "splits" / "oct21.json", "traj": traj, "train_traj": train,
         "layout": world / "layouts" / f"{floor_plan}-layout.npy",
@@ -83,6 +84,7 @@ def inputs(tmp_path_factory) -> dict[str, Path]:
         "metrics": d / "runs" / "r" / "metrics.json", "run_json": d / "runs" / "r" / "run.json",
         "shard": d / "frames" / "valid_unseen" / "shard_00000.npz",
         "train_shard": d / "frames" / "train" / "shard_00000.npz", "model_pt": d / "model" / "model.pt",
+        "agent_pt": d / "agent" / "model.pt",
     }
 
 
@@ -93,6 +95,7 @@ CASES = [
     ("prepare --generate", "params"),
     ("evaluate", "params"), ("evaluate", "splits"), ("evaluate", "traj"), ("evaluate", "layout"),
     ("evaluate", "openable"), ("evaluate", "milestones"), ("evaluate --perception detector", "checkpoint"),
+    ("evaluate --agent lstm", "agent_pt"), ("train-agent", "params"),
     ("evaluate resume", "run_json"),
     ("world replay", "params"), ("world replay", "splits"), ("world replay", "traj"), ("world replay", "layout"),
     ("world render", "traj"), ("world render", "layout"), ("world show", "traj"), ("world show", "openable"),

@@ -100,10 +100,8 @@ def test_an_interrupted_generate_leaves_the_old_world(tmp_path, monkeypatch):
 
 
 def test_killed_evaluate_leaves_no_workers(tmp_path):
-    from tests.evaluate.conftest import SMALL_WORLD
-
     world = tmp_path / "world"
-    generate(GenerateParams(seed=3, validate="geometry", workers=1, **SMALL_WORLD), world)
+    generate(GenerateParams(seed=3, validate="geometry", workers=1, **SMALL), world)
     params = tmp_path / "params.yaml"
     params.write_text(yaml.safe_dump({"evaluate": {"chunk": 1}}))
     proc = start(["evaluate", "--split", "valid_unseen", "--alfred", str(world), "--out", str(tmp_path / "ev"),

@@ -65,11 +65,11 @@ def _expected(world, split_eps):
 
 
 @pytest.mark.parametrize("where", ["run", "trajectory"])
-def test_evaluate_with_a_tenth_of_the_episodes_crashing(small_world, tmp_path, monkeypatch, where):
+def test_evaluate_with_a_tenth_of_the_episodes_crashing(generated_root, tmp_path, monkeypatch, where):
     from stages.evaluate import runner as rmod
 
-    split_eps = json.loads((small_world / "splits" / "oct21.json").read_text())["valid_unseen"][:10]
-    expected = _expected(small_world, split_eps)
+    split_eps = json.loads((generated_root / "splits" / "oct21.json").read_text())["valid_unseen"][:10]
+    expected = _expected(generated_root, split_eps)
     crash = 3  # the fourth episode (a task of its own: the other annotations of it do not crash)
     real = getattr(rmod.Worker, "_run" if where == "run" else "trajectory")
     calls = []
@@ -96,7 +96,7 @@ def test_evaluate_with_a_tenth_of_the_episodes_crashing(small_world, tmp_path, m
 
         monkeypatch.setattr(rmod.Worker, "episode", episode)
         monkeypatch.setattr(rmod.Worker, "trajectory", read_then_crash)
-    res = runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(small_world),
+    res = runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(generated_root),
                               "--out", str(tmp_path), "--workers", "1", "--limit", "10", "--run", "r"])
     assert res.exit_code == 0, res.output
     m = read_json(tmp_path / "r" / "metrics.json", METRICS)

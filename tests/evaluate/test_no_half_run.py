@@ -34,30 +34,30 @@ def one_error_line(res) -> str:
     ("world:\n  max_steps: 0\n", "max_steps"), ("world:\n  visibility_distance: .nan\n", "visibility_distance"),
     ("evaluate:\n  detector_score: 2\n", "detector_score"), ("evaluate:\n  chunk: -3\n", "chunk"),
 ])
-def test_parameters_out_of_range_are_refused_before_any_episode(small_world, tmp_path, yaml, key):
+def test_parameters_out_of_range_are_refused_before_any_episode(generated_root, tmp_path, yaml, key):
     params = tmp_path / "params.yaml"
     params.write_text(yaml)
-    line = one_error_line(evaluate(small_world, tmp_path / "out", "--params", str(params), "--limit", "1"))
+    line = one_error_line(evaluate(generated_root, tmp_path / "out", "--params", str(params), "--limit", "1"))
     assert "params.yaml" in line and key in line and "must be" in line
     assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("flag", ["--limit", "--sample"])
-def test_a_limit_below_one_is_refused(small_world, tmp_path, flag):
-    line = one_error_line(evaluate(small_world, tmp_path / "out", flag, "-1"))
+def test_a_limit_below_one_is_refused(generated_root, tmp_path, flag):
+    line = one_error_line(evaluate(generated_root, tmp_path / "out", flag, "-1"))
     assert flag in line and not (tmp_path / "out").exists()
 
 
-def test_milestones_of_another_world_are_refused_before_any_episode(small_world, tmp_path):
+def test_milestones_of_another_world_are_refused_before_any_episode(generated_root, tmp_path):
     ms = write_milestones(tmp_path / "m.parquet", split="valid_unseen", task="some/other_world_task")
-    line = one_error_line(evaluate(small_world, tmp_path / "out", "--tracker", "passive", "--milestones", str(ms)))
-    assert "m.parquet" in line and "no milestones for 12 of the 12 episodes" in line
+    line = one_error_line(evaluate(generated_root, tmp_path / "out", "--tracker", "passive", "--milestones", str(ms)))
+    assert "m.parquet" in line and "no milestones for 18 of the 18 episodes" in line
     assert not (tmp_path / "out").exists()
 
 
-def test_a_trajectory_the_splits_file_names_but_the_root_lacks(small_world, tmp_path):
+def test_a_trajectory_the_splits_file_names_but_the_root_lacks(generated_root, tmp_path):
     world = tmp_path / "world"
-    shutil.copytree(small_world, world)
+    shutil.copytree(generated_root, world)
     victim = next((world / "json_2.1.0" / "valid_unseen").glob("*/*/traj_data.json"))
     victim.unlink()
     line = one_error_line(evaluate(world, tmp_path / "out"))
@@ -65,14 +65,14 @@ def test_a_trajectory_the_splits_file_names_but_the_root_lacks(small_world, tmp_
     assert not (tmp_path / "out").exists()
 
 
-def test_every_episode_crashing_before_its_first_step_still_merges(small_world, tmp_path, monkeypatch):
+def test_every_episode_crashing_before_its_first_step_still_merges(generated_root, tmp_path, monkeypatch):
     from stages.evaluate import runner as rmod
 
     def crash(self, task, repeat_idx, ep, rows):
         raise RuntimeError("the scene cannot be built")
 
     monkeypatch.setattr(rmod.Worker, "_run", crash)
-    res = evaluate(small_world, tmp_path / "out", "--limit", "4")
+    res = evaluate(generated_root, tmp_path / "out", "--limit", "4")
     assert res.exit_code == 0, res.output
     run = tmp_path / "out" / "r"
     m = read_json(run / "metrics.json", METRICS)
@@ -81,11 +81,11 @@ def test_every_episode_crashing_before_its_first_step_still_merges(small_world, 
     assert read_table(run / "steps.parquet", STEPS).empty
 
 
-def test_a_merge_that_fails_leaves_the_earlier_set_whole(small_world, tmp_path, monkeypatch):
+def test_a_merge_that_fails_leaves_the_earlier_set_whole(generated_root, tmp_path, monkeypatch):
     from stages.evaluate import runner as rmod
 
     out = tmp_path / "out"
-    assert evaluate(small_world, out, "--limit", "1").exit_code == 0
+    assert evaluate(generated_root, out, "--limit", "1").exit_code == 0
     run = out / "r"
     before = {name: (run / name).read_bytes() for name in ARTIFACTS}
 
@@ -93,20 +93,20 @@ def test_a_merge_that_fails_leaves_the_earlier_set_whole(small_world, tmp_path, 
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(rmod, "write_json", full_disk)
-    res = evaluate(small_world, out, "--limit", "2")
+    res = evaluate(generated_root, out, "--limit", "2")
     assert res.exit_code == 2 and "No space left on device" in res.output, res.output
     assert {name: (run / name).read_bytes() for name in ARTIFACTS} == before
     assert not [p.name for p in run.iterdir() if p.name.startswith(".")]  # no temporary file left
 
     # A fresh run whose first merge fails leaves none of the three.
-    res = evaluate(small_world, out, "--limit", "1", "--run", "s")
+    res = evaluate(generated_root, out, "--limit", "1", "--run", "s")
     assert res.exit_code == 2
     assert not any((out / "s" / name).exists() for name in ARTIFACTS)
 
 
-def test_report_refuses_a_run_without_metrics_json(small_world, tmp_path):
+def test_report_refuses_a_run_without_metrics_json(generated_root, tmp_path):
     out = tmp_path / "out"
-    assert evaluate(small_world, out, "--limit", "1").exit_code == 0
+    assert evaluate(generated_root, out, "--limit", "1").exit_code == 0
     (out / "r" / "metrics.json").unlink()
     line = one_error_line(runner.invoke(app, ["report", "results", "--evaluate-dir", str(out),
                                               "--out", str(tmp_path / "rep")]))

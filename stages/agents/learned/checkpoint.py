@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from stages.agents.learned.features import POLICY_ACTIONS, object_classes
-from stages.artifacts import atomic_path
+from stages.artifacts import atomic_path, read_torch
 from stages.errors import MtrackError
 
 FORMAT = "mtrack.agent/v1"
@@ -41,13 +41,7 @@ def save(path: Path, payload: dict[str, Any]) -> None:
 
 def load(path: Path) -> dict[str, Any]:
     """Read a checkpoint; anything unreadable or of another format is one error naming the file."""
-    if not path.is_file():
-        raise MtrackError(f"{path}: no such agent checkpoint")
-    try:
-        d = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many kinds (pickle, zip, EOF) for a damaged file
-        msg = " ".join(str(exc).split())[:200]
-        raise MtrackError(f"{path}: not a readable agent checkpoint ({type(exc).__name__}: {msg})") from exc
+    d = read_torch(path, "agent checkpoint")
     if not isinstance(d, dict) or d.get("format") != FORMAT:
         got = d.get("format") if isinstance(d, dict) else type(d).__name__
         raise MtrackError(f"{path}: field 'format' is {got!r}, expected {FORMAT!r}")

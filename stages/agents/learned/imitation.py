@@ -30,6 +30,7 @@ from stages.artifacts import Schema, read_arrow, read_metadata, read_table, writ
 from stages.errors import MtrackError
 from stages.progress import track
 from stages.threads import set_threads
+from stages.workers import deferred, pool_initializer
 from stages.world.params import WorldParams
 
 STEPS = Schema("agents.imitation_steps", 1, {
@@ -177,7 +178,8 @@ def build(alfred: str, split: str, params: ImitationParams, world: WorldParams, 
         _init(job)
         results = [_record(t) for t in track(tasks, f"imitation data {split}")]
     else:
-        with mp.get_context("spawn").Pool(min(params.workers, len(tasks)), initializer=_init, initargs=(job,)) as pool:
+        with mp.get_context("spawn").Pool(min(params.workers, len(tasks)), initializer=pool_initializer,
+                                          initargs=deferred(_init, job)) as pool:
             results = list(track(pool.imap(_record, tasks, chunksize=4), f"imitation data {split}", total=len(tasks)))
     rows = [r for _, rs, _ in results for r in rs]
     kept = [t for t, rs, _ in results if rs]
