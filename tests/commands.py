@@ -1,4 +1,5 @@
-"""Every mtrack command with the arguments it needs to get as far as reading its inputs.
+"""Every mtrack command with the arguments it needs to get as far as reading its inputs, and what a
+user error looks like from the outside (:func:`one_error_line`).
 
 ``{placeholders}`` stand for paths a test fills in (``{out}``: a fresh output path); the tests that
 run every command (bad --params, random bytes in every input) share this one list.
@@ -50,3 +51,11 @@ def argv(command: str | list[str], **paths) -> list[str]:
     fields = {f for a in args for _, f, _, _ in string.Formatter().parse(a) if f}
     values = {f: str(paths.get(f, "absent")) for f in fields}
     return [a.format(**values) for a in args]
+
+
+def one_error_line(res) -> str:
+    """A CliRunner result that failed the mtrack way: exit 2, one ``error:`` line on stderr, no traceback."""
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in res.output, res.output
+    return lines[0]

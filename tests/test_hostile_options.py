@@ -8,15 +8,9 @@ import pytest
 from typer.testing import CliRunner
 
 from mtrack_cli.main import app
+from tests.commands import one_error_line
 
 runner = CliRunner()
-
-
-def one_error_line(res) -> str:
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), res.output
-    return lines[0]
 
 
 @pytest.mark.parametrize(("args", "names"), [

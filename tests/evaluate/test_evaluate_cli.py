@@ -9,6 +9,7 @@ from typer.testing import CliRunner
 from mtrack_cli.main import app
 from stages.artifacts import read_json, read_table
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS
+from tests.commands import one_error_line
 from tests.track.test_milestones import write_milestones
 
 runner = CliRunner()
@@ -18,13 +19,6 @@ def evaluate(tmp_path, root, *extra):
     args = ["evaluate", "--split", "valid_unseen", "--alfred", str(root), "--out", str(tmp_path / "ev"),
             "--workers", "1", *extra]
     return runner.invoke(app, args)
-
-
-def one_error_line(res) -> str:
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1, res.output
-    return lines[0]
 
 
 def test_unknown_agent_and_tracker(tmp_path):

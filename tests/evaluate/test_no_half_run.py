@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from mtrack_cli.main import app
 from stages.artifacts import read_json, read_table
 from stages.evaluate.schemas import EPISODES, METRICS, STEPS
+from tests.commands import one_error_line
 from tests.track.test_milestones import write_milestones
 
 runner = CliRunner()
@@ -20,13 +21,6 @@ ARTIFACTS = ("episodes.parquet", "steps.parquet", "metrics.json")
 def evaluate(world, out, *extra):
     return runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(world), "--out", str(out),
                                "--workers", "1", "--run", "r", *extra])
-
-
-def one_error_line(res) -> str:
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "Traceback" not in res.output, res.output
-    return lines[0]
 
 
 @pytest.mark.parametrize(("yaml", "key"), [

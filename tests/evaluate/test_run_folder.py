@@ -8,6 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mtrack_cli.main import app
+from tests.commands import one_error_line
 
 runner = CliRunner()
 
@@ -15,13 +16,6 @@ runner = CliRunner()
 def evaluate(world, out, *extra):
     return runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(world), "--out", str(out),
                                "--workers", "1", "--limit", "1", *extra])
-
-
-def one_error_line(res) -> str:
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1, res.output
-    return lines[0]
 
 
 def tree(path) -> list[str]:

@@ -11,6 +11,7 @@ import torch
 from typer.testing import CliRunner
 
 from mtrack_cli.main import app
+from tests.commands import one_error_line
 
 runner = CliRunner()
 
@@ -23,13 +24,6 @@ class _Payload:
 
     def __reduce__(self):
         return os.mkdir, (str(self.marker),)
-
-
-def one_error_line(res) -> str:
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:") and "Traceback" not in res.output, res.output
-    return lines[0]
 
 
 def test_a_model_that_carries_code_is_refused_without_running_it(tmp_path):
