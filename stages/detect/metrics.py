@@ -19,6 +19,7 @@ from pycocotools.cocoeval import COCOeval
 
 from stages.detect.data import Instance
 from stages.detect.detection import Detection
+from stages.track.checker import mask_iou
 
 MATCH_IOU = 0.5
 
@@ -59,12 +60,6 @@ def _coco_eval(gt: dict, dets: list[dict], iou_type: str, n_classes: int) -> tup
     return float(ev.stats[1]), float(ev.stats[0]), per_class
 
 
-def _mask_iou(a: np.ndarray, b: np.ndarray) -> float:
-    inter = np.logical_and(a, b).sum()
-    union = np.logical_or(a, b).sum()
-    return float(inter / union) if union else 0.0
-
-
 def match_reachability(truth: Sequence[Instance], dets: Sequence[Detection]) -> list[tuple[str, bool, float]]:
     """(class, true reachable, predicted probability) for each matched truth/detection pair."""
     used: set[int] = set()
@@ -74,7 +69,7 @@ def match_reachability(truth: Sequence[Instance], dets: Sequence[Detection]) -> 
         for j, t in enumerate(truth):
             if j in used or t.label != d.label:
                 continue
-            iou = _mask_iou(t.mask, d.mask)
+            iou = mask_iou(t.mask, d.mask)
             if iou >= best_iou:
                 best, best_iou = j, iou
         if best >= 0:

@@ -27,7 +27,7 @@ SegmentsFn = Callable[[str, int, int], Sequence[tuple[int, ...]]]
 
 
 @dataclass
-class Trajectory:
+class DemoTrajectory:
     """One expert trajectory's steps as arrays (T steps)."""
 
     task: str
@@ -56,14 +56,14 @@ class ImitationSet:
         k, k2, s = max_objects, side_objects, frame_size
         self.sentences = [np.frombuffer(b, np.float16).reshape(n, -1) for b, n in zip(sents["features"], sents["tokens"],
                                                                                       strict=True)]
-        self.trajectories: dict[str, Trajectory] = {}
+        self.trajectories: dict[str, DemoTrajectory] = {}
         for task, g in steps.sort_values(["task", "t"]).groupby("task", sort=False):
             t = len(g)
 
             def stack(col: str, dtype, shape: tuple[int, ...], g=g, t=t) -> np.ndarray:
                 return np.frombuffer(b"".join(g[col]), dtype).reshape(t, *shape)
 
-            self.trajectories[str(task)] = Trajectory(
+            self.trajectories[str(task)] = DemoTrajectory(
                 str(task), g["subgoal"].to_numpy(np.int64), g["action"].to_numpy(np.int64),
                 g["target"].to_numpy(np.int64), g["prev_action"].to_numpy(np.int64),
                 g["prev_success"].to_numpy(bool), stack("classes", np.int16, (k,)).astype(np.int64),

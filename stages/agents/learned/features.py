@@ -16,6 +16,7 @@ import numpy as np
 
 from stages.actions import ACTION_INDEX, ACTIONS, INTERACT_ACTIONS
 from stages.detect.detection import Detection
+from stages.track.checker import mask_iou
 
 # Every learned model's action head: stages.actions' ALFRED 12 actions plus Stop, in its pinned order.
 POLICY_ACTIONS: tuple[str, ...] = ACTIONS
@@ -103,11 +104,6 @@ def thumbnail(rgb: np.ndarray, size: int) -> np.ndarray:
     acc = np.add.reduceat(np.add.reduceat(rgb.astype(np.float32), ys[:-1], axis=0), xs[:-1], axis=1)
     counts = np.diff(ys)[:, None, None] * np.diff(xs)[None, :, None]
     return np.clip(np.rint(acc / counts), 0, 255).astype(np.uint8).transpose(2, 0, 1)
-
-
-def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
-    inter = np.count_nonzero(a & b)
-    return inter / np.count_nonzero(a | b) if inter else 0.0
 
 
 def target_row(table: ObjectTable, target_mask: np.ndarray | None, min_iou: float = 0.5) -> int:

@@ -20,7 +20,6 @@ import torch
 
 from stages.actions import is_interaction
 from stages.agents.learned.features import (
-    ACTION_INDEX,
     INTERACTION_INDICES,
     NO_ACTION,
     POLICY_ACTIONS,
@@ -48,6 +47,8 @@ class Episode:
     ok: bool = True
     steps: int = 0
     ret: float = 0.0
+    # The tracker's after-action detections, reused as the next step's view (the world has not moved).
+    seen_now: list | None = None
 
     def expected(self) -> tuple[str | None, str | None]:
         """The interaction the plan expects now and the class of its object (None if unknown)."""
@@ -108,7 +109,8 @@ class Roller:
 
     def observe(self, ep: Episode) -> tuple[StepInput, list, tuple[str, ...], list]:
         sim = ep.sim
-        dets = oracle_perceive(sim)
+        dets = ep.seen_now if ep.seen_now is not None else oracle_perceive(sim)
+        ep.seen_now = None
         side = panorama(sim, oracle_seen) if self.panorama else None
         s = self.spec
         x, table = step_input(sim.render().rgb, dets, side, ep.prev, ep.ok, self.class_index, s.max_objects,
@@ -188,7 +190,8 @@ class Roller:
                 if ep.tracker.tracking and name != "Stop" and not ep.sim.done:
                     from stages.agents.protocol import Candidate
 
-                    ep.tracker.after(Candidate(name, mask), bool(res.success), dets_before, oracle_perceive(ep.sim))
+                    ep.seen_now = oracle_perceive(ep.sim)
+                    ep.tracker.after(Candidate(name, mask), bool(res.success), dets_before, ep.seen_now)
                 ep.prev, ep.ok = ai, bool(res.success)
                 ep.steps += 1
                 ep.ret += float(step_r[i])
@@ -217,4 +220,4 @@ def success(ep: Episode) -> bool:
     return episode_success(*goal_conditions(ep.sim, ep.traj.task_type, ep.traj.pddl))
 
 
-__all__ = ["ACTION_INDEX", "Episode", "Roller", "make_episode", "success"]
+__all__ = ["Episode", "Roller", "make_episode", "success"]

@@ -98,7 +98,6 @@ class CrossModalLayer(nn.Module):
 class ViewPass:
     """The view tokens after each layer, with their keys/values there: per step, no state."""
 
-    inputs: list[torch.Tensor]  # per layer: the view tokens entering it (N, V, D)
     kv: list[tuple[torch.Tensor, torch.Tensor]]  # per layer: their keys and values
     objects: torch.Tensor  # (N, K, D) the current view's object tokens after the last layer
     present: torch.Tensor  # (N, K)
@@ -159,13 +158,12 @@ class VLNBertPolicy(nn.Module):
         x = self.drop(torch.cat(tokens, dim=1) + self.token_type.weight[2])  # (N, V, D)
         mask = torch.cat(masks, dim=1)  # (N, V)
         keep = torch.cat([lang_mask, mask], dim=1)
-        inputs, kvs = [], []
+        kvs = []
         for layer, (lk, lv) in zip(self.layers, lang_kv, strict=True):
             k, v = layer.kv(x)
-            inputs.append(x)
             kvs.append((k, v))
             x = layer(x, torch.cat([lk, k], 2), torch.cat([lv, v], 2), keep)
-        return ViewPass(inputs, kvs, x[:, : objs.size(1)], present, mask)
+        return ViewPass(kvs, x[:, : objs.size(1)], present, mask)
 
     # --- the state (recurrent) ----------------------------------------------------------------
     def init_state(self, lang: torch.Tensor, lang_mask: torch.Tensor) -> tuple:
@@ -225,7 +223,7 @@ class VLNBertPolicy(nn.Module):
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
         acts, objs, vals = [], [], []
         for s in range(t):
-            step_vp = ViewPass([], [(at(k, s), at(v, s)) for k, v in kv], at(objects, s), at(present, s),
+            step_vp = ViewPass([(at(k, s), at(v, s)) for k, v in kv], at(objects, s), at(present, s),
                                at(vmask, s))
             step_lkv = [(k[idx[:, s]], v[idx[:, s]]) for k, v in ukv]
             out = self.state_step(state, step_lkv, lang_mask[idx[:, s]], step_vp)
