@@ -249,3 +249,49 @@ def test_imitation_data_of_another_world_is_refused(world, data, tmp_path):
     with pytest.raises(MtrackError, match="field 'world_id'"):
         check(data, "train", str(other), tiny_params().imitation)
     assert check(data, "train", str(world), tiny_params().imitation) == data / "train"
+
+
+# --- what the imitation data teaches beyond the expert -----------------------------------------
+
+def test_detours_add_labelled_ways_back_and_never_repeat_a_failed_move(world):
+    from stages.agents.learned.imitation import record_trajectory
+    from stages.alfred.reader import load_trajectory, locate, split_tasks
+
+    root = locate(str(world))
+    index = {c: i for i, c in enumerate(object_classes())}
+    p = tiny_params().imitation
+    failed_after, longer = 0, 0
+    for task in list(split_tasks(root, "train"))[:4]:
+        traj = load_trajectory(root.traj_path("train", task), "train", task)
+        plain, why = record_trajectory(traj, root.root, dataclasses.replace(p, recovery=0.0), WorldParams(), index)
+        assert plain and not why and len(plain) == len(traj.low_actions) + 1
+        noisy, why = record_trajectory(traj, root.root, dataclasses.replace(p, recovery=1.0, recovery_max=3),
+                                       WorldParams(), index)
+        assert noisy and not why  # the detours return: the expert still reaches the goal
+        longer += len(noisy) > len(plain)
+        assert [r["t"] for r in noisy] == list(range(len(noisy)))
+        for r in noisy:
+            if not r["prev_success"]:
+                failed_after += 1
+                assert r["action"] != r["prev_action"]  # a blocked move is followed by something else
+    assert longer == 4 and failed_after > 0
+
+
+def test_a_failed_candidate_is_not_offered_again(data):
+    p = tiny_params()
+    model = ckpt.build_model("lstm", model_config("lstm", p, 384))
+    agent = LearnedAgent(model, input_spec(p), n_candidates=4)
+    agent.reset(Task("t", 0, "goal", trajectory=None))
+    rgb = np.zeros((10, 10, 3), np.uint8)
+    ins = Instruction("put a mug away", ("pick up the mug",))
+    dets = [_det("Mug", (0, 0, 3, 3))]
+    first = agent.act(Observation(rgb=rgb, t=0, detections=dets, panorama=[[], [], []]), ins)
+    top = first[0]
+    again = agent.act(Observation(rgb=rgb, t=1, last_action=top.action, last_success=False, last_rank=0,
+                                  detections=dets, panorama=[[], [], []]), ins)
+    assert len(again) == 4
+    assert not any(c.action == top.action and (c.mask is None) == (top.mask is None) and
+                   (c.mask is None or np.array_equal(c.mask, top.mask)) for c in again)
+    ok = agent.act(Observation(rgb=rgb, t=2, last_action=again[0].action, last_success=True, last_rank=0,
+                               detections=dets, panorama=[[], [], []]), ins)
+    assert len(ok) == 4

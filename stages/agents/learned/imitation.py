@@ -22,10 +22,11 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from stages.actions import is_interaction
+from stages.actions import is_interaction, is_navigation
 from stages.agents.learned.features import ACTION_INDEX, NO_ACTION, STOP, object_classes, target_row
 from stages.agents.learned.observe import oracle_perceive, oracle_seen, panorama, step_input
 from stages.agents.learned.params import ImitationParams
+from stages.agents.scripted import shortest_path
 from stages.artifacts import Schema, read_arrow, read_metadata, read_table, write_json, write_table
 from stages.errors import MtrackError
 from stages.progress import track
@@ -45,6 +46,8 @@ SENTENCES = Schema("agents.imitation_sentences", 1, {
     "id": pa.int32(), "text": pa.string(), "tokens": pa.int32(), "features": pa.binary(),
 })
 SUMMARY = "agents.imitation_summary"
+# The random moves of a detour (no looking up or down: the way back is then rotations and moves).
+DETOUR_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight")
 
 
 def world_id(root, split: str) -> str:
@@ -78,30 +81,52 @@ def record_trajectory(traj, alfred_root, params: ImitationParams, world: WorldPa
                     max_steps=10**6, max_fails=10**6, visibility_distance=world.visibility_distance)
     k_of = {sg.high_idx: k for k, sg in enumerate(traj.real_subgoals)}
     last = max(len(traj.real_subgoals) - 1, 0)
+    rng = np.random.default_rng(int.from_bytes(hashlib.sha256(f"{params.seed}|{traj.task}".encode()).digest()[:8]))
     rows: list[dict[str, Any]] = []
     prev, ok = NO_ACTION, True
-    actions = [*traj.low_actions, None]  # None: the closing Stop
-    for t, a in enumerate(actions):
-        frame = sim.render()
+
+    def emit(name: str, subgoal: int, a=None) -> None:
+        """One row: what the policy sees now, and the expert's action ``name`` from here."""
         dets = oracle_perceive(sim)
         side = panorama(sim, oracle_seen)
-        x, table = step_input(frame.rgb, dets, side, prev, ok, class_index, params.max_objects, params.side_objects,
-                              params.frame_size)
-        name = "Stop" if a is None else a.action
-        if name not in ACTION_INDEX:
-            return [], f"unknown action '{name}'"
+        x, table = step_input(sim.render().rgb, dets, side, prev, ok, class_index, params.max_objects,
+                              params.side_objects, params.frame_size)
         target = -1
         if a is not None and is_interaction(name):
             oid = _target_id(sim, a)
             target = target_row(table, sim.object_mask(oid) if oid else None, params.min_target_iou)
         rows.append({
-            "task": traj.task, "t": t, "subgoal": last if a is None else min(k_of.get(a.high_idx, last), last),
-            "action": ACTION_INDEX[name], "target": target, "prev_action": x.prev_action,
-            "prev_success": x.prev_success, "classes": x.classes.astype(np.int16).tobytes(),
-            "objects": x.objects.astype(np.float16).tobytes(), "frame": x.frame.tobytes(),
-            "side_classes": x.side_classes.astype(np.int16).tobytes(),
+            "task": traj.task, "t": len(rows), "subgoal": subgoal, "action": ACTION_INDEX[name], "target": target,
+            "prev_action": x.prev_action, "prev_success": x.prev_success,
+            "classes": x.classes.astype(np.int16).tobytes(), "objects": x.objects.astype(np.float16).tobytes(),
+            "frame": x.frame.tobytes(), "side_classes": x.side_classes.astype(np.int16).tobytes(),
             "side_objects": x.side_objects.astype(np.float16).tobytes(),
         })
+
+    for t, a in enumerate([*traj.low_actions, None]):  # None: the closing Stop
+        name = "Stop" if a is None else a.action
+        if name not in ACTION_INDEX:
+            return [], f"unknown action '{name}'"
+        subgoal = last if a is None else min(k_of.get(a.high_idx, last), last)
+        if a is not None and is_navigation(name) and params.recovery and rng.random() < params.recovery:
+            # A detour (DART-style noise): off the expert's path by a few random moves, then the
+            # shortest way back, labelled with the expert's actions; a blocked move teaches turning.
+            emit(name, subgoal, a)
+            home = sim.pose.key()
+            for _ in range(int(rng.integers(1, params.recovery_max + 1))):
+                noise = DETOUR_ACTIONS[int(rng.integers(len(DETOUR_ACTIONS)))]
+                res = sim.step(noise)
+                prev, ok = ACTION_INDEX[noise], bool(res.success)
+            back = shortest_path(sim.pose.key(), home, sim.scene.reachable)
+            if sim.pose.key() != home and not back:
+                return [], f"step {t}: no way back from a detour"
+            for b in back:
+                emit(b, subgoal)
+                res = sim.step(b)
+                prev, ok = ACTION_INDEX[b], bool(res.success)
+                if not res.success:
+                    return [], f"step {t}: detour's way back failed ({res.error})"
+        emit(name, subgoal, a)
         if a is None:
             break
         if is_interaction(name):

@@ -24,6 +24,8 @@ class ImitationParams:
     max_sentence_tokens: int = 40
     max_instruction_tokens: int = 160
     min_target_iou: float = 0.5  # an expert target matches a detection at this mask IoU
+    recovery: float = 0.15  # chance per expert navigation step of a detour and the way back (0 = pure expert)
+    recovery_max: int = 2  # random moves per detour
     workers: int = 2
 
     def __post_init__(self) -> None:
@@ -33,6 +35,10 @@ class ImitationParams:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.max_trajectories < 0:
             raise ValueError(f"max_trajectories must be 0 (all) or more, got {self.max_trajectories}")
+        if not 0.0 <= self.recovery <= 1.0:
+            raise ValueError(f"recovery must be in [0, 1], got {self.recovery}")
+        if self.recovery_max < 1:
+            raise ValueError(f"recovery_max must be at least 1, got {self.recovery_max}")
 
 
 @dataclass

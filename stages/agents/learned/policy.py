@@ -68,6 +68,23 @@ def rank_candidates(action_logits: torch.Tensor, object_logits: torch.Tensor, ke
     return out[:n]
 
 
+def same_candidate(a: Candidate, b: Candidate) -> bool:
+    """The same action on the same pixels (navigation: the same action)."""
+    if a.action != b.action:
+        return False
+    if a.mask is None or b.mask is None:
+        return a.mask is None and b.mask is None
+    return a.mask.shape == b.mask.shape and bool(np.array_equal(a.mask, b.mask))
+
+
+def without_repeat(candidates: list[Candidate], failed: Candidate | None) -> list[Candidate]:
+    """Drop the candidate that just failed: the world is deterministic, so the same action from the
+    same pose on the same pixels fails again (an imitation policy never saw its expert fail)."""
+    if failed is None:
+        return candidates
+    return [c for c in candidates if not same_candidate(c, failed)]
+
+
 class LearnedAgent:
     """LSTM-L or VLN-BERT-L driven step by step from observations."""
 
@@ -84,6 +101,7 @@ class LearnedAgent:
         self._memory: np.ndarray | None = None
         self._lang_key: tuple | None = None
         self._lang: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._last: list[Candidate] = []
 
     @classmethod
     def load(cls, folder: str | Path, kind: str | None = None, n_candidates: int = 8) -> LearnedAgent:
@@ -96,6 +114,7 @@ class LearnedAgent:
         self._state = None
         self._memory = None
         self._lang_key = None
+        self._last = []
 
     def _language(self, instruction: Instruction) -> tuple[torch.Tensor, torch.Tensor]:
         key = (instruction.goal, *instruction.steps)
@@ -125,7 +144,12 @@ class LearnedAgent:
         out = self.model.step(self._state, lang, mask, view_tensors([x], self.panorama))
         self._state = out.state
         self._memory = out.memory[0].numpy().copy()
-        return rank_candidates(out.action_logits[0], out.object_logits[0], table.kept, self.n_candidates)
+        failed = None
+        if not obs.last_success and obs.last_rank is not None and obs.last_rank < len(self._last):
+            failed = self._last[obs.last_rank]
+        ranked = rank_candidates(out.action_logits[0], out.object_logits[0], table.kept, self.n_candidates + 1)
+        self._last = without_repeat(ranked, failed)[: self.n_candidates]
+        return self._last
 
     def state(self) -> np.ndarray | None:
         return self._memory

@@ -159,6 +159,9 @@ class Roller:
             no_objects = torch.tensor([len(o[1]) == 0 if o is not None else True for o in obs])
             inter = torch.tensor(INTERACTION_INDICES)
             logits[no_objects.nonzero().squeeze(1)[:, None], inter[None, :]] = float("-inf")
+            for i, ep in enumerate(episodes):  # as the agent at test time: a failed move is not repeated
+                if active[i] and not ep.ok and ep.prev != NO_ACTION and ep.prev not in INTERACTION_INDICES:
+                    logits[i, ep.prev] = float("-inf")
             pa = torch.distributions.Categorical(logits=logits)
             a = pa.probs.argmax(-1) if greedy else pa.sample()
             logp, ent = pa.log_prob(a), pa.entropy()
