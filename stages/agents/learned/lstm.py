@@ -16,6 +16,7 @@ from torch import nn
 from stages.agents.learned.modules import (
     N_ACTIONS,
     ActionEncoder,
+    ClassWords,
     ObjectEncoder,
     PointerHead,
     SceneEncoder,
@@ -49,6 +50,7 @@ class LSTMPolicy(nn.Module):
         self.cfg = cfg
         d = cfg.d
         self.lang = nn.Linear(cfg.lang_dim, d)
+        self.class_words = ClassWords(cfg.n_classes, cfg.lang_dim)
         self.objects = ObjectEncoder(cfg.n_classes, cfg.class_dim, d, cfg.dropout)
         self.scene = SceneEncoder(d)
         self.prev = ActionEncoder(d)
@@ -72,7 +74,8 @@ class LSTMPolicy(nn.Module):
         # frame (B, 3, S, S), prev_action (B,), prev_success (B,); words: lang projected, if known
         h, c = state
         words = self.lang(lang) if words is None else words  # (B, L, D)
-        objs = self.objects(view["classes"], view["objects"])  # (B, K, D)
+        match = self.class_words(view["classes"], lang, lang_mask)  # (B, K)
+        objs = self.objects(view["classes"], view["objects"], match)  # (B, K, D)
         present = view["classes"] > 0  # (B, K)
         att_lang = masked_attention(self.q_lang(h), words, lang_mask)  # (B, D)
         att_obj = masked_attention(self.q_obj(h), objs, present)  # (B, D)

@@ -6,6 +6,7 @@ A actions, I interaction actions, D model width).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import torch
@@ -29,18 +30,50 @@ class StepOutput:
     memory: torch.Tensor  # (B, S) the agent's state vector (Agent.state(), the binary baseline's input)
 
 
+def class_phrase(name: str) -> str:
+    """A class label as words: ``ButterKnife`` -> ``butter knife`` (padding -> empty)."""
+    return "" if name.startswith("<") else re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name).lower()
+
+
+class ClassWords(nn.Module):
+    """How well each detection's class name matches a word of the fed instruction: the cosine of
+    the class name's frozen sentence features with the best-matching token. The names' features
+    are a buffer filled once from the sentence encoder (``fill``) and saved with the model, so a
+    policy starts out knowing which detections the sentence talks about."""
+
+    def __init__(self, n_classes: int, lang_dim: int):
+        super().__init__()
+        self.register_buffer("names", torch.zeros(n_classes, lang_dim))
+
+    def fill(self, encoder, classes: tuple[str, ...]) -> None:
+        feats = encoder.encode([class_phrase(c) or "[PAD]" for c in classes])  # (T_i, Dl), [CLS] .. [SEP]
+        rows = [torch.from_numpy(f[1:-1] if len(f) > 2 else f).float().mean(0) for f in feats]
+        with torch.no_grad():
+            self.names.copy_(F.normalize(torch.stack(rows), dim=-1))
+            self.names[0].zero_()  # padding matches nothing
+
+    def forward(self, classes: torch.Tensor, lang: torch.Tensor, lang_mask: torch.Tensor) -> torch.Tensor:
+        # classes (B, ..., K) long, lang (B, L, Dl), lang_mask (B, L) -> (B, ..., K) in [-1, 1]
+        names = self.names[classes.flatten(1)]  # (B, M, Dl)
+        sim = torch.einsum("bmd,bld->bml", names, F.normalize(lang, dim=-1))
+        best = sim.masked_fill(~lang_mask.unsqueeze(1), -1.0).amax(-1)  # (B, M)
+        return best.view(classes.shape)
+
+
 class ObjectEncoder(nn.Module):
-    """Class embedding + box/area/score/reachability encoding -> one D-vector per detection."""
+    """Class embedding + box/area/score/reachability and the class name's match with the
+    instruction -> one D-vector per detection."""
 
     def __init__(self, n_classes: int, class_dim: int, d: int, dropout: float):
         super().__init__()
         self.cls = nn.Embedding(n_classes, class_dim, padding_idx=0)
-        self.geo = nn.Linear(OBJECT_FEATURES, class_dim)
+        self.geo = nn.Linear(OBJECT_FEATURES + 1, class_dim)
         self.mlp = nn.Sequential(nn.Linear(2 * class_dim, d), nn.ReLU(), nn.Dropout(dropout), nn.Linear(d, d))
 
-    def forward(self, classes: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
-        # classes (..., K) long, feats (..., K, F) -> (..., K, D)
-        return self.mlp(torch.cat([self.cls(classes), F.relu(self.geo(feats))], dim=-1))
+    def forward(self, classes: torch.Tensor, feats: torch.Tensor, match: torch.Tensor) -> torch.Tensor:
+        # classes (..., K) long, feats (..., K, F), match (..., K) -> (..., K, D)
+        geo = torch.cat([feats, match.unsqueeze(-1)], dim=-1)
+        return self.mlp(torch.cat([self.cls(classes), F.relu(self.geo(geo))], dim=-1))
 
 
 class SceneEncoder(nn.Module):

@@ -180,6 +180,9 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
     model = ckpt.build_model(job.kind, config)
     if job.kind == "vlnbert":
         model.init_from_encoder()
+    from stages.agents.learned.language import SentenceEncoder
+
+    model.class_words.fill(SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens), object_classes())
     opt = torch.optim.AdamW(model.parameters(), lr=_lr(job.kind, p), weight_decay=p.bc.weight_decay)
     st: dict[str, Any] = {"phase": "imitation", "epoch": 0, "update": 0, "best_sr": -1.0, "best_loss": math.inf,
                           "bad_epochs": 0, "curves": [], "seconds": 0.0, "bc_seconds": 0.0, "a2c_seconds": 0.0,

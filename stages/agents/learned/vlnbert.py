@@ -22,6 +22,7 @@ from torch.nn import functional as F
 from stages.agents.learned.modules import (
     N_ACTIONS,
     ActionEncoder,
+    ClassWords,
     ObjectEncoder,
     PointerHead,
     SceneEncoder,
@@ -112,6 +113,7 @@ class VLNBertPolicy(nn.Module):
         self.cfg = cfg
         d = cfg.lang_dim
         self.panorama = cfg.panorama
+        self.class_words = ClassWords(cfg.n_classes, cfg.lang_dim)
         self.objects = ObjectEncoder(cfg.n_classes, cfg.class_dim, d, cfg.dropout)
         self.heading = nn.Embedding(4, d)  # 0 = ahead, 1 = right, 2 = behind, 3 = left
         self.scene = SceneEncoder(d)
@@ -143,13 +145,15 @@ class VLNBertPolicy(nn.Module):
         return [layer.kv(words) for layer in self.layers]
 
     # --- the view pass (no state) -----------------------------------------------------------
-    def view_pass(self, lang_kv: list, lang_mask: torch.Tensor, view: dict) -> ViewPass:
-        # lang_kv per layer (N, H, L, hd); lang_mask (N, L); view tensors with leading dim N
-        objs = self.objects(view["classes"], view["objects"]) + self.heading.weight[0]  # (N, K, D)
+    def view_pass(self, lang_kv: list, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict) -> ViewPass:
+        # lang_kv per layer (N, H, L, hd); lang (N, L, Dl); lang_mask (N, L); view tensors with leading dim N
+        match = self.class_words(view["classes"], lang, lang_mask)  # (N, K)
+        objs = self.objects(view["classes"], view["objects"], match) + self.heading.weight[0]  # (N, K, D)
         present = view["classes"] > 0
         tokens, masks = [objs], [present]
         if self.panorama:
-            side = self.objects(view["side_classes"], view["side_objects"]) + self.heading.weight[1:4, None, :]
+            side_match = self.class_words(view["side_classes"], lang, lang_mask)  # (N, 3, K2)
+            side = self.objects(view["side_classes"], view["side_objects"], side_match) + self.heading.weight[1:4, None, :]
             tokens.append(side.flatten(1, 2))  # (N, 3 K2, D)
             masks.append((view["side_classes"] > 0).flatten(1, 2))
         scene = self.scene(view["frame"]) + self.prev(view["prev_action"], view["prev_success"])  # (N, D)
@@ -192,7 +196,7 @@ class VLNBertPolicy(nn.Module):
 
     def step(self, state: tuple, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict) -> StepOutput:
         lkv = self.language_kv(lang)
-        return self.state_step(state, lkv, lang_mask, self.view_pass(lkv, lang_mask, view))
+        return self.state_step(state, lkv, lang_mask, self.view_pass(lkv, lang, lang_mask, view))
 
     def unroll(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Teacher forcing over (B, T): the view pass of every step at once, then the state loop.
@@ -207,7 +211,7 @@ class VLNBertPolicy(nn.Module):
         pos = batch["valid"].flatten().nonzero().squeeze(1)
         flat = idx.flatten()[pos]
         lkv = [(k[flat], v[flat]) for k, v in ukv]  # (P, H, L, hd)
-        vp = self.view_pass(lkv, lang_mask[flat], {k: batch[k].flatten(0, 1)[pos] for k in VIEW_KEYS})
+        vp = self.view_pass(lkv, lang[flat], lang_mask[flat], {k: batch[k].flatten(0, 1)[pos] for k in VIEW_KEYS})
 
         def grid(x: torch.Tensor, fill: float | bool = 0) -> torch.Tensor:
             full = x.new_full((b * t, *x.shape[1:]), fill)
