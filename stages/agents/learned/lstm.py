@@ -69,12 +69,14 @@ class LSTMPolicy(nn.Module):
         return (z, z.clone())
 
     def step(self, state: tuple, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict,
-             words: torch.Tensor | None = None) -> StepOutput:
+             words: torch.Tensor | None = None, names: torch.Tensor | None = None) -> StepOutput:
         # lang (B, L, lang_dim), lang_mask (B, L); view: classes (B, K), objects (B, K, F),
-        # frame (B, 3, S, S), prev_action (B,), prev_success (B,); words: lang projected, if known
+        # frame (B, 3, S, S), prev_action (B,), prev_success (B,); words: lang projected and
+        # names: the class-match table (B, C), if known
         h, c = state
         words = self.lang(lang) if words is None else words  # (B, L, D)
-        match = self.class_words(view["classes"], lang, lang_mask)  # (B, K)
+        names = self.class_words.table(lang, lang_mask) if names is None else names  # (B, C)
+        match = self.class_words.lookup(names, view["classes"])  # (B, K)
         objs = self.objects(view["classes"], view["objects"], match)  # (B, K, D)
         present = view["classes"] > 0  # (B, K)
         att_lang = masked_attention(self.q_lang(h), words, lang_mask)  # (B, D)
@@ -98,10 +100,12 @@ class LSTMPolicy(nn.Module):
 
         lang, lang_mask, idx = batch["lang"], batch["lang_mask"], batch["lang_idx"]
         words = self.lang(lang)  # (U, L, D): each distinct instruction projected once
+        names = self.class_words.table(lang, lang_mask)  # (U, C)
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
         acts, objs, vals = [], [], []
         for s in range(idx.size(1)):
-            out = self.step(state, lang[idx[:, s]], lang_mask[idx[:, s]], view_at(batch, s), words[idx[:, s]])
+            out = self.step(state, lang[idx[:, s]], lang_mask[idx[:, s]], view_at(batch, s), words[idx[:, s]],
+                            names[idx[:, s]])
             state = out.state
             acts.append(out.action_logits)
             objs.append(out.object_logits)

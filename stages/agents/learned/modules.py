@@ -52,12 +52,15 @@ class ClassWords(nn.Module):
             self.names.copy_(F.normalize(torch.stack(rows), dim=-1))
             self.names[0].zero_()  # padding matches nothing
 
-    def forward(self, classes: torch.Tensor, lang: torch.Tensor, lang_mask: torch.Tensor) -> torch.Tensor:
-        # classes (B, ..., K) long, lang (B, L, Dl), lang_mask (B, L) -> (B, ..., K) in [-1, 1]
-        names = self.names[classes.flatten(1)]  # (B, M, Dl)
-        sim = torch.einsum("bmd,bld->bml", names, F.normalize(lang, dim=-1))
-        best = sim.masked_fill(~lang_mask.unsqueeze(1), -1.0).amax(-1)  # (B, M)
-        return best.view(classes.shape)
+    def table(self, lang: torch.Tensor, lang_mask: torch.Tensor) -> torch.Tensor:
+        """Every class against each instruction: lang (U, L, Dl), lang_mask (U, L) -> (U, C) in [-1, 1]."""
+        sim = torch.einsum("cd,uld->ucl", self.names, F.normalize(lang, dim=-1))
+        return sim.masked_fill(~lang_mask.unsqueeze(1), -1.0).amax(-1)
+
+    @staticmethod
+    def lookup(table: torch.Tensor, classes: torch.Tensor) -> torch.Tensor:
+        """table (B, C) of each row's instruction, classes (B, ..., K) long -> (B, ..., K)."""
+        return table.gather(1, classes.flatten(1)).view(classes.shape)
 
 
 class ObjectEncoder(nn.Module):
