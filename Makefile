@@ -37,14 +37,16 @@ $(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
 	fi
 	$(BIN)/python -m stages.wordnet $(NLTK)
 
-# The embedded default end to end: generate -> tag -> evaluate -> report, and render -> detect
-# (the detector's scores). `dvc repro prepare` reads the real ALFRED copy; it is not in the demo.
+# The embedded default end to end: generate -> tag -> evaluate -> report, render -> detect (the
+# detector's scores), and the learned agents (imitation data -> train_agent -> evaluate_learned).
+# `dvc repro prepare` reads the real ALFRED copy; it is not in the demo.
 demo: setup
-	$(BIN)/dvc repro report report_builder detect
+	$(BIN)/dvc repro evaluate_learned report report_builder detect
 	@cat data/report/results.md data/report/errors.md
 	@$(BIN)/python -c "import json; d = json.load(open('data/detect/score_valid_seen.json')); \
 	  print('detector on generated valid_seen: mask AP@0.5 %.3f, box AP@0.5 %.3f, reachability accuracy %.3f' \
 	  % (d['mask_ap50'], d['box_ap50'], d['reachable']['accuracy']))"
+	@$(BIN)/python -m stages.agents.learned.summary data/evaluate
 
 test: setup
 	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=15

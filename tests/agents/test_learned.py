@@ -295,3 +295,27 @@ def test_a_failed_candidate_is_not_offered_again(data):
     ok = agent.act(Observation(rgb=rgb, t=2, last_action=again[0].action, last_success=True, last_rank=0,
                                detections=dets, panorama=[[], [], []]), ins)
     assert len(ok) == 4
+
+
+def test_the_demo_summary_lists_learned_runs_with_their_training(tmp_path, capsys, monkeypatch):
+    import json
+
+    from stages.agents.learned.summary import main
+
+    monkeypatch.setenv("COLUMNS", "200")
+
+    agent = tmp_path / "agents" / "lstm-tracking-on"
+    agent.mkdir(parents=True)
+    (agent / "metrics.json").write_text(json.dumps({"tracking": True, "epochs": 3, "updates": 6, "imitation_s": 100.0,
+                                                    "a2c_s": 20.0}))
+    ci = {"value": 0.25, "lo": 0.1, "hi": 0.4}
+    for name, checkpoint in (("vu-lstm-proactive", str(agent)), ("vu-expert-none", None)):
+        run = tmp_path / "evaluate" / name
+        run.mkdir(parents=True)
+        (run / "run.json").write_text(json.dumps({"fingerprint": "f", "spec": {"checkpoint": checkpoint}}))
+        (run / "metrics.json").write_text(json.dumps({"n": 8, "SR": ci, "GC": ci}))
+    assert main([str(tmp_path / "evaluate")]) == 0
+    out = capsys.readouterr().out
+    assert "vu-lstm-proactive" in out and "25.0 [10.0, 40.0]" in out and "3 / 6" in out and "120" in out
+    assert "vu-expert-none" not in out  # a scripted agent's run has no checkpoint
+    assert main([str(tmp_path / "missing")]) == 2
