@@ -34,6 +34,13 @@ def evaluate(
                                              help="Detector checkpoint for --perception detector (params "
                                                   "evaluate.detector_checkpoint)."),
     workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
+    backend: str = typer.Option("local", "--backend",
+                                help="Where the workers run: local (processes on this machine) or ray (Ray actors; "
+                                     "needs the extra: pip install -e '.[ray]')."),
+    address: str = typer.Option(None, "--address",
+                                help="--backend ray: the Ray cluster to join (host:port, or auto for the one "
+                                     "`ray start` runs here); without it a local Ray instance of --workers CPUs "
+                                     "is started and stopped."),
     limit: int = typer.Option(None, "--limit", help="Evaluate only the first K episodes of the split."),
     sample: int = typer.Option(None, "--sample", help="Evaluate K episodes spread evenly over the split."),
     run: str = typer.Option(None, "--run", help="Run name, a plain folder name under --out "
@@ -47,10 +54,11 @@ def evaluate(
 
     Writes <out>/<run>/episodes.parquet (per episode: success, goal conditions, PLW scores, steps, failed actions, subtasks, crashes, injected failures), steps.parquet (per step: action, rank of the candidate taken, rejected candidates, milestone, checker verdict, distances to the current and next subtask's targets) and metrics.json (SR, GC, PLWSR, PLWGC with seeded 95% bootstrap intervals).
 
-    Episodes run in --workers processes; an interrupted run resumes where it stopped, an episode that crashes is recorded as crashed and the run goes on; --fresh starts over.
+    Episodes run in --workers processes (or Ray actors, on this machine or a cluster: --backend ray); an interrupted run resumes where it stopped, whichever backend ran it; an episode that crashes is recorded as crashed and the run goes on; --fresh starts over.
     """
     from stages.agents.params import AgentParams
     from stages.artifacts import plain_name
+    from stages.backends import make_backend
     from stages.evaluate import EvaluateParams, RunSpec, run_name
     from stages.evaluate import run as run_eval
     from stages.evaluate.runner import validate
@@ -60,6 +68,7 @@ def evaluate(
     from stages.world.params import WorldParams
 
     validate(agent, tracker, perception)
+    pool = make_backend(backend, address)
     # The run's folder is <out>/<run>: a name with a separator, '.' or '..' would leave --out.
     if run is not None:
         plain_name(run, "--run")
@@ -91,7 +100,7 @@ def evaluate(
         checkpoint=agent_checkpoint, checkpoint_digest=digest,
     )
     out_dir = out / spec.run
-    res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh)
+    res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh, backend=pool)
     if res.resumed:
         err_console.print(f"resumed: {res.resumed} episodes were already done")
     m = res.metrics

@@ -54,3 +54,9 @@ def track(items: Iterable[T], description: str, total: int | None = None) -> Ite
         for item in items:
             yield item
             progress.advance(task)
+
+
+def note(text: str) -> None:
+    """One line on stderr about long work starting (where it runs), shown when progress bars are."""
+    if enabled():
+        _console.print(text, markup=False, highlight=False)

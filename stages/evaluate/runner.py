@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing as mp
 import os
 import shutil
 import traceback
@@ -30,6 +29,7 @@ from stages.agents import AGENTS, LEARNED, AgentParams, make_agent
 from stages.agents.protocol import Observation, Task
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
 from stages.artifacts import atomic_path, atomic_paths, plain_name, read_table, write_json, write_table
+from stages.backends import Backend, LocalBackend
 from stages.errors import MtrackError
 from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
@@ -42,7 +42,6 @@ from stages.track.milestones import BuilderMilestones, plan_targets, segments
 from stages.track.modes import MODES, tracks, uses_builder
 from stages.track.params import TrackParams
 from stages.track.tracker import Tracker
-from stages.workers import deferred, pool_initializer
 from stages.world.goals import goal_total
 from stages.world.params import WorldParams
 
@@ -384,23 +383,21 @@ def _check_detector_classes(path: str, classes: Sequence[str], spec: RunSpec) ->
 
 # --- parallel units of work -------------------------------------------------------------------
 
-_WORKER: Worker | None = None
+class Units:
+    """One worker process's evaluation: its Worker built once, then a unit of episodes per call
+    (the state a backend builds in each of its workers, see stages.backends)."""
 
+    def __init__(self, spec: RunSpec):
+        set_threads(1)  # workers are processes: one thread each
+        self.worker = Worker(spec)
 
-def _init_worker(spec: RunSpec) -> None:
-    global _WORKER  # one Worker per process: built once, reused for every unit it is handed
-    set_threads(1)  # workers are processes: one thread each
-    _WORKER = Worker(spec)
-
-
-def _do_unit(unit: list[tuple[int, str, int]]) -> tuple[list[dict], list[dict]]:
-    assert _WORKER is not None
-    eps, steps = [], []
-    for _, task, r in unit:
-        ep, rows = _WORKER.episode(task, r)
-        eps.append(ep)
-        steps.extend(rows)
-    return eps, steps
+    def __call__(self, unit: list[tuple[int, str, int]]) -> tuple[list[dict], list[dict]]:
+        eps, steps = [], []
+        for _, task, r in unit:
+            ep, rows = self.worker.episode(task, r)
+            eps.append(ep)
+            steps.extend(rows)
+        return eps, steps
 
 
 def _write_part(parts: Path, unit: list[tuple[int, str, int]], eps: list[dict], steps: list[dict],
@@ -517,9 +514,10 @@ def discard_run(out_dir: Path, run_name: str) -> None:
 
 
 def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
-        sample: int | None = None, fresh: bool = False) -> RunResult:
+        sample: int | None = None, fresh: bool = False, backend: Backend | None = None) -> RunResult:
     """Evaluate ``spec`` into ``out_dir`` (resuming finished parts, or discarding them when ``fresh``),
-    then merge and score."""
+    then merge and score. ``backend`` runs the units (local processes by default); it is not part of
+    the spec: any backend resumes any other's parts, and the artifacts do not say which ran them."""
     validate(spec.agent, spec.tracker, spec.perception)
     plain_name(spec.run, "--run")
     out = Path(out_dir)
@@ -559,17 +557,10 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
     units = [todo[i : i + chunk] for i in range(0, len(todo), chunk)]
     workers = min(spec.evaluate.workers, max(1, len(units)))
     if units:
-        if workers == 1:
-            _init_worker(spec)
-            results = ((u, _do_unit(u)) for u in units)
-            for u, (eps, steps) in track(results, f"evaluate {spec.run}", total=len(units)):
+        backend = backend or LocalBackend()
+        with backend.open(Units, (spec,), workers) as results:
+            for u, (eps, steps) in track(results(units), f"evaluate {spec.run}", total=len(units)):
                 _write_part(parts, u, eps, steps, spec)
-        else:
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=pool_initializer, initargs=deferred(_init_worker, spec)) as pool:
-                it = pool.imap(_do_unit, units)
-                for u, (eps, steps) in track(zip(units, it, strict=True), f"evaluate {spec.run}", total=len(units)):
-                    _write_part(parts, u, eps, steps, spec)
     return merge(spec, out, episodes, resumed)
 
 

@@ -1,0 +1,187 @@
+"""Where units of work run: in this process, in local worker processes, or on Ray actors.
+
+A backend starts ``workers`` workers; each builds its state once (``build(*args)``: for an
+evaluation, the milestones, perception and agent) and then runs the units it is handed
+(``state(unit)``). Results come back to the caller, which alone writes them: its files stay the
+only state, whichever backend ran the work. Ray is an optional extra (``pip install -e '.[ray]'``);
+a Ray worker whose process or node dies is restarted and its unit run again, so nothing is lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing as mp
+import os
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, Protocol, TypeVar
+
+from stages.errors import MtrackError
+from stages.progress import note
+from stages.workers import deferred, pool_initializer
+
+BACKENDS = ("local", "ray")
+RAY_EXTRA = "pip install -e '.[ray]'"
+# How often one Ray worker may die (and be restarted, its unit rerun) before the run gives up.
+RAY_RESTARTS = 3
+# Settings a worker on another machine needs from the command's environment (a local instance's
+# workers inherit all of it).
+FORWARDED_ENV = ("NLTK_DATA", "HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE", "OMP_WAIT_POLICY", "MTRACK_PROGRESS")
+
+U = TypeVar("U")
+Results = Callable[[Sequence[Any]], Iterator[tuple[Any, Any]]]
+
+
+class Backend(Protocol):
+    name: str
+
+    def open(self, build: Callable[..., Callable[[Any], Any]], args: tuple,
+             workers: int) -> contextlib.AbstractContextManager[Results]:
+        """Start the workers; the context's value maps units to ``(unit, result)`` as they finish."""
+        ...
+
+
+def make_backend(name: str, address: str | None = None) -> Backend:
+    """The backend ``--backend name`` names; a user error for an unknown one or a missing Ray."""
+    if name not in BACKENDS:
+        raise MtrackError(f"--backend: unknown backend '{name}' (known: {', '.join(BACKENDS)})")
+    if name == "local":
+        if address is not None:
+            raise MtrackError("--address: joins a Ray cluster, so it needs --backend ray")
+        return LocalBackend()
+    return RayBackend(address)
+
+
+# --- local processes ---------------------------------------------------------------------------
+
+_STATE: Callable[[Any], Any] | None = None
+
+
+def _build_state(build: Callable[..., Callable[[Any], Any]], *args: Any) -> None:
+    global _STATE  # one state per process: built once, reused for every unit it is handed
+    _STATE = build(*args)
+
+
+def _run_unit(unit: Any) -> Any:
+    assert _STATE is not None
+    return _STATE(unit)
+
+
+class LocalBackend:
+    """One worker: this process. More: spawned processes that exit with this one (stages.workers)."""
+
+    name = "local"
+
+    @contextlib.contextmanager
+    def open(self, build, args, workers) -> Iterator[Results]:
+        if workers == 1:
+            state = build(*args)
+            yield lambda units: ((u, state(u)) for u in units)
+            return
+        with mp.get_context("spawn").Pool(workers, initializer=pool_initializer,
+                                          initargs=deferred(_build_state, build, *args)) as pool:
+            yield lambda units: zip(units, pool.imap(_run_unit, units), strict=True)
+
+
+# --- Ray ------------------------------------------------------------------------------------------
+
+class RayWorker:
+    """A Ray actor's body: the state built once, then one unit per call."""
+
+    def __init__(self, build: Callable[..., Callable[[Any], Any]], args: tuple):
+        self.state = build(*args)
+
+    def run(self, unit: Any) -> Any:
+        return self.state(unit)
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError as exc:
+        raise MtrackError(f"--backend ray: Ray is not installed ({exc.name or 'ray'} missing); "
+                          f"install the extra: {RAY_EXTRA}") from None
+    return ray
+
+
+class RayBackend:
+    """Ray actors, one CPU each: on a local instance of ``workers`` CPUs started and stopped here,
+    or on the cluster at ``address`` (``auto``: the one `ray start` runs on this machine)."""
+
+    name = "ray"
+
+    def __init__(self, address: str | None = None, restarts: int = RAY_RESTARTS):
+        self.ray = import_ray()
+        self.address = address
+        self.restarts = restarts
+
+    def _connect(self, workers: int) -> bool:
+        """Join or start Ray; True when this call started the connection (and so ends it)."""
+        ray = self.ray
+        if ray.is_initialized():  # a caller that set Ray up itself (a notebook, a bench) keeps it
+            return False
+        quiet = dict(include_dashboard=False, logging_level=logging.WARNING)
+        if self.address is None:
+            ray.init(address="local", num_cpus=workers, **quiet)
+            return True
+        env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
+        try:
+            ray.init(address=self.address, runtime_env={"env_vars": env}, **quiet)
+        except (ConnectionError, ValueError, RuntimeError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise MtrackError(f"--address {self.address}: cannot join a Ray cluster there ({first})") from None
+        return True
+
+    def describe(self) -> str:
+        ray = self.ray
+        nodes = [n for n in ray.nodes() if n.get("Alive")]
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+        where = "a local Ray instance" if self.address is None else f"the Ray cluster at {self.address}"
+        return f"{len(nodes)} node(s), {cpus} CPUs in {where}"
+
+    @contextlib.contextmanager
+    def open(self, build, args, workers) -> Iterator[Results]:
+        ray = self.ray
+        started = self._connect(workers)
+        try:
+            actor = ray.remote(num_cpus=1, max_restarts=self.restarts, max_task_retries=self.restarts)(RayWorker)
+            # The build arguments by value, not as one object-store ref: a restarted actor rebuilds
+            # from them, and Ray cannot promise a shared ref outlives the worker that owned it.
+            actors = [actor.remote(build, args) for _ in range(workers)]
+            note(f"ray: {workers} workers on {self.describe()}")
+            try:
+                yield lambda units: self._results(actors, units)
+            finally:
+                for a in actors:
+                    ray.kill(a)
+        finally:
+            if started:
+                ray.shutdown()
+
+    def _results(self, actors: list, units: Sequence[Any]) -> Iterator[tuple[Any, Any]]:
+        """Each actor holds one unit at a time and gets the next as it hands one back (so fast and
+        slow workers even out); results are taken in the order they finish (``ray.wait``)."""
+        ray = self.ray
+        todo = deque(units)
+        running: dict[Any, tuple[Any, Any]] = {}  # result ref -> (unit, actor)
+
+        def hand(a) -> None:
+            if todo:
+                u = todo.popleft()
+                running[a.run.remote(u)] = (u, a)
+
+        for a in actors:
+            hand(a)
+        while running:
+            ready, _ = ray.wait(list(running), num_returns=1)
+            ref = ready[0]
+            u, a = running.pop(ref)
+            try:
+                result = ray.get(ref)  # ready: this does not wait
+            except ray.exceptions.RayActorError as exc:
+                cause = " ".join(str(exc).split())[:300]
+                raise MtrackError(f"ray: a worker died {self.restarts + 1} times or could not start, so the run "
+                                  f"stops; the finished parts are kept and the next run resumes ({cause})") from None
+            hand(a)
+            yield u, result

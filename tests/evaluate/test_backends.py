@@ -1,0 +1,150 @@
+"""`mtrack evaluate --backend ray`: the same bytes as the local backend, resume across backends, and a
+Ray worker killed mid-run loses nothing (its unit is run again, no episode counted twice)."""
+
+from __future__ import annotations
+
+import collections
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from typer.testing import CliRunner
+
+from mtrack_cli.main import app
+from stages.artifacts import read_table
+from stages.evaluate.schemas import EPISODES
+from tests.commands import one_error_line
+
+REPO = Path(__file__).resolve().parents[2]
+runner = CliRunner()
+# Thirty episodes of the generated world's train split, one per unit: enough units that a worker is
+# still busy once the first ones are written. Two workers, as on a 2-CPU test machine.
+SPEC = ["--split", "train", "--agent", "perturbed", "--tracker", "gt", "--workers", "2", "--run", "r"]
+N = 30
+# The Ray tests start Ray instances of 2 CPUs: one at a time (make test runs xdist with --dist loadgroup).
+ray_group = pytest.mark.xdist_group("ray")
+
+
+def args(world: Path, out: Path, params: Path, *extra: str) -> list[str]:
+    return ["evaluate", *SPEC, "--alfred", str(world), "--out", str(out), "--params", str(params), *extra]
+
+
+@pytest.fixture(scope="module")
+def params(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("params") / "params.yaml"
+    p.write_text("evaluate:\n  chunk: 1\n")
+    return p
+
+
+@pytest.fixture(scope="module")
+def undisturbed(generated_root, params, tmp_path_factory) -> Path:
+    """The run on the local backend (two processes), nothing interrupting it."""
+    out = tmp_path_factory.mktemp("local")
+    res = runner.invoke(app, args(generated_root, out, params, "--limit", str(N), "--backend", "local"))
+    assert res.exit_code == 0, res.output
+    return out / "r"
+
+
+def ray_processes() -> list[psutil.Process]:
+    """Ray's own processes started under this one (a local instance's GCS server and raylet)."""
+    out = []
+    for p in psutil.Process().children(recursive=True):
+        try:
+            if p.name() in ("gcs_server", "raylet"):
+                out.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
+@ray_group
+def test_ray_writes_the_local_backends_bytes_and_either_backend_resumes_the_other(generated_root, params, tmp_path,
+                                                                                 undisturbed):
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    out = tmp_path / "ev"
+    # Ray (a local instance it starts and stops) runs the first 20 episodes ...
+    res = runner.invoke(app, args(generated_root, out, params, "--limit", "20", "--backend", "ray"))
+    assert res.exit_code == 0, res.output
+    assert not ray.is_initialized()
+    gone, alive = psutil.wait_procs(ray_processes(), timeout=10)
+    assert not alive, f"the local Ray instance outlived the command: {alive}"
+    # ... and the local backend the other ten, resuming Ray's parts.
+    res = runner.invoke(app, args(generated_root, out, params, "--limit", str(N), "--backend", "local"))
+    assert res.exit_code == 0, res.output
+    assert "resumed: 20 episodes" in res.stderr
+    for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
+        assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
+
+
+def kill_a_busy_worker(proc: subprocess.Popen, parts: Path, timeout: float = 240.0) -> tuple[int, int]:
+    """SIGKILL one Ray worker process of ``proc`` while it runs a unit, once a first part is written;
+    returns its pid and how many parts were written then."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            pytest.fail(f"the run ended (rc {proc.returncode}) before a worker could be killed mid-run")
+        done = len(list(parts.glob("part_*.episodes.parquet")))
+        if done:
+            for p in psutil.Process(proc.pid).children(recursive=True):
+                try:
+                    busy = p.cmdline()[:1] == ["ray::RayWorker.run"]
+                except psutil.Error:
+                    continue
+                if busy:
+                    os.kill(p.pid, signal.SIGKILL)
+                    return p.pid, done
+        time.sleep(0.02)
+    proc.kill()
+    pytest.fail(f"no busy Ray worker within {timeout} s")
+
+
+@ray_group
+def test_a_ray_worker_killed_mid_run_loses_nothing_and_counts_nothing_twice(generated_root, params, tmp_path,
+                                                                           undisturbed):
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    out = tmp_path / "ev"
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MTRACK_PROGRESS": "0"}
+    with open(tmp_path / "stderr.txt", "w+b") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "mtrack_cli.main",
+                                 *args(generated_root, out, params, "--limit", str(N), "--backend", "ray")],
+                                cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            pid, done = kill_a_busy_worker(proc, out / "r" / "parts")
+            proc.wait(timeout=300)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        err.seek(0)
+        assert proc.returncode == 0, err.read().decode()[-2000:]
+    assert 0 < done < N and not psutil.pid_exists(pid)
+    # Every episode in exactly one part (the killed worker's unit written once, by its rerun) ...
+    seen = collections.Counter()
+    for f in (out / "r" / "parts").glob("part_*.episodes.parquet"):
+        e = read_table(f, EPISODES, columns=["task", "repeat_idx"])
+        seen.update(zip(e["task"], e["repeat_idx"], strict=True))
+    assert len(seen) == N and set(seen.values()) == {1}
+    # ... and the tables those of the undisturbed run, to the byte.
+    for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
+        assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
+
+
+def test_backend_ray_without_ray_says_how_to_install_it(generated_root, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # what `import ray` meets where the extra is not installed
+    line = one_error_line(runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(generated_root),
+                                              "--out", str(tmp_path / "out"), "--backend", "ray"]))
+    assert line.startswith("error: --backend ray:") and "pip install -e '.[ray]'" in line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(("extra", "flag"), [(["--backend", "spark"], "--backend"),
+                                             (["--address", "auto"], "--address")])
+def test_a_backend_it_does_not_know_or_an_address_without_ray_is_refused(generated_root, tmp_path, extra, flag):
+    line = one_error_line(runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(generated_root),
+                                              "--out", str(tmp_path / "out"), *extra]))
+    assert line.startswith(f"error: {flag}:")
+    assert not (tmp_path / "out").exists()
