@@ -1,0 +1,116 @@
+"""Evaluation throughput on the local and Ray backends with 1 and 2 workers, side by side.
+
+Runs the same units of episodes (the generated world's train split unless --alfred names another
+root) through each backend, the way `mtrack evaluate` does, and prints episodes/s and env steps/s
+once every worker is built and has run one unit (start-up is printed apart: Ray's instance and its
+actors' imports are paid once per command). Bars: 2 workers >= 1.6x 1 worker's episodes/s, and
+Ray within 15% of the local process backend at the same worker count. The load average is printed:
+on a shared 2-core machine the figures move with whatever else runs.
+
+    .venv/bin/python bench/bench_ray.py [--alfred data/generated] [--split train] [--chunk 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+os.environ.setdefault("NLTK_DATA", str(REPO / ".nltk_data"))
+os.environ.setdefault("MTRACK_PROGRESS", "0")
+# The world tests/conftest.py generates: 72 train episodes, every task replays to success.
+WORLD = dict(seed=3, n_train=24, n_valid=6, train_floor_plans=2, unseen_floor_plans=1, objects_per_task=10,
+             validate="world", workers=1)
+SPEEDUP_BAR = 1.6
+OVERHEAD_BAR = 0.15
+
+
+def world(path: str | None) -> Path:
+    if path:
+        return Path(path)
+    from stages.alfred.params import PrepareParams
+    from stages.alfred.prepare import run
+    from stages.world.procgen import GenerateParams, generate
+
+    out = Path(tempfile.mkdtemp(prefix="bench_ray_")) / "generated"
+    generate(GenerateParams(**WORLD), out)
+    run(PrepareParams(), out, out)
+    return out
+
+
+def measure(backend, workers: int, spec, units: list) -> dict:
+    """Start-up (workers built, one unit each) and the throughput over the remaining units."""
+    from stages.evaluate.runner import Units
+
+    t0 = time.perf_counter()
+    with backend.open(Units, (spec,), workers) as results:
+        for _ in results(units[:workers]):
+            pass
+        t1 = time.perf_counter()
+        episodes = steps = 0
+        for _, (eps, rows) in results(units[workers:]):
+            episodes += len(eps)
+            steps += len(rows)
+        t2 = time.perf_counter()
+    return {"start": t1 - t0, "work": t2 - t1, "episodes": episodes, "eps_s": episodes / (t2 - t1),
+            "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--alfred", default=None, help="an ALFRED root (default: generate the tests' world in /tmp)")
+    ap.add_argument("--split", default="train")
+    ap.add_argument("--agent", default="perturbed")
+    ap.add_argument("--tracker", default="gt")
+    ap.add_argument("--chunk", type=int, default=2)
+    ap.add_argument("--limit", type=int, default=None)
+    args = ap.parse_args()
+
+    from stages.agents.params import AgentParams
+    from stages.alfred.reader import locate
+    from stages.backends import LocalBackend, RayBackend
+    from stages.evaluate.params import EvaluateParams
+    from stages.evaluate.runner import RunSpec, episode_list, select
+    from stages.track.params import TrackParams
+
+    root = world(args.alfred)
+    spec = RunSpec(run="bench", split=args.split, agent=args.agent, tracker=args.tracker, perception="oracle",
+                   alfred=str(root), milestones=None, evaluate=EvaluateParams(chunk=args.chunk),
+                   track=TrackParams(), agents=AgentParams())
+    eps = select(episode_list(locate(root), args.split), args.limit)
+    units = [[(i, t, r) for i, (t, r) in enumerate(eps)][k : k + args.chunk] for k in range(0, len(eps), args.chunk)]
+    print(f"{len(eps)} episodes of {root} split {args.split} ({args.agent}, tracker {args.tracker}, oracle), "
+          f"{len(units)} units of {args.chunk}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
+    res: dict[tuple[str, int], dict] = {}
+    for workers in (1, 2):
+        for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
+            load = os.getloadavg()[0]
+            r = res[(name, workers)] = measure(backend, workers, spec, units)
+            print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['episodes']} episodes in "
+                  f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
+                  f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
+
+    ok = True
+    print(f"\n{'':8s} {'1 worker':>12s} {'2 workers':>12s} {'ratio':>7s}   (episodes/s; bar: ratio >= {SPEEDUP_BAR}x)")
+    for name in ("local", "ray"):
+        a, b = res[(name, 1)]["eps_s"], res[(name, 2)]["eps_s"]
+        met = b / a >= SPEEDUP_BAR
+        ok &= met
+        print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}")
+    for workers in (1, 2):
+        over = res[("local", workers)]["eps_s"] / res[("ray", workers)]["eps_s"] - 1
+        met = over <= OVERHEAD_BAR
+        ok &= met
+        extra = res[("ray", workers)]["start"] - res[("local", workers)]["start"]
+        print(f"Ray's time per episode vs local's, {workers} worker(s): {100 * over:+.1f}% (bar within "
+              f"{100 * OVERHEAD_BAR:.0f}%) {'met' if met else 'NOT met'}; start-up {extra:+.1f} s")
+    print(f"load average at the end {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
