@@ -13,8 +13,10 @@ import contextlib
 import logging
 import multiprocessing as mp
 import os
+import socket
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
 from stages.errors import MtrackError
@@ -87,13 +89,32 @@ class LocalBackend:
 # --- Ray ------------------------------------------------------------------------------------------
 
 class RayWorker:
-    """A Ray actor's body: the state built once, then one unit per call."""
+    """A Ray actor's body: the state built once, then one unit per call.
 
-    def __init__(self, build: Callable[..., Callable[[Any], Any]], args: tuple):
-        self.state = build(*args)
+    It works in the command's folder where that exists (relative input paths then mean the same on
+    a node that mounts the same tree). A state that cannot be built (an input path this node does
+    not see) is reported with the node's name on the first call, not retried like a crash.
+    """
+
+    def __init__(self, build: Callable[..., Callable[[Any], Any]], args: tuple, cwd: str):
+        if os.path.isdir(cwd):
+            os.chdir(cwd)
+        self.state: Callable[[Any], Any] | None = None
+        self.failed = ""
+        try:
+            self.state = build(*args)
+        except Exception as exc:
+            self.failed = f"a worker on {socket.gethostname()} could not start: {type(exc).__name__}: {exc}"
 
     def run(self, unit: Any) -> Any:
+        if self.state is None:
+            return StartFailed(self.failed)
         return self.state(unit)
+
+
+@dataclass(frozen=True)
+class StartFailed:
+    message: str
 
 
 def import_ray():
@@ -148,7 +169,7 @@ class RayBackend:
             actor = ray.remote(num_cpus=1, max_restarts=self.restarts, max_task_retries=self.restarts)(RayWorker)
             # The build arguments by value, not as one object-store ref: a restarted actor rebuilds
             # from them, and Ray cannot promise a shared ref outlives the worker that owned it.
-            actors = [actor.remote(build, args) for _ in range(workers)]
+            actors = [actor.remote(build, args, os.getcwd()) for _ in range(workers)]
             note(f"ray: {workers} workers on {self.describe()}")
             try:
                 yield lambda units: self._results(actors, units)
@@ -181,7 +202,9 @@ class RayBackend:
                 result = ray.get(ref)  # ready: this does not wait
             except ray.exceptions.RayActorError as exc:
                 cause = " ".join(str(exc).split())[:300]
-                raise MtrackError(f"ray: a worker died {self.restarts + 1} times or could not start, so the run "
-                                  f"stops; the finished parts are kept and the next run resumes ({cause})") from None
+                raise MtrackError(f"ray: a worker died {self.restarts + 1} times, so the run stops; the finished "
+                                  f"parts are kept and the next run resumes ({cause})") from None
+            if isinstance(result, StartFailed):
+                raise MtrackError(f"ray: {' '.join(result.message.split())}")
             hand(a)
             yield u, result

@@ -148,3 +148,24 @@ def test_a_backend_it_does_not_know_or_an_address_without_ray_is_refused(generat
                                               "--out", str(tmp_path / "out"), *extra]))
     assert line.startswith(f"error: {flag}:")
     assert not (tmp_path / "out").exists()
+
+
+@ray_group
+def test_a_ray_worker_that_cannot_see_an_input_stops_the_run_with_one_line(tmp_path):
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    from stages.agents.params import AgentParams
+    from stages.backends import RayBackend
+    from stages.errors import MtrackError
+    from stages.evaluate.params import EvaluateParams
+    from stages.evaluate.runner import RunSpec, Units
+    from stages.track.params import TrackParams
+
+    # The ALFRED root as a node that does not mount it sees it (the command's own checks passed).
+    spec = RunSpec(run="r", split="valid_unseen", agent="expert", tracker="none", perception="oracle",
+                   alfred=str(tmp_path / "not_mounted_here"), milestones=None, evaluate=EvaluateParams(),
+                   track=TrackParams(), agents=AgentParams())
+    with pytest.raises(MtrackError) as err, RayBackend().open(Units, (spec,), 1) as results:
+        list(results([[(0, "some/task", 0)]]))
+    line = str(err.value)
+    assert line.startswith("ray: a worker on ") and "could not start" in line and "not_mounted_here" in line
+    assert "\n" not in line and not ray.is_initialized()
