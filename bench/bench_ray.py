@@ -43,18 +43,20 @@ def world(path: str | None) -> Path:
 
 
 def measure(backend, workers: int, spec, units: list) -> dict:
-    """Start-up (workers built, one unit each) and the throughput over the remaining units."""
+    """Start-up (until as many units as workers are back: each built and warm, roughly) and the
+    throughput over the units after those."""
     from stages.evaluate.runner import Units
 
     t0 = time.perf_counter()
+    t1, back, episodes, steps = t0, 0, 0, 0
     with backend.open(Units, (spec,), workers) as results:
-        for _ in results(units[:workers]):
-            pass
-        t1 = time.perf_counter()
-        episodes = steps = 0
-        for _, (eps, rows) in results(units[workers:]):
-            episodes += len(eps)
-            steps += len(rows)
+        for _, (eps, rows) in results(units):
+            back += 1
+            if back == workers:
+                t1 = time.perf_counter()
+            elif back > workers:
+                episodes += len(eps)
+                steps += len(rows)
         t2 = time.perf_counter()
     return {"start": t1 - t0, "work": t2 - t1, "episodes": episodes, "eps_s": episodes / (t2 - t1),
             "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0}

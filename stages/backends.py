@@ -154,23 +154,32 @@ class RayBackend:
             raise MtrackError(f"--address {self.address}: cannot join a Ray cluster there ({first})") from None
         return True
 
-    def describe(self) -> str:
+    def describe(self, started: bool) -> str:
         ray = self.ray
         nodes = [n for n in ray.nodes() if n.get("Alive")]
-        cpus = int(ray.cluster_resources().get("CPU", 0))
-        where = "a local Ray instance" if self.address is None else f"the Ray cluster at {self.address}"
-        return f"{len(nodes)} node(s), {cpus} CPUs in {where}"
+        where = ("a local Ray instance" if started and self.address is None else
+                 f"the Ray cluster at {self.address}" if started else "the Ray instance this process had joined")
+        return f"{len(nodes)} node(s), {self.cpus()} CPUs in {where}"
+
+    def cpus(self) -> int:
+        return int(self.ray.cluster_resources().get("CPU", 0))
 
     @contextlib.contextmanager
     def open(self, build, args, workers) -> Iterator[Results]:
+        """Call the context's value once: as the units run out, the workers with nothing left to do
+        are ended, so that the CPUs they held can go to a worker Ray restarts for a unit still to rerun."""
         ray = self.ray
         started = self._connect(workers)
         try:
+            cpus = self.cpus()
+            if 0 < cpus < workers:  # actors beyond the cluster's CPUs would wait for ever, their units with them
+                note(f"ray: --workers {workers}, but the cluster has {cpus} CPUs: {cpus} workers")
+                workers = cpus
             actor = ray.remote(num_cpus=1, max_restarts=self.restarts, max_task_retries=self.restarts)(RayWorker)
             # The build arguments by value, not as one object-store ref: a restarted actor rebuilds
             # from them, and Ray cannot promise a shared ref outlives the worker that owned it.
             actors = [actor.remote(build, args, os.getcwd()) for _ in range(workers)]
-            note(f"ray: {workers} workers on {self.describe()}")
+            note(f"ray: {workers} workers on {self.describe(started)}")
             try:
                 yield lambda units: self._results(actors, units)
             finally:
@@ -191,6 +200,8 @@ class RayBackend:
             if todo:
                 u = todo.popleft()
                 running[a.run.remote(u)] = (u, a)
+            else:
+                ray.kill(a)  # its share is done: free its CPU
 
         for a in actors:
             hand(a)

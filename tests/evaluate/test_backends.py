@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -26,8 +27,12 @@ runner = CliRunner()
 # still busy once the first ones are written. Two workers, as on a 2-CPU test machine.
 SPEC = ["--split", "train", "--agent", "perturbed", "--tracker", "gt", "--workers", "2", "--run", "r"]
 N = 30
-# The Ray tests start Ray instances of 2 CPUs: one at a time (make test runs xdist with --dist loadgroup).
-ray_group = pytest.mark.xdist_group("ray")
+
+
+def ray_group(fn):
+    """The Ray tests start Ray instances of 2 CPUs (each worker imports torch: seconds): one at a time
+    (make test runs xdist with --dist loadgroup)."""
+    return pytest.mark.slow(pytest.mark.xdist_group("ray")(fn))
 
 
 def args(world: Path, out: Path, params: Path, *extra: str) -> list[str]:
@@ -169,3 +174,56 @@ def test_a_ray_worker_that_cannot_see_an_input_stops_the_run_with_one_line(tmp_p
     line = str(err.value)
     assert line.startswith("ray: a worker on ") and "could not start" in line and "not_mounted_here" in line
     assert "\n" not in line and not ray.is_initialized()
+
+
+@ray_group
+def test_a_node_that_goes_away_mid_run_loses_nothing(generated_root, params, tmp_path, undisturbed):
+    """Two one-CPU nodes, one removed once a first part is written: its worker is restarted on the
+    other node, which has a free CPU only once the surviving worker's share is done and it ends."""
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    from ray.cluster_utils import Cluster
+
+    from stages.backends import RayBackend
+    from stages.evaluate.runner import run
+    from stages.params import load_section
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        second = cluster.add_node(num_cpus=1)
+        ray.init(address=cluster.address, logging_level="warning")
+        cluster.wait_for_nodes()
+        spec = run_spec(generated_root, params, load_section)
+        out = tmp_path / "ev" / "r"
+        removed = []
+
+        def remove_once_a_part_is_written() -> None:
+            deadline = time.monotonic() + 240
+            while time.monotonic() < deadline and not list(out.glob("parts/part_*.episodes.parquet")):
+                time.sleep(0.02)
+            removed.append(len(list(out.glob("parts/part_*.episodes.parquet"))))
+            cluster.remove_node(second)
+
+        remover = threading.Thread(target=remove_once_a_part_is_written, daemon=True)
+        remover.start()
+        res = run(spec, out, limit=N, backend=RayBackend())
+        remover.join(timeout=60)
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+    assert removed and 0 < removed[0] < N and res.metrics["n"] == N
+    for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
+        assert (out / name).read_bytes() == (undisturbed / name).read_bytes(), name
+
+
+def run_spec(world: Path, params: Path, load_section):
+    """The spec the CLI builds from SPEC's flags (the undisturbed run's)."""
+    from stages.agents.params import AgentParams
+    from stages.evaluate.params import EvaluateParams
+    from stages.evaluate.runner import RunSpec
+    from stages.track.params import TrackParams
+    from stages.world.params import WorldParams
+
+    return RunSpec(run="r", split="train", agent="perturbed", tracker="gt", perception="oracle", alfred=str(world),
+                   milestones=None, evaluate=load_section(EvaluateParams, "evaluate", params, {"workers": 2}),
+                   track=load_section(TrackParams, "track", params), agents=load_section(AgentParams, "agents", params),
+                   world=load_section(WorldParams, "world", params))
