@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -86,6 +85,12 @@ def test_ray_writes_the_local_backends_bytes_and_either_backend_resumes_the_othe
         assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
 
 
+def start(argv: list[str], cwd: Path, err) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(REPO), "MTRACK_PROGRESS": "0"}
+    return subprocess.Popen([sys.executable, "-m", "mtrack_cli.main", *argv], cwd=cwd, env=env,
+                            stdout=subprocess.DEVNULL, stderr=err)
+
+
 def kill_a_busy_worker(proc: subprocess.Popen, parts: Path, timeout: float = 240.0) -> tuple[int, int]:
     """SIGKILL one Ray worker process of ``proc`` while it runs a unit, once a first part is written;
     returns its pid and how many parts were written then."""
@@ -113,11 +118,8 @@ def test_a_ray_worker_killed_mid_run_loses_nothing_and_counts_nothing_twice(gene
                                                                            undisturbed):
     pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
     out = tmp_path / "ev"
-    env = {**os.environ, "PYTHONPATH": str(REPO), "MTRACK_PROGRESS": "0"}
     with open(tmp_path / "stderr.txt", "w+b") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "mtrack_cli.main",
-                                 *args(generated_root, out, params, "--limit", str(N), "--backend", "ray")],
-                                cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        proc = start(args(generated_root, out, params, "--limit", str(N), "--backend", "ray"), tmp_path, err)
         try:
             pid, done = kill_a_busy_worker(proc, out / "r" / "parts")
             proc.wait(timeout=300)
@@ -178,52 +180,37 @@ def test_a_ray_worker_that_cannot_see_an_input_stops_the_run_with_one_line(tmp_p
 
 @ray_group
 def test_a_node_that_goes_away_mid_run_loses_nothing(generated_root, params, tmp_path, undisturbed):
-    """Two one-CPU nodes, one removed once a first part is written: its worker is restarted on the
-    other node, which has a free CPU only once the surviving worker's share is done and it ends."""
+    """A cluster of two one-CPU nodes that the command joins (--address); the second is removed once a
+    first part is written. Its worker is restarted on the head node, which has a free CPU only once
+    the other worker's share is done and it is ended."""
     ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
     from ray.cluster_utils import Cluster
-
-    from stages.backends import RayBackend
-    from stages.evaluate.runner import run
-    from stages.params import load_section
 
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
     try:
         second = cluster.add_node(num_cpus=1)
         ray.init(address=cluster.address, logging_level="warning")
         cluster.wait_for_nodes()
-        spec = run_spec(generated_root, params, load_section)
-        out = tmp_path / "ev" / "r"
-        removed = []
-
-        def remove_once_a_part_is_written() -> None:
-            deadline = time.monotonic() + 240
-            while time.monotonic() < deadline and not list(out.glob("parts/part_*.episodes.parquet")):
-                time.sleep(0.02)
-            removed.append(len(list(out.glob("parts/part_*.episodes.parquet"))))
-            cluster.remove_node(second)
-
-        remover = threading.Thread(target=remove_once_a_part_is_written, daemon=True)
-        remover.start()
-        res = run(spec, out, limit=N, backend=RayBackend())
-        remover.join(timeout=60)
+        out = tmp_path / "ev"
+        parts = out / "r" / "parts"
+        with open(tmp_path / "stderr.txt", "w+b") as err:
+            proc = start(args(generated_root, out, params, "--limit", str(N), "--backend", "ray",
+                              "--address", cluster.address), tmp_path, err)
+            try:
+                deadline = time.monotonic() + 240
+                while proc.poll() is None and time.monotonic() < deadline and not list(parts.glob("*.episodes.parquet")):
+                    time.sleep(0.02)
+                done = len(list(parts.glob("*.episodes.parquet")))
+                cluster.remove_node(second)
+                proc.wait(timeout=240)  # a run that waits for ever for a CPU fails here
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+            err.seek(0)
+            assert proc.returncode == 0, err.read().decode()[-2000:]
     finally:
         ray.shutdown()
         cluster.shutdown()
-    assert removed and 0 < removed[0] < N and res.metrics["n"] == N
+    assert 0 < done < N
     for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
-        assert (out / name).read_bytes() == (undisturbed / name).read_bytes(), name
-
-
-def run_spec(world: Path, params: Path, load_section):
-    """The spec the CLI builds from SPEC's flags (the undisturbed run's)."""
-    from stages.agents.params import AgentParams
-    from stages.evaluate.params import EvaluateParams
-    from stages.evaluate.runner import RunSpec
-    from stages.track.params import TrackParams
-    from stages.world.params import WorldParams
-
-    return RunSpec(run="r", split="train", agent="perturbed", tracker="gt", perception="oracle", alfred=str(world),
-                   milestones=None, evaluate=load_section(EvaluateParams, "evaluate", params, {"workers": 2}),
-                   track=load_section(TrackParams, "track", params), agents=load_section(AgentParams, "agents", params),
-                   world=load_section(WorldParams, "world", params))
+        assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
