@@ -6,6 +6,7 @@ from __future__ import annotations
 import collections
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -67,22 +68,17 @@ def ray_processes() -> list[psutil.Process]:
 
 
 @ray_group
-def test_ray_writes_the_local_backends_bytes_and_either_backend_resumes_the_other(generated_root, params, tmp_path,
-                                                                                 undisturbed):
+def test_ray_writes_the_local_backends_bytes(generated_root, params, tmp_path, undisturbed):
     ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
     out = tmp_path / "ev"
-    # Ray (a local instance it starts and stops) runs the first 20 episodes ...
-    res = runner.invoke(app, args(generated_root, out, params, "--limit", "20", "--backend", "ray"))
+    res = runner.invoke(app, args(generated_root, out, params, "--limit", str(N), "--backend", "ray"))
     assert res.exit_code == 0, res.output
+    for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
+        assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
+    # The local Ray instance it started is stopped.
     assert not ray.is_initialized()
     gone, alive = psutil.wait_procs(ray_processes(), timeout=10)
     assert not alive, f"the local Ray instance outlived the command: {alive}"
-    # ... and the local backend the other ten, resuming Ray's parts.
-    res = runner.invoke(app, args(generated_root, out, params, "--limit", str(N), "--backend", "local"))
-    assert res.exit_code == 0, res.output
-    assert "resumed: 20 episodes" in res.stderr
-    for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
-        assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
 
 
 def start(argv: list[str], cwd: Path, err) -> subprocess.Popen:
@@ -91,15 +87,16 @@ def start(argv: list[str], cwd: Path, err) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=err)
 
 
-def kill_a_busy_worker(proc: subprocess.Popen, parts: Path, timeout: float = 240.0) -> tuple[int, int]:
-    """SIGKILL one Ray worker process of ``proc`` while it runs a unit, once a first part is written;
-    returns its pid and how many parts were written then."""
+def kill_a_busy_worker(proc: subprocess.Popen, parts: Path, more_than: int = 0,
+                      timeout: float = 240.0) -> tuple[int, int]:
+    """SIGKILL one Ray worker process of ``proc`` while it runs a unit, once it has written a first
+    part (more than ``more_than``); returns its pid and how many parts there were then."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             pytest.fail(f"the run ended (rc {proc.returncode}) before a worker could be killed mid-run")
         done = len(list(parts.glob("part_*.episodes.parquet")))
-        if done:
+        if done > more_than:
             for p in psutil.Process(proc.pid).children(recursive=True):
                 try:
                     busy = p.cmdline()[:1] == ["ray::RayWorker.run"]
@@ -118,17 +115,24 @@ def test_a_ray_worker_killed_mid_run_loses_nothing_and_counts_nothing_twice(gene
                                                                            undisturbed):
     pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
     out = tmp_path / "ev"
+    # The local backend (in this process) did the first ten episodes; Ray resumes from its parts.
+    res = runner.invoke(app, args(generated_root, out, params, "--limit", "10", "--backend", "local",
+                                  "--workers", "1"))
+    assert res.exit_code == 0, res.output
+    seeded = len(list((out / "r" / "parts").glob("part_*.episodes.parquet")))
     with open(tmp_path / "stderr.txt", "w+b") as err:
         proc = start(args(generated_root, out, params, "--limit", str(N), "--backend", "ray"), tmp_path, err)
         try:
-            pid, done = kill_a_busy_worker(proc, out / "r" / "parts")
+            pid, done = kill_a_busy_worker(proc, out / "r" / "parts", more_than=seeded)
             proc.wait(timeout=300)
         finally:
             if proc.poll() is None:
                 proc.kill()
         err.seek(0)
-        assert proc.returncode == 0, err.read().decode()[-2000:]
-    assert 0 < done < N and not psutil.pid_exists(pid)
+        text = err.read().decode()
+        assert proc.returncode == 0, text[-2000:]
+    assert "resumed: 10 episodes" in text
+    assert seeded < done < N and not psutil.pid_exists(pid)
     # Every episode in exactly one part (the killed worker's unit written once, by its rerun) ...
     seen = collections.Counter()
     for f in (out / "r" / "parts").glob("part_*.episodes.parquet"):
@@ -157,12 +161,11 @@ def test_a_backend_it_does_not_know_or_an_address_without_ray_is_refused(generat
     assert not (tmp_path / "out").exists()
 
 
-@ray_group
-def test_a_ray_worker_that_cannot_see_an_input_stops_the_run_with_one_line(tmp_path):
-    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+def test_a_ray_worker_that_cannot_see_an_input_reports_it_with_its_node(tmp_path):
+    """The actor's body, in this process: what it hands the command instead of dying (a death would
+    be retried, and Ray's tracebacks printed, four times over)."""
     from stages.agents.params import AgentParams
-    from stages.backends import RayBackend
-    from stages.errors import MtrackError
+    from stages.backends import RayWorker, StartFailed
     from stages.evaluate.params import EvaluateParams
     from stages.evaluate.runner import RunSpec, Units
     from stages.track.params import TrackParams
@@ -171,11 +174,10 @@ def test_a_ray_worker_that_cannot_see_an_input_stops_the_run_with_one_line(tmp_p
     spec = RunSpec(run="r", split="valid_unseen", agent="expert", tracker="none", perception="oracle",
                    alfred=str(tmp_path / "not_mounted_here"), milestones=None, evaluate=EvaluateParams(),
                    track=TrackParams(), agents=AgentParams())
-    with pytest.raises(MtrackError) as err, RayBackend().open(Units, (spec,), 1) as results:
-        list(results([[(0, "some/task", 0)]]))
-    line = str(err.value)
-    assert line.startswith("ray: a worker on ") and "could not start" in line and "not_mounted_here" in line
-    assert "\n" not in line and not ray.is_initialized()
+    got = RayWorker(Units, (spec,), os.getcwd()).run([(0, "some/task", 0)])
+    assert isinstance(got, StartFailed)
+    assert got.message.startswith(f"a worker on {socket.gethostname()} could not start: MtrackError: ")
+    assert "not_mounted_here" in got.message
 
 
 @ray_group
