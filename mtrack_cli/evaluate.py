@@ -36,7 +36,7 @@ def evaluate(
     workers: int = typer.Option(None, "--workers", help="Worker processes (params evaluate.workers)."),
     backend: str = typer.Option("local", "--backend",
                                 help="Where the workers run: local (processes on this machine) or ray (Ray actors; "
-                                     "needs the extra: pip install -e '.[ray]')."),
+                                     "needs the extra: pip install -e '.\\[ray]')."),
     address: str = typer.Option(None, "--address",
                                 help="--backend ray: the Ray cluster to join (host:port, or auto for the one "
                                      "`ray start` runs here); without it a local Ray instance of --workers CPUs "

@@ -17,7 +17,7 @@ import socket
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar
+from typing import Any, Protocol
 
 from stages.errors import MtrackError
 from stages.progress import note
@@ -31,7 +31,6 @@ RAY_RESTARTS = 3
 # workers inherit all of it).
 FORWARDED_ENV = ("NLTK_DATA", "HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE", "OMP_WAIT_POLICY", "MTRACK_PROGRESS")
 
-U = TypeVar("U")
 Results = Callable[[Sequence[Any]], Iterator[tuple[Any, Any]]]
 
 
@@ -40,7 +39,8 @@ class Backend(Protocol):
 
     def open(self, build: Callable[..., Callable[[Any], Any]], args: tuple,
              workers: int) -> contextlib.AbstractContextManager[Results]:
-        """Start the workers; the context's value maps units to ``(unit, result)`` as they finish."""
+        """Start the workers; the context's value, called once, maps units to ``(unit, result)`` as
+        they finish."""
         ...
 
 
