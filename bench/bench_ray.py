@@ -22,6 +22,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 os.environ.setdefault("NLTK_DATA", str(REPO / ".nltk_data"))
 os.environ.setdefault("MTRACK_PROGRESS", "0")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as `mtrack evaluate` sets it (mtrack_cli._common)
 # The world tests/conftest.py generates: 72 train episodes, every task replays to success.
 WORLD = dict(seed=3, n_train=24, n_valid=6, train_floor_plans=2, unseen_floor_plans=1, objects_per_task=10,
              validate="world", workers=1)
