@@ -130,6 +130,7 @@ track:
   nav_require: any          # navigation milestone with several targets: any or all grounded
   nav_needs_move: true      # a navigation milestone counts only after the agent moved during it
   skip_after_fails: 15      # give a milestone up after this many consecutive failed checks (the paper: 15; 0 = never)
+  binary_threshold: 0.5     # tracker binary: move on when the head's p(sentence done) reaches this
 
 agents:
   # Scripted agents (stages/agents/params.py): the perturbed agent's seeded failure rates.
@@ -201,3 +202,8 @@ train_agent:
   valid_max_steps: 150
   checkpoint_every: 3         # A2C updates between selections and checkpoints
   n_candidates: 8
+  binary:                     # the binary-classifier baseline's head (mtrack train-agent --binary)
+    hidden: 128
+    epochs: 30
+    pos_weight: 1.0
+    max_items: 0              # train items unrolled through the agent; 0 = all

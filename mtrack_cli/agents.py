@@ -33,6 +33,9 @@ def train_agent(
     fresh: bool = typer.Option(False, "--fresh", help="Discard the folder's training state instead of resuming."),
     data_only: bool = typer.Option(False, "--data-only",
                                    help="Only build (or check) the imitation data of train and valid_seen, then stop."),
+    binary: bool = typer.Option(False, "--binary",
+                                help="Train only the binary-classifier baseline's head of the agent already in OUT "
+                                     "(params train_agent.binary): OUT/binary.pt, for `mtrack evaluate --tracker binary`."),
     params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Train a learned agent in the world and write OUT/model.pt (selected on valid_seen).
@@ -55,6 +58,17 @@ def train_agent(
     out = out or Path("data/agents") / f"{agent}-tracking-{tracking}"
     job = Job(agent, tracking == "on", str(alfred), out, data, str(milestones) if milestones else None)
     world = load_section(WorldParams, "world", params_path)
+    if binary:
+        from stages.agents.learned.binary import train_head
+
+        b = train_head(out, str(alfred), data, p, world, load_section(TrackParams, "track", params_path).binary_threshold,
+                       kind=agent, log=lambda s: console.print(s, markup=False, highlight=False))
+        sel = b["curve"][b["selected_epoch"] - 1]
+        console.print(f"binary head: {b['train_steps']} train steps ({100 * b['train_positives']:.1f}% last of their "
+                      f"sentence), epoch {b['selected_epoch']} selected; valid_seen F1 "
+                      f"{sel.get('valid_f1', float('nan')):.3f} at threshold {b['threshold']}", markup=False)
+        console.print(f"wrote {out}/binary.pt, binary_metrics.json", markup=False)
+        return
     if data_only:
         from stages.agents.learned.train import ensure_data
 

@@ -20,8 +20,9 @@ def evaluate(
                               help="Agent: expert or perturbed (scripted; params: agents), or lstm / vlnbert "
                                    "(learned: --checkpoint names the folder `mtrack train-agent` wrote)."),
     tracker: str = typer.Option("none", "--tracker",
-                                help="none (whole instruction), passive, proactive (builder milestones) or gt "
-                                     "(proactive with the plan's milestones)."),
+                                help="none (whole instruction), binary (one sentence at a time; a head on a learned agent's "
+                                     "state says when to move on: <checkpoint>/binary.pt), passive, proactive "
+                                     "(builder milestones) or gt (proactive with the plan's milestones)."),
     perception: str = typer.Option("oracle", "--perception",
                                    help="What the checker sees: oracle (renderer ground truth) or detector."),
     alfred: Path = typer.Option(Path("data/generated"), "--alfred",
@@ -63,7 +64,7 @@ def evaluate(
     from stages.evaluate import run as run_eval
     from stages.evaluate.runner import validate
     from stages.params import load_section
-    from stages.track.modes import uses_builder
+    from stages.track.modes import reads_state, uses_builder
     from stages.track.params import TrackParams
     from stages.world.params import WorldParams
 
@@ -89,6 +90,11 @@ def evaluate(
             raise MtrackError(f"--checkpoint: agent '{agent}' is learned: give the folder `mtrack train-agent` wrote")
         agent_checkpoint = str(checkpoint)
         digest = file_digest(model_path(checkpoint))
+    binary_digest = ""
+    if reads_state(tracker):  # validate() made sure the agent is learned
+        from stages.agents.learned.binary import load_head
+
+        binary_digest = file_digest(load_head(checkpoint, digest).path)
     spec = RunSpec(
         run=run or run_name(split, agent, tracker, perception),
         split=split, agent=agent, tracker=tracker, perception=perception, alfred=str(alfred),
@@ -97,7 +103,7 @@ def evaluate(
         track=load_section(TrackParams, "track", params_path),
         agents=load_section(AgentParams, "agents", params_path),
         world=load_section(WorldParams, "world", params_path),
-        checkpoint=agent_checkpoint, checkpoint_digest=digest,
+        checkpoint=agent_checkpoint, checkpoint_digest=digest, binary_digest=binary_digest,
     )
     out_dir = out / spec.run
     res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh, backend=pool)

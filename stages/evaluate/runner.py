@@ -39,7 +39,7 @@ from stages.progress import track
 from stages.threads import set_threads
 from stages.track.checker import MilestoneChecker
 from stages.track.milestones import BuilderMilestones, plan_targets, segments
-from stages.track.modes import MODES, tracks, uses_builder
+from stages.track.modes import MODES, checks, reads_state, tracks, uses_builder
 from stages.track.params import TrackParams
 from stages.track.tracker import Tracker
 from stages.world.goals import goal_total
@@ -69,6 +69,7 @@ class RunSpec:
     world: WorldParams = field(default_factory=WorldParams)
     checkpoint: str | None = None  # a learned agent's folder (or model.pt)
     checkpoint_digest: str = ""  # its model.pt's digest: a resumed run never mixes two models
+    binary_digest: str = ""  # tracker binary: its head's (binary.pt beside the agent)
 
     @property
     def learned(self) -> bool:
@@ -77,6 +78,9 @@ class RunSpec:
     def fingerprint(self) -> str:
         d = asdict(self)
         d.pop("checkpoint")  # the folder may move; the digest says which model ran
+        if not reads_state(self.tracker):  # what only tracker binary reads leaves the others' fingerprints as they were
+            d.pop("binary_digest")
+            d["track"].pop("binary_threshold")
         d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in ("workers", "chunk")}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -91,6 +95,9 @@ def validate(agent: str, tracker: str, perception: str) -> None:
         raise MtrackError(f"--agent: unknown agent '{agent}' (known: {', '.join(AGENTS)})")
     if tracker not in MODES:
         raise MtrackError(f"--tracker: unknown tracker '{tracker}' (known: {', '.join(MODES)})")
+    if reads_state(tracker) and agent not in LEARNED:
+        raise MtrackError(f"--tracker: '{tracker}' reads a learned agent's state; agent '{agent}' is scripted (use --agent "
+                          f"{' or '.join(LEARNED)} with --checkpoint)")
     if perception not in PERCEPTIONS:
         raise MtrackError(f"--perception: unknown perception '{perception}' (known: {', '.join(PERCEPTIONS)})")
 
@@ -136,6 +143,7 @@ class Worker:
         self.frames_detected = 0  # frames perception actually ran on (see _LazyDetections)
         self.views: OrderedDict[tuple, list] = OrderedDict()  # this episode's recent views (see perceive)
         self.agent = make_agent(spec.agent, spec.agents, self._similarity, spec.checkpoint)
+        self.binary_head = _binary_head(spec) if reads_state(spec.tracker) else None
 
     def _get_grounder(self):
         if self._grounder is None:
@@ -218,9 +226,14 @@ class Worker:
         else:
             per_step = [[] for _ in range(n_steps)]
         per_step = (list(per_step) + [[] for _ in range(n_steps)])[:n_steps]
-        checker = MilestoneChecker(spec.track, self.grounder) if tracks(spec.tracker) else None
-        tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
-                          top_n=spec.track.top_n, skip_after_fails=spec.track.skip_after_fails)
+        checker = MilestoneChecker(spec.track, self.grounder) if checks(spec.tracker) else None
+        if self.binary_head is not None:
+            from stages.track.binary import BinaryTracker
+
+            tracker = BinaryTracker(self.binary_head, ann.task_desc, ann.high_descs, spec.track.binary_threshold)
+        else:
+            tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
+                              top_n=spec.track.top_n, skip_after_fails=spec.track.skip_after_fails)
         monitor = PlanMonitor(traj)
         agent = self.agent
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))
@@ -234,6 +247,8 @@ class Worker:
         agent_steps = 0
         while not sim.done:
             cands = agent.act(obs, tracker.instruction())
+            if self.binary_head is not None:
+                tracker.see(agent.state())
             choice = tracker.choose(cands, dets)
             c = choice.candidate
             milestone = tracker.milestone()
@@ -324,6 +339,13 @@ class _ReachableView:
 
     def object_mask(self, object_id: str):
         return self._sim.object_mask(object_id)
+
+
+def _binary_head(spec: RunSpec):
+    """Tracker binary's head: binary.pt beside the agent checkpoint, fitted on that very model.pt."""
+    from stages.agents.learned.binary import load_head
+
+    return load_head(spec.checkpoint, spec.checkpoint_digest)
 
 
 def make_perception(spec: RunSpec):
@@ -476,6 +498,8 @@ def check_inputs(spec: RunSpec, root: AlfredRoot, episodes: Sequence[tuple[str, 
         make_perception(spec)
     if spec.learned:
         make_agent(spec.agent, spec.agents, checkpoint=spec.checkpoint)  # an unreadable or foreign checkpoint fails here
+    if reads_state(spec.tracker):
+        _binary_head(spec)
 
 
 def read_run_info(info: Path) -> dict[str, Any]:

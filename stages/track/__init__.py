@@ -9,11 +9,11 @@ from __future__ import annotations
 from typing import Any
 
 from stages.track.milestones import INTERACTION, NAVIGATION, Segment, Target, plan_targets, segments
-from stages.track.modes import MODES, proactive, tracks, uses_builder
+from stages.track.modes import MODES, checks, proactive, reads_state, tracks, uses_builder
 from stages.track.params import TrackParams
 
 __all__ = ["INTERACTION", "MODES", "NAVIGATION", "Choice", "Segment", "Target", "TrackParams", "Tracker",
-           "plan_targets", "proactive", "segments", "tracks", "uses_builder"]
+           "checks", "plan_targets", "proactive", "reads_state", "segments", "tracks", "uses_builder"]
 
 
 def __getattr__(name: str) -> Any:

@@ -30,6 +30,9 @@ class TrackParams:
     # interactions rejected with a fallback, a successful interaction that leaves the segment
     # unreached, an interaction during an unreached navigation milestone. 0 = never.
     skip_after_fails: int = 15
+    # Tracker ``binary``: move on to the next sentence once the head's probability that the
+    # current one is done reaches this.
+    binary_threshold: float = 0.5
 
     def __post_init__(self) -> None:
         if self.nav_require not in ("any", "all"):
@@ -38,4 +41,5 @@ class TrackParams:
 
 
 RANGES = {"wup_threshold": PROBABILITY, "reachable_threshold": PROBABILITY, "min_score": PROBABILITY,
-          "iou_threshold": PROBABILITY, "top_n": AT_LEAST_1, "skip_after_fails": NON_NEGATIVE}
+          "iou_threshold": PROBABILITY, "top_n": AT_LEAST_1, "skip_after_fails": NON_NEGATIVE,
+          "binary_threshold": PROBABILITY}

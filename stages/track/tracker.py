@@ -16,7 +16,7 @@ from stages.agents.protocol import Candidate, Instruction
 from stages.detect.detection import Detection
 from stages.track.checker import MilestoneChecker
 from stages.track.milestones import NAVIGATION, Segment
-from stages.track.modes import MODES, proactive, tracks
+from stages.track.modes import MODES, checks, proactive, tracks
 
 
 @dataclass
@@ -47,7 +47,7 @@ class Tracker:
                  goal: str, sentences: Sequence[str], top_n: int = 5, skip_after_fails: int = 0):
         if mode not in MODES:
             raise ValueError(f"unknown tracker '{mode}' (known: {', '.join(MODES)})")
-        if tracks(mode) and checker is None:
+        if checks(mode) and checker is None:
             raise ValueError(f"tracker '{mode}' needs a milestone checker")
         if skip_after_fails < 0:
             raise ValueError(f"skip_after_fails must be 0 (never) or more, got {skip_after_fails}")
@@ -157,7 +157,8 @@ class Tracker:
         self.fails = 0
         if self.index + 1 < len(self.segments):
             self.index += 1
-            self.checker.start(self.segments[self.index])
+            if self.checker is not None:
+                self.checker.start(self.segments[self.index])
             return verdict
         self.finished = True
         return f"{verdict} last"

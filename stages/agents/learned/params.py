@@ -108,6 +108,34 @@ class A2CParams:
 
 
 @dataclass
+class BinaryParams:
+    """The binary-classifier baseline's head (``mtrack train-agent --binary``): an MLP on the trained
+    agent's state, fitted on the imitation data unrolled through the frozen agent."""
+
+    hidden: int = 128
+    dropout: float = 0.1
+    epochs: int = 30
+    batch_size: int = 256
+    lr: float = 1e-3
+    weight_decay: float = 0.01
+    # Weight of a positive (the sentence's last expert action; about one step in ten) in the loss.
+    pos_weight: float = 1.0
+    max_items: int = 0  # (trajectory, annotation) items of train unrolled; 0 = all (a seeded sample otherwise)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("hidden", "epochs", "batch_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.lr <= 0 or self.pos_weight <= 0:
+            raise ValueError("lr and pos_weight must be greater than 0")
+        if self.max_items < 0:
+            raise ValueError(f"max_items must be 0 (all) or more, got {self.max_items}")
+
+
+@dataclass
 class TrainAgentParams:
     seed: int = 0
     threads: int = 2
@@ -117,6 +145,7 @@ class TrainAgentParams:
     rewards: RewardParams = field(default_factory=RewardParams)
     lstm: LSTMParams = field(default_factory=LSTMParams)
     vlnbert: VLNBertParams = field(default_factory=VLNBertParams)
+    binary: BinaryParams = field(default_factory=BinaryParams)  # not part of the agent's own training
     valid_episodes: int = 20  # the fixed valid_seen sample whose SR selects the model each epoch
     valid_max_steps: int = 200  # step limit of those selection episodes
     checkpoint_every: int = 50  # A2C updates between checkpoints (imitation saves every epoch)

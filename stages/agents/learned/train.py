@@ -75,7 +75,8 @@ def _resolved(job: Job, p: TrainAgentParams) -> dict[str, Any]:
     for section, keys in (("bc", ("epochs", "time_limit_min", "patience")), ("a2c", ("updates", "time_limit_min"))):
         for k in keys:
             d[section].pop(k)
-    d.pop("threads")
+    for k in ("threads", "binary"):  # the binary head trains after the agent, apart from it
+        d.pop(k)
     return json.loads(json.dumps({"kind": job.kind, "tracking": job.tracking, "milestones": job.milestones,
                                   "params": d}))
 
