@@ -114,13 +114,23 @@ def results(
     _run_table("results_report", runs, runs_opt, evaluate_dir, out, params_path)
 
 
+@cli.command("2x2")
+@handle_errors
+def train_test(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """SR of the learned agents with or without M-Track at training (was the agent trained with tracking?) x at test (proactive vs none), like the paper's Table 3."""
+    _run_table("train_test_report", runs, runs_opt, evaluate_dir, out, params_path)
+
+
 @cli.command("ablation")
 @handle_errors
 def ablation(
     runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
     out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
 ) -> None:
-    """SR and GC per agent, perception and tracker mode (none / passive / proactive / gt), like Table 4."""
+    """SR and GC per agent, perception and tracker mode, like Table 4: for learned agents its rows (imitation only, + RL, + detector, + binary, + passive, + proactive, gt; missing ones 'not run'), beside the paper's."""
     _run_table("ablation_report", runs, runs_opt, evaluate_dir, out, params_path)
 
 
@@ -160,12 +170,23 @@ def all_tables(
     out: Path = OUT_OPT,
     params_path: Path = PARAMS_OPTION,
 ) -> None:
-    """Every table: errors, results, ablation, tasks, and builder when score files exist (the dvc stage)."""
-    from stages.report import ablation_report, builder_report, errors_report, results_report, tasks_report
+    """Every table: errors, results, 2x2 (with learned agents' runs), ablation, tasks, and builder when score files exist (the dvc stage)."""
+    from stages.report import (
+        ablation_report,
+        builder_report,
+        errors_report,
+        results_report,
+        tasks_report,
+        train_test_report,
+    )
+    from stages.report.inputs import load_run
+    from stages.report.learned import is_learned
 
     params = _params(params_path)
     dirs = _run_dirs(runs, runs_opt, evaluate_dir)
     _show(results_report(params, dirs, out), params.decimals)
+    if any(is_learned(load_run(d)) for d in dirs):
+        _show(train_test_report(params, dirs, out), params.decimals)
     _show(errors_report(params, dirs, out, _resolve_plan(plan, dirs)), params.decimals)
     _show(ablation_report(params, dirs, out), params.decimals)
     _show(tasks_report(params, dirs, out), params.decimals)

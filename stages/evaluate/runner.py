@@ -34,7 +34,7 @@ from stages.errors import MtrackError
 from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
 from stages.evaluate.params import EvaluateParams
-from stages.evaluate.schemas import EPISODES, METRICS, STEPS
+from stages.evaluate.schemas import EPISODES, METRICS, RUN_INFO, STEPS
 from stages.progress import track
 from stages.threads import set_threads
 from stages.track.checker import MilestoneChecker
@@ -46,8 +46,6 @@ from stages.world.goals import goal_total
 from stages.world.params import WorldParams
 
 PERCEPTIONS = ("oracle", "detector")
-# The file that makes a folder a run's: its settings' fingerprint and the spec, run name included.
-RUN_INFO = "run.json"
 # Views of the current episode whose detections are kept for reuse (each holds its masks).
 VIEW_CACHE = 32
 

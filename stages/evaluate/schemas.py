@@ -31,3 +31,6 @@ STEPS = Schema(
 )
 
 METRICS = "evaluate.metrics"
+
+# The file that makes a folder a run's: its settings' fingerprint and the spec, run name included.
+RUN_INFO = "run.json"

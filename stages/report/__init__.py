@@ -10,9 +10,11 @@ from stages.report.stage import (
     errors_report,
     results_report,
     tasks_report,
+    train_test_report,
 )
 
 __all__ = [
     "TABLES", "ErrorParams", "FatalError", "ReportParams", "ablation_report", "builder_report", "classify",
     "classify_run", "classify_runs", "errors_report", "results_report", "tasks_report",
+    "train_test_report",
 ]

@@ -19,7 +19,7 @@ import pandas as pd
 from stages.alfred.prepare import ACTIONS
 from stages.artifacts import read_json, read_json_file, read_table
 from stages.errors import ArtifactError, MtrackError
-from stages.evaluate.schemas import EPISODES, METRICS, STEPS  # cheap: the runner loads lazily
+from stages.evaluate.schemas import EPISODES, METRICS, RUN_INFO, STEPS  # cheap: the runner loads lazily
 from stages.world.goals import episode_success
 
 METRICS_SCHEMA = METRICS
@@ -39,6 +39,15 @@ class Run:
     path: Path
     episodes: pd.DataFrame
     metrics: dict[str, Any] | None  # None only for runs built in memory (load_run requires metrics.json)
+    info: dict[str, Any] | None = None  # its run.json (fingerprint and spec), where the folder has one
+
+    @property
+    def fingerprint(self) -> str:
+        return str(self.info.get("fingerprint", "")) if self.info else ""
+
+    @property
+    def spec(self) -> dict[str, Any]:
+        return self.info["spec"] if self.info else {}
 
     @property
     def split(self) -> str:
@@ -63,17 +72,24 @@ def discover_runs(root: str | Path) -> list[Path]:
 
 
 def resolve_runs(names: list[str] | None, root: str | Path) -> list[Path]:
-    """Run names or paths -> run directories; all runs under ``root`` when ``names`` is empty."""
+    """Run names or paths -> run directories; all runs under ``root`` when ``names`` is empty.
+    Every name that is no run is named in one error."""
     if not names:
         return discover_runs(root)
-    out = []
+    out, missing = [], []
     for name in names:
         p = Path(name)
         if not (p / "episodes.parquet").exists():
             p = Path(root) / name
         if not (p / "episodes.parquet").exists():
-            raise MtrackError(f"{p / 'episodes.parquet'}: no such run (looked for '{name}' under {root})")
+            missing.append(name)
         out.append(p)
+    if len(missing) == 1:
+        p = Path(root) / missing[0] if not Path(missing[0]).is_absolute() else Path(missing[0])
+        raise MtrackError(f"{p / 'episodes.parquet'}: no such run (looked for '{missing[0]}' under {root})")
+    if missing:
+        raise MtrackError(f"{root}: no such run(s) {', '.join(missing)} ({len(missing)} of the {len(names)} asked for; "
+                          "give run names under --evaluate-dir or run folders)")
     return out
 
 
@@ -93,7 +109,18 @@ def load_run(path: str | Path) -> Run:
             raise ArtifactError(f"{path / 'metrics.json'}: field '{key}.value' is missing or not a number")
     names = sorted(set(episodes["run"].astype(str)))
     name = names[0] if len(names) == 1 else path.name
-    return Run(name=name, path=path, episodes=episodes, metrics=metrics)
+    return Run(name=name, path=path, episodes=episodes, metrics=metrics, info=read_run_json(path))
+
+
+def read_run_json(path: Path) -> dict[str, Any] | None:
+    """A run folder's run.json (fingerprint and spec), None where it has none."""
+    f = Path(path) / RUN_INFO
+    if not f.exists():
+        return None
+    doc = read_json_file(f)
+    if not isinstance(doc, dict) or not isinstance(doc.get("spec"), dict) or not isinstance(doc.get("fingerprint"), str):
+        raise ArtifactError(f"{f}: fields 'fingerprint' and 'spec' are missing: not a run.json written by mtrack evaluate")
+    return doc
 
 
 def _check_success_rule(path: Path, episodes: pd.DataFrame) -> None:

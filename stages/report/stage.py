@@ -12,14 +12,14 @@ from pathlib import Path
 import pandas as pd
 
 from stages.errors import MtrackError
-from stages.report import tables
+from stages.report import learned, paper, tables
 from stages.report.fatal import classify_run
 from stages.report.inputs import Run, load_plan_targets, load_run, load_steps, read_builder_scores, score_root
 from stages.report.params import ReportParams
 from stages.report.render import write_all
 from stages.report.tables import Table
 
-TABLES = ("errors", "results", "ablation", "tasks", "builder")
+TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder")
 
 
 def _load(run_dirs: Sequence[Path]) -> list[Run]:
@@ -30,10 +30,15 @@ def _load(run_dirs: Sequence[Path]) -> list[Run]:
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise MtrackError(f"run(s) {', '.join(dup)} given twice ({', '.join(str(r.path) for r in runs if r.name in dup)})")
+    learned.check_together(runs)
     return runs
 
 
-def _finish(table: Table, params: ReportParams, out_dir: Path) -> tuple[Table, dict[str, Path]]:
+def _finish(table: Table, params: ReportParams, out_dir: Path, runs: Sequence[Run] = (),
+            trains: dict[str, learned.Training] | None = None) -> tuple[Table, dict[str, Path]]:
+    """Write the table's three files; the Markdown names the runs it was made of."""
+    if runs:
+        table.appendix = "\n".join(x for x in (table.appendix, learned.runs_markdown(list(runs), trains)) if x)
     return table, write_all(table, Path(out_dir), params.decimals, params.dpi)
 
 
@@ -65,26 +70,67 @@ def errors_report(
             notes.append(f"{plan} holds the plans of {covered} of the runs' {len(tasks)} tasks; the rest are "
                          "classified without a plan.")
     classified = classify_runs(params, runs, plan)
-    table = tables.errors_table(classified)
+    trains = learned.trainings(runs)
+    paper_cols = {}
+    for r in runs:
+        setting = learned.with_mtrack(r, trains.get(r.name))
+        if setting is not None and tables.split_group(r.split) == "unseen":
+            paper_cols[r.name] = paper.ERROR_COLUMNS[(r.field("agent"), setting)]
+    table = tables.errors_table(classified, paper_cols)
     table.notes += notes
     if plan is None:
         table.notes.append(
             "No plan table (--plan): 'other object' means an interaction while the target was out of reach, and "
             "moving on is seen only from distances; both are much less reliable than with the plan."
         )
-    return _finish(table, params, out_dir)
+    return _finish(table, params, out_dir, runs, trains)
 
 
 def results_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    return _finish(tables.results_table(_load(run_dirs)), params, out_dir)
+    runs = _load(run_dirs)
+    trains = learned.trainings(runs)
+    return _finish(tables.results_table(runs, trains), params, out_dir, runs, trains)
+
+
+def _learned_runs(runs: list[Run], table: str) -> list[Run]:
+    mine = [r for r in runs if learned.is_learned(r)]
+    if not mine:
+        raise MtrackError(f"report {table}: none of the {len(runs)} runs is a learned agent's ({', '.join(r.name for r in runs[:4])}"
+                          f"{', ...' if len(runs) > 4 else ''}): evaluate --agent lstm or vlnbert first")
+    return mine
+
+
+def train_test_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    """Tracking at training x test for the learned agents (the paper's Table 3)."""
+    from stages.report.learned_tables import train_test_table
+
+    runs = _learned_runs(_load(run_dirs), "2x2")
+    trains = learned.trainings(runs)
+    return _finish(train_test_table(runs, trains), params, out_dir, runs, trains)
 
 
 def ablation_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    return _finish(tables.ablation_table(_load(run_dirs)), params, out_dir)
+    """The learned agents' runs in the paper's Table 4 rows; scripted runs only: one row per
+    agent x perception x tracker."""
+    runs = _load(run_dirs)
+    mine = [r for r in runs if learned.is_learned(r)]
+    if not mine:
+        return _finish(tables.ablation_table(runs), params, out_dir, runs)
+    from stages.report.learned_tables import learned_ablation_table
+
+    trains = learned.trainings(mine)
+    table = learned_ablation_table(mine, trains)
+    if len(mine) < len(runs):
+        table.notes.append(f"Scripted agents' runs left out: {', '.join(r.name for r in runs if r not in mine)}.")
+    return _finish(table, params, out_dir, mine, trains)
 
 
 def tasks_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    return _finish(tables.tasks_table(_load(run_dirs)), params, out_dir)
+    runs = _load(run_dirs)
+    trains = learned.trainings(runs)
+    paper_runs = {r.name: tables.split_group(r.split) for r in runs
+                  if r.field("agent") == "vlnbert" and learned.with_mtrack(r, trains.get(r.name))}
+    return _finish(tables.tasks_table(runs, paper_runs), params, out_dir, runs, trains)
 
 
 def builder_report(

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from stages.report import paper
+from stages.report import learned, paper
 from stages.report.fatal import FAILURES, NEXT
 from stages.report.inputs import METRIC_NAMES, Run
 from stages.track.modes import MODES, tracks
@@ -148,15 +148,19 @@ def run_label(run: Run) -> str:
     return f"{run.field('agent')} + {run.field('tracker')} ({run.field('perception')})"
 
 
-def _metric_rows(runs: list[Run]) -> tuple[list[dict], list[str]]:
-    """Per run: label, group, fractions of each metric and metrics.json intervals; plus notes."""
+def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = None) -> tuple[list[dict], list[str]]:
+    """Per run: label, group, fractions of each metric and metrics.json intervals; plus notes.
+    ``trains``: the learned runs' training (their label says it; ``mtrack``: the paper's setting)."""
+    trains = trains or {}
     rows, notes = [], []
     for run in runs:
         ours = episode_metrics(run.episodes)
+        t = trains.get(run.name)
         row = {
-            "model": run_label(run), "run": run.name, "agent": run.field("agent"),
+            "model": learned.label(run, t) if t else run_label(run), "run": run.name, "agent": run.field("agent"),
             "tracker": run.field("tracker"), "perception": run.field("perception"),
-            "group": split_group(run.split), "n": len(run.episodes),
+            "group": split_group(run.split), "n": len(run.episodes), "fingerprint": run.fingerprint,
+            "mtrack": learned.with_mtrack(run, t),
         }
         for key in METRIC_NAMES:
             row[key] = ours[key]
@@ -182,9 +186,10 @@ def _metric_rows(runs: list[Run]) -> tuple[list[dict], list[str]]:
     return rows, notes
 
 
-def results_table(runs: list[Run]) -> Table:
-    """The paper's Table 1: SR / PLWSR / GC on unseen and seen splits, one row per model."""
-    rows, notes = _metric_rows(runs)
+def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = None) -> Table:
+    """The paper's Table 1: SR / PLWSR / GC on unseen and seen splits, one row per model; beside a
+    learned agent in the paper's two settings (``trains``), the paper's figure."""
+    rows, notes = _metric_rows(runs, trains)
     groups = _group_order({r["group"] for r in rows})
     models = list(dict.fromkeys(r["model"] for r in rows))
     metrics = ("SR", "PLWSR", "GC")
@@ -198,8 +203,14 @@ def results_table(runs: list[Run]) -> Table:
             data[col] = [100 * vals[x][m] if x in vals else np.nan for x in models]
             data[f"{col}_lo"] = [100 * vals[x][f"{m}_lo"] if x in vals else np.nan for x in models]
             data[f"{col}_hi"] = [100 * vals[x][f"{m}_hi"] if x in vals else np.nan for x in models]
+            if trains:
+                data[f"{col}_paper"] = [_paper_result(rows, x, g, m) for x in models]
+                percent.append(f"{col}_paper")
         data[f"{g}_n"] = [next((r["n"] for r in rows if r["group"] == g and r["model"] == x), 0) for x in models]
-    hidden = [f"{g}_n" for g in groups]
+        for what in ("run", "fingerprint"):
+            data[f"{g}_{what}"] = [next((r[what] for r in rows if r["group"] == g and r["model"] == x), "")
+                                   for x in models]
+    hidden = [f"{g}_{what}" for g in groups for what in ("n", "run", "fingerprint")]
     for g in groups:
         counts = sorted({int(v) for v in data[f"{g}_n"] if v})
         notes.append(f"{g}: {', '.join(map(str, counts))} episodes per run")
@@ -209,13 +220,27 @@ def results_table(runs: list[Run]) -> Table:
         for _, r in data.iterrows():
             series[r["model"]] = [r[f"{g}_{m}"] for m in metrics]
             intervals[r["model"]] = ([r[f"{g}_{m}_lo"] for m in metrics], [r[f"{g}_{m}_hi"] for m in metrics])
+            if trains and np.isfinite([r[f"{g}_{m}_paper"] for m in metrics]).any():
+                series[f"{r['model']}: paper (test)"] = [r[f"{g}_{m}_paper"] for m in metrics]
         panels.append(Panel(f"{g} (n = {int(data[f'{g}_n'].max())})", list(metrics), series, intervals))
     notes.append("Scores in %; PLWSR is SR weighted by expert/agent path length (ALFRED's definition).")
+    if trains:
+        notes.append("paper: the paper's Table 1 (ALFRED *test* unseen / seen, its enhanced agents with RL and its "
+                     "ALFRED-trained detector), beside our runs of the same setting: trained without tracking and "
+                     "tested untracked, or trained with tracking and tested proactive (M-Track); ours are on our "
+                     "world's validation splits.")
     return Table(
         "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
         PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels),
         notes, percent, hidden,
     )
+
+
+def _paper_result(rows: list[dict], model: str, group: str, metric: str) -> float:
+    row = next((r for r in rows if r["model"] == model and r["mtrack"] is not None), None)
+    if row is None or (row["agent"], row["mtrack"]) not in paper.TEST_RESULTS:
+        return np.nan
+    return paper.TEST_RESULTS[(row["agent"], row["mtrack"])].get(group, {}).get(metric, np.nan)
 
 
 def ablation_table(runs: list[Run]) -> Table:
@@ -265,8 +290,10 @@ def ablation_table(runs: list[Run]) -> Table:
     )
 
 
-def tasks_table(runs: list[Run]) -> Table:
-    """Completion by task type: subtasks completed / total (the paper's 'completion rate') and SR, per run."""
+def tasks_table(runs: list[Run], paper_runs: dict[str, str] | None = None) -> Table:
+    """Completion by task type: subtasks completed / total (the paper's 'completion rate') and SR, per run;
+    ``paper_runs``: run -> split group, for runs of VLN-BERT-L + M-Track (the paper's one such table)."""
+    paper_runs = paper_runs or {}
     types = [t for t in paper.TASK_TYPE_NAMES]
     extra = sorted({t for r in runs for t in r.episodes["task_type"].astype(str)} - set(types))
     types += extra
@@ -280,10 +307,16 @@ def tasks_table(runs: list[Run]) -> Table:
         sr = by["success"].mean().astype(float)
         n = by.size()
         data[f"{run.name}_completion"] = [100 * done[t] / total[t] if t in total and total[t] > 0 else np.nan for t in types]
+        if run.name in paper_runs:
+            theirs = paper.TASK_COMPLETION.get(paper_runs[run.name], {})
+            data[f"{run.name}_completion_paper"] = [float(theirs.get(t, np.nan)) for t in types]
+            percent.append(f"{run.name}_completion_paper")
         data[f"{run.name}_SR"] = [100 * sr[t] if t in sr else np.nan for t in types]
         data[f"{run.name}_n"] = [int(n[t]) if t in n else 0 for t in types]
         percent += [f"{run.name}_completion", f"{run.name}_SR"]
         series[run.name] = list(data[f"{run.name}_completion"])
+        if run.name in paper_runs:
+            series[f"{run.name} paper"] = list(data[f"{run.name}_completion_paper"])
     keep = data[[c for c in data.columns if c.endswith("_n")]].sum(axis=1) > 0
     data = data[keep].reset_index(drop=True)
     series = {k: [v for v, m in zip(vals, keep, strict=True) if m] for k, vals in series.items()}
@@ -293,11 +326,16 @@ def tasks_table(runs: list[Run]) -> Table:
     notes += shared_note([r.name for r in runs])
     hidden = ["task_type"] + [c for r in runs for c in (f"{r.name}_SR", f"{r.name}_n")]
     headers = {f"{r.name}_completion": short[r.name] for r in runs}
+    headers.update({f"{r}_completion_paper": "paper" for r in paper_runs})
+    if paper_runs:
+        notes.append("paper: the paper's supplementary table, VLN-BERT-L + M-Track on ALFRED valid unseen / seen, "
+                     f"beside {', '.join(short[r] for r in paper_runs)}.")
     return Table(
         "tasks", "Completion by task type, % of subtasks (like the paper's supplementary table)", data,
         ["task_type", "name"],
         PlotSpec("Subtask completion by task type (% of the plan's subtasks)", "subtasks completed (%)",
-                 [Panel("", list(data["name"]), {short[k]: v for k, v in series.items()})], heatmap=True,
+                 [Panel("", list(data["name"]), {short.get(k) or f"paper ({short[k[:-6]]})": v
+                                                  for k, v in series.items()})], heatmap=True,
                  caption=name_pattern([r.name for r in runs])),
         notes, percent, hidden, headers,
     )
@@ -325,9 +363,20 @@ def builder_table(scores: dict[str, dict[str, float]]) -> Table:
     )
 
 
-def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
-    """First fatal error counts, one column per run (the paper's supplementary error table)."""
+def _paper_error_counts() -> dict[tuple[str, str], tuple[int, ...]]:
+    """The paper's error table keyed by (error type, next action), sub-rows under their error type."""
+    out, current = {}, ""
+    for err, nxt, counts in paper.ERROR_TABLE:
+        current = err or current
+        out[(current, nxt)] = counts
+    return out
+
+
+def errors_table(classified: dict[str, pd.DataFrame], paper_cols: dict[str, str] | None = None) -> Table:
+    """First fatal error counts, one column per run (the paper's supplementary error table);
+    ``paper_cols``: run -> the paper's column (paper.ERROR_RUNS) shown beside it."""
     names = list(classified)
+    paper_cols = paper_cols or {}
     rows: list[tuple[str, str, list[int]]] = []
     rows.append(("No error", "", [int((classified[r]["failure"] == "none").sum()) for r in names]))
     for f in FAILURES:
@@ -344,10 +393,19 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
         full.append(f"{full_err}: {nxt}" if not err else err)
         if err:
             full_err = err.split()[0]
-    data = pd.DataFrame(
-        {"row": full, "error_type": [r[0] for r in rows], "next_action": [r[1] for r in rows],
-         **{name: [r[2][i] for r in rows] for i, name in enumerate(names)}}
-    )
+    theirs = _paper_error_counts()
+    keys, current = [], ""
+    for err, nxt, _ in rows:
+        current = err or current
+        keys.append((current, nxt))
+    columns: dict[str, list] = {}
+    for i, name in enumerate(names):
+        columns[name] = [r[2][i] for r in rows]
+        if name in paper_cols:
+            j = paper.ERROR_RUNS.index(paper_cols[name])
+            columns[f"{name}_paper"] = [theirs[k][j] if k in theirs else np.nan for k in keys]
+    data = pd.DataFrame({"row": full, "error_type": [r[0] for r in rows], "next_action": [r[1] for r in rows],
+                         **columns})
     # One stacked bar per run: no error, then interaction and navigation failures by what came next.
     short = short_names(names)
     segments: dict[str, list[float]] = {"No error": [float((classified[r]["failure"] == "none").sum()) for r in names]}
@@ -361,7 +419,15 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
                 float(((classified[r]["failure"] == f) & (classified[r]["next"] == nx)).sum()) for r in names
             ]
             colors[label] = colour
-    panels = [Panel("", [short[r] for r in names], segments)]
+    cats = [short[r] for r in names]
+    for name, col in paper_cols.items():  # the paper's bar beside ours, from its counts
+        cats.append(f"paper {col} (beside {short[name]})")
+        for label in segments:
+            key = ("No error", "") if label == "No error" else (
+                next(v for f, v in FAILURE_LABELS.items() if v.split()[0] == label.split(":")[0]), label.split(": ", 1)[1])
+            counts = theirs.get(key)
+            segments[label].append(float(counts[paper.ERROR_RUNS.index(col)]) if counts else 0.0)
+    panels = [Panel("", cats, segments)]
     notes = [
         "First fatal error per failed episode: interaction failure = got within reach of the current subtask's "
         "target but never completed it; navigation failure = never got within reach. The indented rows say what "
@@ -373,7 +439,10 @@ def errors_table(classified: dict[str, pd.DataFrame]) -> Table:
         ["error_type", "next_action"],
         PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
                  "episodes", panels, horizontal=True, stacked=True, colors=colors, caption=name_pattern(names)),
-        notes, hidden=["row"], headers=short_names(names), appendix=_paper_errors_markdown(),
+        notes + ([f"paper: the paper's counts (ALFRED valid_unseen, 821 episodes) beside each run of its setting: "
+                  f"{', '.join(f'{short[n]} = {c}' for n, c in paper_cols.items())}."] if paper_cols else []),
+        hidden=["row"], headers={**short_names(names), **{f"{n}_paper": f"paper {c}" for n, c in paper_cols.items()}},
+        appendix=_paper_errors_markdown(),
     )
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -79,10 +80,17 @@ def step_frame(walks: dict[str, Walk], run: str) -> pd.DataFrame:
 
 
 def write_run(root: Path, episodes: list[dict], walks: dict[str, Walk] | None = None,
-              metrics: dict | None = None) -> Path:
-    """data/evaluate/<run>/ from hand-built rows; metrics.json from the rows unless given."""
+              metrics: dict | None = None, spec: dict | None = None) -> Path:
+    """data/evaluate/<run>/ from hand-built rows; metrics.json from the rows unless given; run.json
+    (fingerprint 'fp-<run>') where ``spec`` is given."""
     run = episodes[0]["run"]
     out = Path(root) / run
+    if spec is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        first = episodes[0]
+        full = {"run": run, "split": first["split"], "agent": first["agent"], "tracker": first["tracker"],
+                "perception": first["perception"], **spec}
+        (out / "run.json").write_text(json.dumps({"fingerprint": f"fp-{run}", "spec": full}))
     ep = pd.DataFrame(episodes)
     write_table(ep, out / "episodes.parquet", EPISODES)
     steps = step_frame(walks, run) if walks else STEPS.arrow.empty_table()

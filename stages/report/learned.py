@@ -1,0 +1,138 @@
+"""What the learned agents' tables need beyond a run's episodes: how its agent was trained, which
+of the paper's rows and columns it stands beside, and the runs a table is made of.
+
+A learned run's run.json names its checkpoint and that model's digest; the checkpoint itself says
+whether the agent was trained with tracking and whether the selected model came out of A2C
+(``phase``). A checkpoint that is gone, or whose digest is no longer the run's, leaves the run's
+training unknown: such a run fills no cell that depends on it, and the table says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from stages.agents import LEARNED
+from stages.report.inputs import Run
+from stages.track.modes import MODES, uses_builder
+
+
+@dataclass(frozen=True)
+class Training:
+    """How a learned run's agent was trained (None: unknown, ``why`` says so)."""
+
+    tracking: bool | None
+    rl: bool | None
+    why: str = ""
+
+    def describe(self) -> str:
+        if self.tracking is None:
+            return "training unknown"
+        return f"trained {'with' if self.tracking else 'without'} tracking, {'+ RL' if self.rl else 'imitation only'}"
+
+
+def is_learned(run: Run) -> bool:
+    return run.field("agent") in LEARNED
+
+
+def training_of(run: Run) -> Training:
+    """Read the run's agent checkpoint (weights-only) for its training; unknown where it cannot be."""
+    from stages.agents.learned.checkpoint import digest, model_path
+    from stages.artifacts import read_torch
+    from stages.errors import MtrackError
+
+    ck = run.spec.get("checkpoint")
+    if not ck:
+        return Training(None, None, f"{run.path}: no run.json naming its checkpoint")
+    try:
+        path = model_path(ck)
+        d = read_torch(path, "agent checkpoint")
+    except MtrackError as exc:
+        return Training(None, None, str(exc))
+    want = run.spec.get("checkpoint_digest", "")
+    if want and digest(path) != want:
+        return Training(None, None, f"{path}: its digest is no longer the run's {want} (retrained since?)")
+    if not isinstance(d, dict):
+        return Training(None, None, f"{path}: not an agent checkpoint")
+    return Training(bool(d.get("tracking")), d.get("phase") == "a2c")
+
+
+def trainings(runs: list[Run]) -> dict[str, Training]:
+    return {r.name: training_of(r) for r in runs if is_learned(r)}
+
+
+def label(run: Run, training: Training | None) -> str:
+    """'LSTM-L (trained with tracking, + RL) + proactive (oracle)'; scripted runs as before."""
+    from stages.report import paper
+
+    agent = run.field("agent")
+    if training is None:
+        return f"{agent} + {run.field('tracker')} ({run.field('perception')})"
+    return f"{paper.AGENT_NAMES.get(agent, agent)} ({training.describe()}) + {run.field('tracker')} ({run.field('perception')})"
+
+
+def with_mtrack(run: Run, training: Training | None) -> bool | None:
+    """The paper's two settings of a learned agent: M-Track (trained with tracking, proactive at
+    test) True, neither False, any other combination None (no paper figure)."""
+    if training is None or training.tracking is None or not training.rl:
+        return None
+    tracker = run.field("tracker")
+    if training.tracking and tracker == "proactive":
+        return True
+    if not training.tracking and tracker == "none":
+        return False
+    return None
+
+
+def runs_markdown(runs: list[Run], trains: dict[str, Training] | None = None) -> str:
+    """The runs a table is made of, each with its folder, fingerprint and (learned) checkpoint."""
+    trains = trains or {}
+    lines = ["## Runs", "", "| run | split | agent | tracker | perception | training | fingerprint | checkpoint digest |"
+             " folder |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in runs:
+        t = trains.get(r.name)
+        lines.append(f"| {r.name} | {r.split} | {r.field('agent')} | {r.field('tracker')} | {r.field('perception')} | "
+                     f"{t.describe() if t else ''} | {r.fingerprint or 'no run.json'} | "
+                     f"{r.spec.get('checkpoint_digest', '') or ''} | {r.path} |")
+    notes = [f"- {r.name}: {t.why}" for r in runs if (t := trains.get(r.name)) and t.why]
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
+
+
+def check_together(runs: list[Run]) -> None:
+    """Runs compared in one table come from one world, one split per split group, and the runs that
+    read builder milestones read one file per split: else one error naming them."""
+    from stages.errors import MtrackError
+    from stages.report.tables import split_group
+
+    mixed = [r.name for r in runs if "+" in r.split]
+    if mixed:
+        raise MtrackError(f"run(s) {', '.join(mixed)} hold episodes of several splits: a table compares runs of one split")
+    roots: dict[str, list[str]] = {}
+    for r in runs:
+        if r.spec.get("alfred"):
+            roots.setdefault(str(Path(r.spec["alfred"]).resolve()), []).append(r.name)
+    if len(roots) > 1:
+        parts = "; ".join(f"{root}: {', '.join(names)}" for root, names in sorted(roots.items()))
+        raise MtrackError(f"runs come from different worlds ({parts}): a table compares runs of one ALFRED root")
+    by_group: dict[str, dict[str, list[str]]] = {}
+    for r in runs:
+        by_group.setdefault(split_group(r.split), {}).setdefault(r.split, []).append(r.name)
+    for where in by_group.values():
+        if len(where) > 1:
+            parts = "; ".join(f"{split}: {', '.join(names)}" for split, names in sorted(where.items()))
+            raise MtrackError(f"runs come from different splits ({parts}): a table compares runs of one split per "
+                              "split group")
+    files: dict[str, dict[str, list[str]]] = {}
+    for r in runs:
+        m = r.spec.get("milestones")
+        if m and uses_builder(r.field("tracker")):
+            files.setdefault(r.split, {}).setdefault(str(Path(m).resolve()), []).append(r.name)
+    for split, where in files.items():
+        if len(where) > 1:
+            parts = "; ".join(f"{f}: {', '.join(names)}" for f, names in sorted(where.items()))
+            raise MtrackError(f"runs of {split} read different builder milestones ({parts}): a table compares runs of "
+                              "one milestone builder")
+
+
+def tracker_rank(tracker: str) -> int:
+    return MODES.index(tracker) if tracker in MODES else len(MODES)

@@ -1,0 +1,165 @@
+"""The learned agents' tables from small run folders: results, 2x2, ablation, errors and tasks with
+the paper's figures beside ours, every number traced to a named run, and bad inputs refused."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from mtrack_cli.main import app
+from stages.agents.learned import checkpoint as ckpt
+from stages.report import paper
+from tests.commands import one_error_line
+from tests.report.helpers import episode_row, write_run
+
+runner = CliRunner()
+N = 8  # episodes per run
+
+
+def agent(root: Path, kind: str, tracking: bool, rl: bool = True) -> tuple[str, str]:
+    """A checkpoint folder holding what the report reads of one (its training), and its digest."""
+    folder = root / "agents" / f"{kind}-{tracking}-{rl}"
+    if not folder.exists():
+        folder.mkdir(parents=True)
+        ckpt.save(folder / "model.pt", {"kind": kind, "tracking": tracking, "phase": "a2c" if rl else "imitation",
+                                        "model": {}})
+    return str(folder), ckpt.digest(folder / "model.pt")
+
+
+def run(root: Path, split: str, kind: str, tracker: str, wins: int, checkpoint: tuple[str, str],
+        perception: str = "oracle", alfred: str = "world", name: str | None = None, milestones: str | None = None) -> str:
+    name = name or f"{split}-{kind}-{tracker}-{perception}-{Path(checkpoint[0]).name}"
+    types = list(paper.TASK_TYPE_NAMES)
+    eps = [episode_row(f"t/{i}", success=i < wins, run=name, split=split, agent=kind, tracker=tracker,
+                       perception=perception, task_type=types[i % 2]) for i in range(N)]
+    write_run(root / "evaluate", eps, spec={"alfred": str(root / alfred), "checkpoint": checkpoint[0],
+                                            "checkpoint_digest": checkpoint[1], "milestones": milestones})
+    return name
+
+
+@pytest.fixture()
+def runs(tmp_path):
+    """Both agents: the 2x2 on valid_unseen (oracle), imitation only, the detector rows, valid_seen."""
+    names = {}
+    for kind in ("lstm", "vlnbert"):
+        off, on, im = agent(tmp_path, kind, False), agent(tmp_path, kind, True), agent(tmp_path, kind, False, rl=False)
+        names[kind] = {
+            "off/none": run(tmp_path, "valid_unseen", kind, "none", 1, off),
+            "off/proactive": run(tmp_path, "valid_unseen", kind, "proactive", 2, off),
+            "on/none": run(tmp_path, "valid_unseen", kind, "none", 3, on),
+            "on/proactive": run(tmp_path, "valid_unseen", kind, "proactive", 5, on),
+            "imitation": run(tmp_path, "valid_unseen", kind, "none", 0, im),
+            "detector": run(tmp_path, "valid_unseen", kind, "none", 1 if kind == "lstm" else 0, off, "detector"),
+            "binary": run(tmp_path, "valid_unseen", kind, "binary", 2, on, "detector"),
+            "seen": run(tmp_path, "valid_seen", kind, "proactive", 6, on),
+        }
+    return tmp_path / "evaluate", names
+
+
+def report(table: str, evaluate: Path, out: Path, *names: str):
+    return runner.invoke(app, ["report", table, *names, "--evaluate-dir", str(evaluate), "--out", str(out),
+                               *(["--plan", "none"] if table == "errors" else [])])
+
+
+def test_results_name_the_training_and_stand_beside_the_paper(runs, tmp_path):
+    evaluate, names = runs
+    res = report("results", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "results.csv").set_index("model")
+    base = "LSTM-L (trained without tracking, + RL) + none (oracle)"
+    mtrack = "LSTM-L (trained with tracking, + RL) + proactive (oracle)"
+    assert d.loc[base, "unseen_SR"] == pytest.approx(100 / N) and d.loc[base, "unseen_SR_paper"] == 8.70
+    assert d.loc[mtrack, "unseen_SR"] == pytest.approx(500 / N) and d.loc[mtrack, "unseen_PLWSR_paper"] == 6.25
+    assert d.loc[mtrack, "seen_SR"] == pytest.approx(600 / N) and d.loc[mtrack, "seen_GC_paper"] == 30.48
+    assert d.loc[mtrack, "unseen_run"] == names["lstm"]["on/proactive"]
+    assert d.loc[mtrack, "unseen_fingerprint"] == f"fp-{names['lstm']['on/proactive']}"
+    # settings the paper has no figure for get none
+    assert math.isnan(d.loc["LSTM-L (trained without tracking, + RL) + proactive (oracle)", "unseen_SR_paper"])
+    assert math.isnan(d.loc["LSTM-L (trained without tracking, imitation only) + none (oracle)", "unseen_SR_paper"])
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "unseen SR paper" in md and "## Runs" in md
+    for kind in names.values():
+        for n in kind.values():
+            assert f"| {n} |" in md and f"fp-{n}" in md
+    assert (tmp_path / "out" / "results.png").stat().st_size > 0
+
+
+def test_the_2x2_is_tracking_at_training_by_test(runs, tmp_path):
+    evaluate, names = runs
+    res = report("2x2", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "2x2.csv")
+    row = d[(d["split"] == "unseen") & (d["perception"] == "oracle")].set_index("train")
+    assert [row.loc["−", "lstm_test_off"], row.loc["−", "lstm_test_on"], row.loc["+", "lstm_test_off"],
+            row.loc["+", "lstm_test_on"]] == pytest.approx([100 / N, 200 / N, 300 / N, 500 / N])
+    assert row.loc["+", "vlnbert_test_on_paper"] == 17.29 and row.loc["−", "lstm_test_on_paper"] == 10.48
+    assert row.loc["+", "lstm_test_on_run"] == names["lstm"]["on/proactive"]
+    # the imitation-only run fills no cell while an RL run of the same setting exists
+    assert names["lstm"]["imitation"] not in set(d.filter(like="_run").stack())
+    seen = d[(d["split"] == "seen") & (d["perception"] == "oracle")].set_index("train")
+    assert seen.loc["+", "lstm_test_on"] == pytest.approx(600 / N) and seen.loc["−", "lstm_test_off_run"] == "not run"
+    assert math.isnan(seen.loc["+", "lstm_test_on_paper"])  # the paper's Table 3 is unseen only
+    md = (tmp_path / "out" / "2x2.md").read_text()
+    assert "unseen oracle LSTM-L: both (62.50) > either alone (37.50 training, 25.00 test): the paper's order holds" in md
+
+
+def test_the_ablation_has_the_paper_s_rows_and_says_which_were_not_run(runs, tmp_path):
+    evaluate, names = runs
+    res = report("ablation", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "ablation.csv")
+    lstm = d[d["agent"] == "LSTM-L"].set_index("row")
+    assert list(lstm.index[:7]) == ["imitation only", "+ RL", "+ RL + detector", "+ binary", "+ passive",
+                                    "+ proactive (M-Track)", "gt milestones"]
+    assert lstm.loc["imitation only", "unseen_SR"] == 0.0 and lstm.loc["imitation only", "unseen_SR_paper"] == 1.82
+    assert lstm.loc["+ RL", "unseen_SR"] == pytest.approx(100 / N) and lstm.loc["+ RL", "seen_GC_paper"] == 17.75
+    assert lstm.loc["+ binary", "unseen_SR"] == pytest.approx(200 / N)
+    assert lstm.loc["+ binary", "unseen_run"] == names["lstm"]["binary"]
+    assert lstm.loc["+ passive", "status"] == "not run" and math.isnan(lstm.loc["+ passive", "unseen_SR"])
+    assert lstm.loc["+ passive", "unseen_SR_paper"] == 15.22  # the paper's figure stays, ours is not invented
+    vb = d[d["agent"] == "VLN-BERT-L"].set_index("row")
+    assert vb.loc["+ RL + detector", "unseen_SR_detector_drop"] == pytest.approx(100 / N)  # oracle 1/8, detector 0
+    md = (tmp_path / "out" / "ablation.md").read_text()
+    assert "not run: LSTM-L + passive, LSTM-L + proactive (M-Track), LSTM-L gt milestones" in md
+
+
+def test_errors_and_tasks_put_the_paper_beside_its_setting(runs, tmp_path):
+    evaluate, names = runs
+    pick = [names["lstm"]["off/none"], names["lstm"]["on/proactive"], names["vlnbert"]["on/proactive"],
+            names["vlnbert"]["seen"]]
+    res = report("errors", evaluate, tmp_path / "out", *pick[:3])
+    assert res.exit_code == 0, res.output
+    e = pd.read_csv(tmp_path / "out" / "errors.csv").set_index("row")
+    assert e.loc["No error", f"{pick[0]}_paper"] == 76 and e.loc["No error", f"{pick[1]}_paper"] == 129
+    assert e.loc["Navigation: Navigate to next subtask location", f"{pick[0]}_paper"] == 101
+    assert e.loc["No error", pick[1]] == 5
+    res = report("tasks", evaluate, tmp_path / "out", pick[0], pick[2], pick[3])
+    assert res.exit_code == 0, res.output
+    t = pd.read_csv(tmp_path / "out" / "tasks.csv").set_index("task_type")
+    assert t.loc["pick_and_place_simple", f"{pick[2]}_completion_paper"] == 48
+    assert t.loc["pick_and_place_simple", f"{pick[3]}_completion_paper"] == 63
+    assert f"{pick[0]}_completion_paper" not in t.columns
+
+
+def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
+    evaluate, names = runs
+    line = one_error_line(report("results", evaluate, tmp_path / "out", names["lstm"]["seen"], "gone-1", "gone-2"))
+    assert "gone-1" in line and "gone-2" in line and "no such run" in line
+    on = agent(tmp_path, "lstm", True)
+    other = run(tmp_path, "valid_unseen", "lstm", "gt", 1, on, alfred="elsewhere")
+    line = one_error_line(report("results", evaluate, tmp_path / "out", names["lstm"]["off/none"], other))
+    assert "different worlds" in line and other in line and names["lstm"]["off/none"] in line
+    test = run(tmp_path, "test_unseen", "lstm", "gt", 1, on)
+    line = one_error_line(report("2x2", evaluate, tmp_path / "out", names["lstm"]["off/none"], test))
+    assert "different splits" in line and "test_unseen: " + test in line
+    a = run(tmp_path, "valid_unseen", "lstm", "passive", 1, on, milestones="m1.parquet", name="p1")
+    b = run(tmp_path, "valid_unseen", "vlnbert", "passive", 1, on, milestones="m2.parquet", name="p2")
+    line = one_error_line(report("ablation", evaluate, tmp_path / "out", a, b))
+    assert "different builder milestones" in line and "m1.parquet: p1" in line and "m2.parquet: p2" in line
+    scripted = write_run(evaluate, [episode_row("t/0")]).name
+    line = one_error_line(report("2x2", evaluate, tmp_path / "out", scripted))
+    assert "learned agent" in line and scripted in line
