@@ -107,6 +107,7 @@ CASES = [
     ("report results", "params"), ("report results", "episodes"), ("report results", "metrics"),
     ("report errors", "steps"), ("report errors", "plan"), ("report ablation", "episodes"),
     ("report tasks", "metrics"), ("report builder", "score"), ("report all", "params"),
+    ("report results", "run_json"), ("report 2x2", "episodes"), ("train-agent --binary", "agent_pt"),
 ]
 # Commands that resume from a folder they write into: it must come out as it was.
 IN_PLACE = {

@@ -54,6 +54,9 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
     for g in groups:
         for perc in perceptions:
             grid: dict[tuple[str, bool, bool], Cell] = {}
+            block = [r for r in known if split_group(r.split) == g and r.field("perception") == perc]
+            if not any(r.field("tracker") in ("none", "proactive") for r in block):
+                continue  # a split group x perception nobody ran this table's runs on
             for train in (False, True):
                 rec: dict = {"split": g, "perception": perc, "train": SIGN[train]}
                 for a in agents:
@@ -85,9 +88,9 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
             series = {}
             for a in agents:
                 series[paper.AGENT_NAMES[a]] = [_sr(grid[(a, tr, te)].run) for tr in (False, True) for te in (False, True)]
-                if g == "unseen":
-                    series[f"{paper.AGENT_NAMES[a]}: paper"] = [paper.TRAIN_TEST_SR[a][(tr, te)] for tr in (False, True)
-                                                                for te in (False, True)]
+                # Every panel has the same series, so that the one legend's colours hold in each.
+                series[f"{paper.AGENT_NAMES[a]}: paper"] = [paper.TRAIN_TEST_SR[a][(tr, te)] if g == "unseen" else np.nan
+                                                            for tr in (False, True) for te in (False, True)]
             panels.append(Panel(f"{g}, {perc} perception", cats, series))
     data = pd.DataFrame.from_records(records)
     value_cols = [f"{a}_test_{t}{s}" for a in agents for t in ("off", "on") for s in ("", "_paper")]

@@ -124,7 +124,7 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
     ncat = max((len(p.categories) for p in panels), default=1)
     nseries = max((len(p.series) for p in panels), default=1)
     if spec.heatmap:
-        size = (3.0 + 1.1 * nseries, 1.8 + 0.45 * ncat)
+        size = (3.0 + 1.1 * nseries, 2.6 + 0.45 * ncat)  # the rotated run names need the height
     elif spec.stacked:
         size = (11.0, 2.2 + 0.45 * ncat)
     elif spec.horizontal:

@@ -25,6 +25,10 @@ NEXT_LABELS = {
     "other": "Other (stopped, no pattern)",
 }
 FAILURE_LABELS = {"interaction": "Interaction failure", "navigation": "Navigation failure"}
+# matplotlib's tab20: pairs of a dark and a light shade of one hue (a model's bar, the paper's beside it).
+PAIRED = ("#1f77b4", "#aec7e8", "#ff7f0e", "#ffbb78", "#2ca02c", "#98df8a", "#d62728", "#ff9896", "#9467bd",
+          "#c5b0d5", "#8c564b", "#c49c94", "#e377c2", "#f7b6d2", "#7f7f7f", "#c7c7c7", "#bcbd22", "#dbdb8d",
+          "#17becf", "#9edae5")
 
 
 @dataclass
@@ -229,9 +233,15 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
                      "ALFRED-trained detector), beside our runs of the same setting: trained without tracking and "
                      "tested untracked, or trained with tracking and tested proactive (M-Track); ours are on our "
                      "world's validation splits.")
+    colors = {}
+    if trains:  # each model in a dark shade, the paper's figure for it in the light shade of the same hue
+        for k, model in enumerate(models):
+            colors[model] = PAIRED[(2 * k) % len(PAIRED)]
+            colors[f"{model}: paper (test)"] = PAIRED[(2 * k + 1) % len(PAIRED)]
     return Table(
         "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
-        PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels),
+        PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels,
+                 colors=colors),
         notes, percent, hidden,
     )
 
@@ -427,6 +437,11 @@ def errors_table(classified: dict[str, pd.DataFrame], paper_cols: dict[str, str]
                 next(v for f, v in FAILURE_LABELS.items() if v.split()[0] == label.split(":")[0]), label.split(": ", 1)[1])
             counts = theirs.get(key)
             segments[label].append(float(counts[paper.ERROR_RUNS.index(col)]) if counts else 0.0)
+    value_label = "episodes"
+    if paper_cols:  # the paper's 821 episodes beside our few: each bar as shares of its episodes
+        totals = np.sum([np.asarray(v, float) for v in segments.values()], axis=0)
+        segments = {k: list(100 * np.asarray(v, float) / np.maximum(totals, 1)) for k, v in segments.items()}
+        value_label = "% of the run's episodes"
     panels = [Panel("", cats, segments)]
     notes = [
         "First fatal error per failed episode: interaction failure = got within reach of the current subtask's "
@@ -438,7 +453,7 @@ def errors_table(classified: dict[str, pd.DataFrame], paper_cols: dict[str, str]
         "errors", "First fatal error per episode (like the paper's supplementary error table)", data,
         ["error_type", "next_action"],
         PlotSpec("First fatal error per episode, by run (blue: interaction failure, orange: navigation failure)",
-                 "episodes", panels, horizontal=True, stacked=True, colors=colors, caption=name_pattern(names)),
+                 value_label, panels, horizontal=True, stacked=True, colors=colors, caption=name_pattern(names)),
         notes + ([f"paper: the paper's counts (ALFRED valid_unseen, 821 episodes) beside each run of its setting: "
                   f"{', '.join(f'{short[n]} = {c}' for n, c in paper_cols.items())}."] if paper_cols else []),
         hidden=["row"], headers={**short_names(names), **{f"{n}_paper": f"paper {c}" for n, c in paper_cols.items()}},
