@@ -22,13 +22,15 @@ class Training:
     """How a learned run's agent was trained (None: unknown, ``why`` says so)."""
 
     tracking: bool | None
-    rl: bool | None
+    rl: bool | None  # the recipe went on to A2C (and this is its selected model, not model_imitation.pt)
     why: str = ""
+    kept_imitation: bool = False  # A2C ran, but valid_seen selection kept an imitation epoch's model
 
     def describe(self) -> str:
         if self.tracking is None:
             return "training unknown"
-        return f"trained {'with' if self.tracking else 'without'} tracking, {'+ RL' if self.rl else 'imitation only'}"
+        rl = "+ RL (selection kept its imitation model)" if self.kept_imitation else "+ RL" if self.rl else "imitation only"
+        return f"trained {'with' if self.tracking else 'without'} tracking, {rl}"
 
 
 def is_learned(run: Run) -> bool:
@@ -54,7 +56,19 @@ def training_of(run: Run) -> Training:
         return Training(None, None, f"{path}: its digest is no longer the run's {want} (retrained since?)")
     if not isinstance(d, dict):
         return Training(None, None, f"{path}: not an agent checkpoint")
-    return Training(bool(d.get("tracking")), d.get("phase") == "a2c")
+    if d.get("phase") == "a2c":
+        return Training(bool(d.get("tracking")), True)
+    # An imitation-phase model is the A2C recipe's own selection when it is the folder's model.pt
+    # and that folder's training ran A2C updates (train-agent's metrics.json says how many).
+    updates = 0
+    if path.name == "model.pt" and (path.parent / "metrics.json").is_file():
+        from stages.artifacts import read_json_file
+
+        try:
+            updates = int(read_json_file(path.parent / "metrics.json").get("updates", 0))
+        except (MtrackError, AttributeError, TypeError, ValueError):
+            updates = 0
+    return Training(bool(d.get("tracking")), updates > 0, kept_imitation=updates > 0)
 
 
 def trainings(runs: list[Run]) -> dict[str, Training]:

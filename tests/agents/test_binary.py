@@ -135,3 +135,33 @@ def test_binary_mode_end_to_end_and_refusals(agent, generated_root, tmp_path):
     line = one_error_line(evaluate(0.5, "--run", "foreign", checkpoint=other))
     assert "binary.pt: field 'agent_digest'" in line and "another agent checkpoint" in line
     assert not (tmp_path / "ev" / "foreign").exists()
+
+
+def test_the_report_reads_a_learned_agent_s_real_runs(agent, generated_root, tmp_path):
+    folder, _ = agent
+    ev = tmp_path / "ev"
+    for tracker in ("none", "gt"):
+        res = runner.invoke(app, ["evaluate", "--split", "valid_unseen", "--alfred", str(generated_root), "--out",
+                                  str(ev), "--workers", "1", "--limit", "3", "--tracker", tracker, "--agent", "lstm",
+                                  "--checkpoint", str(folder)])
+        assert res.exit_code == 0, res.output
+    out = tmp_path / "report"
+    res = runner.invoke(app, ["report", "all", "--evaluate-dir", str(ev), "--plan",
+                              str(generated_root / "actions.parquet"), "--tag-dir", str(tmp_path / "none"),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for name in ("none", "gt"):
+        run = f"valid_unseen-lstm-{name}-oracle"
+        fp = json.loads((ev / run / "run.json").read_text())["fingerprint"]
+        for table in ("results", "errors", "2x2", "ablation", "tasks"):
+            assert f"| {run} |" in (out / f"{table}.md").read_text() and fp in (out / f"{table}.md").read_text()
+    import pandas as pd
+
+    d = pd.read_csv(out / "results.csv").set_index("model")
+    # the fixture's agent trained with tracking and no A2C update: its label says so
+    assert "LSTM-L (trained with tracking, imitation only) + none (oracle)" in d.index
+    cell = pd.read_csv(out / "2x2.csv").set_index("train").loc["+"]
+    assert cell["lstm_test_off_run"] == "valid_unseen-lstm-none-oracle" and cell["lstm_test_on_run"] == "not run"
+    errors = pd.read_csv(out / "errors.csv")
+    top = errors[errors["next_action"].isna()]
+    assert top["valid_unseen-lstm-none-oracle"].sum() == 3
