@@ -178,7 +178,8 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
             ran = any(c.run is not None for c in cells.values())
             if not row.key and not ran:
                 continue  # an oracle counterpart nobody ran: not one of the paper's rows
-            rec: dict = {"agent": paper.AGENT_NAMES[a], "row": row.name, "status": "ran" if ran else "not run"}
+            rec: dict = {"agent": paper.AGENT_NAMES[a], "row": row.name, "status": "ran" if ran else "not run",
+                         "tracker": row.tracker, "perception": row.perception}
             figures = paper.ABLATION[a].get(row.key) if row.key else None
             for g in groups:
                 run = cells[g].run
@@ -201,7 +202,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
     percent = [f"{g}_{m}{s}" for g in groups for m in ("SR", "GC") for s in ("", "_paper")] + ["unseen_SR_detector_drop"]
     hidden = ["unseen_SR_detector_drop"] if data.empty or not np.isfinite(
         data["unseen_SR_detector_drop"].to_numpy(float)).any() else []
-    hidden += [f"{g}_{w}" for g in groups for w in ("run", "fingerprint")]
+    hidden += ["tracker", "perception"] + [f"{g}_{w}" for g in groups for w in ("run", "fingerprint")]
     for g in groups:
         if not data.empty and not np.isfinite(data[f"{g}_SR"].to_numpy(float)).any():
             hidden += [f"{g}_{m}" for m in ("SR", "GC")]  # a split group nobody ran: its paper columns stay
