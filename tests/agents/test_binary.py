@@ -14,7 +14,7 @@ from mtrack_cli.main import app
 from stages.agents.learned import checkpoint as ckpt
 from stages.agents.learned.binary import agent_states, fit, head_path, last_step_labels, load_head
 from stages.agents.learned.dataset import ImitationSet
-from stages.agents.learned.train import Job
+from stages.agents.learned.train import Job, model_config
 from stages.agents.learned.train import run as train_run
 from stages.agents.protocol import Candidate
 from stages.artifacts import read_table
@@ -82,6 +82,10 @@ def test_the_head_learns_from_the_agent_s_state_alone(agent):
     assert x.shape == (len(y), d["config"]["hidden"]) and 0 < y.mean() < 0.5
     head, curve = fit(x, y, x[:0], y[:0], dataclasses.replace(p.binary, epochs=40, lr=3e-3), 0.5, log=lambda s: None)
     assert curve[-1]["train_loss"] < 0.8 * curve[0]["train_loss"]
+    # VLN-BERT-L's state is its state token, unrolled through the same step() its act() calls
+    vb = ckpt.build_model("vlnbert", model_config("vlnbert", p, ds.sentences[0].shape[1]))
+    vx, vy = agent_states(vb, ds, [0, 1])
+    assert vx.shape == (len(vy), ds.sentences[0].shape[1]) and np.isfinite(vx).all()
 
 
 def test_binary_mode_end_to_end_and_refusals(agent, generated_root, tmp_path):
