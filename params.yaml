@@ -205,5 +205,5 @@ train_agent:
   binary:                     # the binary-classifier baseline's head (mtrack train-agent --binary)
     hidden: 128
     epochs: 30
-    pos_weight: 1.0
+    pos_weight: 0.0           # 0 = balanced (negatives / positives)
     max_items: 0              # train items unrolled through the agent; 0 = all

@@ -80,8 +80,16 @@ def test_the_head_learns_from_the_agent_s_state_alone(agent):
     ds = ImitationSet(data / "train", im.max_objects, im.side_objects, im.frame_size, im.max_instruction_tokens)
     x, y = agent_states(model, ds, list(range(len(ds))))
     assert x.shape == (len(y), d["config"]["hidden"]) and 0 < y.mean() < 0.5
-    head, curve = fit(x, y, x[:0], y[:0], dataclasses.replace(p.binary, epochs=40, lr=3e-3), 0.5, log=lambda s: None)
-    assert curve[-1]["train_loss"] < 0.8 * curve[0]["train_loss"]
+    # Unweighted, the best constant guess scores the base rate's entropy: the head must do better,
+    # so it reads the state, not only how often sentences end.
+    q = float(y.mean())
+    prior = -(q * np.log(q) + (1 - q) * np.log(1 - q))
+    head, curve = fit(x, y, x[:0], y[:0], dataclasses.replace(p.binary, epochs=60, lr=3e-3, pos_weight=1.0), 0.5,
+                      log=lambda s: None)
+    assert curve[-1]["train_loss"] < 0.95 * prior < curve[0]["train_loss"]
+    # balanced (the default), a probability of 0.5 is an even call: it says "done" where an end is likely
+    _, curve = fit(x, y, x, y, dataclasses.replace(p.binary, epochs=30), 0.5, log=lambda s: None)
+    assert curve[-1]["pos_weight"] == pytest.approx((1 - q) / q) and curve[-1]["valid_recall"] > 0.3
     # VLN-BERT-L's state is its state token, unrolled through the same step() its act() calls
     vb = ckpt.build_model("vlnbert", model_config("vlnbert", p, ds.sentences[0].shape[1]))
     vx, vy = agent_states(vb, ds, [0, 1])

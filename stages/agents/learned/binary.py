@@ -102,17 +102,24 @@ def scores(logits: torch.Tensor, y: torch.Tensor, threshold: float, pos_weight: 
             "f1": f1, "positives": float(truth.float().mean())}
 
 
+def balanced_weight(y: np.ndarray) -> float:
+    """Negatives per positive: the weight that makes both classes count alike."""
+    pos = float(np.sum(y > 0.5))
+    return (len(y) - pos) / pos if pos else 1.0
+
+
 def fit(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, p: BinaryParams, threshold: float,
         log: Callable[[str], None] = print) -> tuple[BinaryHead, list[dict[str, float]]]:
     """Train the head on (x, y); keep the epoch with the lowest valid_seen loss. Returns the head and
     one row per epoch (train loss, valid_seen scores)."""
+    pos_weight = balanced_weight(y) if p.pos_weight == 0 else p.pos_weight
     torch.manual_seed(p.seed)
     head = BinaryHead(x.shape[1], p.hidden, p.dropout)
     opt = torch.optim.AdamW(head.parameters(), lr=p.lr, weight_decay=p.weight_decay)
     xt, yt = torch.from_numpy(x), torch.from_numpy(y)
     vxt, vyt = torch.from_numpy(vx), torch.from_numpy(vy)
     gen = torch.Generator().manual_seed(p.seed)
-    pw = torch.tensor(p.pos_weight)
+    pw = torch.tensor(pos_weight)
     curve, best, best_loss = [], None, math.inf
     for epoch in range(p.epochs):
         head.train()
@@ -128,8 +135,8 @@ def fit(x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, p: BinaryP
         head.eval()
         with torch.no_grad():
             train_loss = float(F.binary_cross_entropy_with_logits(head(xt), yt, pos_weight=pw))
-            v = scores(head(vxt), vyt, threshold, p.pos_weight) if len(vxt) else {}
-        row = {"epoch": epoch + 1, "train_loss": train_loss, "train_loss_running": total / max(len(xt), 1),
+            v = scores(head(vxt), vyt, threshold, pos_weight) if len(vxt) else {}
+        row = {"epoch": epoch + 1, "pos_weight": pos_weight, "train_loss": train_loss, "train_loss_running": total / max(len(xt), 1),
                **{f"valid_{k}": val for k, val in v.items()}}
         curve.append(row)
         vl = v.get("loss", train_loss)

@@ -115,11 +115,13 @@ class BinaryParams:
     hidden: int = 128
     dropout: float = 0.1
     epochs: int = 30
-    batch_size: int = 256
+    batch_size: int = 64
     lr: float = 1e-3
     weight_decay: float = 0.01
-    # Weight of a positive (the sentence's last expert action; about one step in ten) in the loss.
-    pos_weight: float = 1.0
+    # Weight of a positive (the sentence's last expert action; about one step in ten) in the loss;
+    # 0 = balanced (negatives / positives of the train states), so that a probability of 0.5 is an
+    # even call (unweighted, the head rarely passes 0.5 and tracker binary would never move on).
+    pos_weight: float = 0.0
     max_items: int = 0  # (trajectory, annotation) items of train unrolled; 0 = all (a seeded sample otherwise)
     seed: int = 0
 
@@ -129,8 +131,8 @@ class BinaryParams:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        if self.lr <= 0 or self.pos_weight <= 0:
-            raise ValueError("lr and pos_weight must be greater than 0")
+        if self.lr <= 0 or self.pos_weight < 0:
+            raise ValueError("lr must be greater than 0 and pos_weight 0 (balanced) or more")
         if self.max_items < 0:
             raise ValueError(f"max_items must be 0 (all) or more, got {self.max_items}")
 
