@@ -13,7 +13,7 @@ from stages.alfred.records import Trajectory
 from stages.errors import MtrackError
 from stages.world.reconstruct import clearance, fixtures, movables, placement, sight_lines
 from stages.world.reconstruct.boxes import _copy_obj
-from stages.world.reconstruct.index import DEFAULT_AGENT_Y, FloorPlanIndex, floor_plan_index
+from stages.world.reconstruct.index import DEFAULT_AGENT_Y, FloorPlanIndex, floor_plan_index, layout_stamp
 from stages.world.reconstruct.rules import Rule, apply_rules
 from stages.world.scene import GRID, AgentPose, Scene, WorldObject
 
@@ -85,9 +85,10 @@ SCENE_RULES: tuple[Rule, ...] = (
 
 @functools.lru_cache(maxsize=64)
 def _static_objects(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int,
-                    leave_out: str | None = None) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
+                    leave_out: str | None = None,
+                    stamp: tuple = ()) -> tuple[dict[str, WorldObject], tuple[str, ...], dict[str, str]]:
     """The floor plan's fixtures, its problems and its aliases; ``leave_out``: a task_id whose sight lines are not used."""
-    ctx = FixtureContext(floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num), leave_out)
+    ctx = FixtureContext(floor_plan_index(json_dir, layouts_dir, floor_plan, scene_num, stamp), leave_out)
     objs: dict[str, WorldObject] = {}
     apply_rules(FIXTURE_RULES, objs, ctx)
     return objs, tuple(ctx.problems), ctx.aliases
@@ -114,9 +115,11 @@ def load_alfred_scene(traj: Trajectory, alfred_root: str | os.PathLike | None = 
     """
     json_dir, layouts_dir = _resolve_root(alfred_root, traj)
     fp = traj.scene.floor_plan
-    idx = floor_plan_index(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num)
+    stamp = layout_stamp(layouts_dir, fp)
+    idx = floor_plan_index(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num, stamp)
     leave_out = None if own_sight_lines else traj.task_id
-    statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num, leave_out)
+    statics, problems, aliases = _static_objects(str(json_dir), str(layouts_dir), fp, traj.scene.scene_num, leave_out,
+                                                 stamp)
     objects = {k: _copy_obj(v) for k, v in statics.items()}
     ctx = SceneContext(traj, aliases, own_sight_lines, list(problems))
     apply_rules(SCENE_RULES, objects, ctx)

@@ -171,9 +171,24 @@ def check_layouts(layouts_dir: str | os.PathLike, floor_plan: str) -> None:
         read_openable(opn)
 
 
+def layout_stamp(layouts_dir: str | os.PathLike, floor_plan: str) -> tuple:
+    """What tells one version of a floor plan's layout files from another (the caches key on it,
+    so a layout rewritten in the same process is read again)."""
+    out = []
+    for name in ("layout.npy", "openable.json"):
+        try:
+            st = _layout_path(Path(layouts_dir), floor_plan, name).stat()
+            out.append((st.st_mtime_ns, st.st_size, st.st_ino))
+        except OSError:
+            out.append(None)
+    return tuple(out)
+
+
 @functools.lru_cache(maxsize=64)
-def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int) -> FloorPlanIndex:
-    """Build (once) the shared part of ``floor_plan`` from its layout files and all its trajectories."""
+def floor_plan_index(json_dir: str, layouts_dir: str, floor_plan: str, scene_num: int,
+                     stamp: tuple = ()) -> FloorPlanIndex:
+    """Build (once per ``stamp``, see :func:`layout_stamp`) the shared part of ``floor_plan`` from its
+    layout files and all its trajectories."""
     layouts = Path(layouts_dir)
     lay = _layout_path(layouts, floor_plan, "layout.npy")
     cells = read_layout(lay, floor_plan)
