@@ -44,6 +44,12 @@ class Schema:
     columns: Mapping[str, pa.DataType]
     # Columns that may be absent in files written by older minor revisions of this version.
     optional: frozenset[str] = field(default_factory=frozenset)
+    # Older versions whose files serve a reader that asks only for columns they hold (a column
+    # added since is then an error naming the file's version, not a silent gap).
+    readable: frozenset[int] = field(default_factory=frozenset)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "readable", frozenset(self.readable))
 
     @property
     def arrow(self) -> pa.Schema:
@@ -302,11 +308,23 @@ def read_arrow(path: str | os.PathLike, schema: Schema, columns: Sequence[str] |
     tag = meta.get("schema")
     if tag is None:
         raise ArtifactError(f"{path}: metadata field 'mtrack.schema' is missing (expected {schema.tag})")
-    if tag.get("name") != schema.name or tag.get("version") != schema.version:
+    version = tag.get("version")
+    older = tag.get("name") == schema.name and version in schema.readable
+    if tag.get("name") != schema.name or (version != schema.version and not older):
         raise ArtifactError(
-            f"{path}: metadata field 'mtrack.schema' is {tag.get('name')}/v{tag.get('version')}, expected {schema.tag}"
+            f"{path}: metadata field 'mtrack.schema' is {tag.get('name')}/v{version}, expected {schema.tag}"
         )
-    _check_arrow_schema(pq.read_schema(path), schema, path)
+    actual = pq.read_schema(path)
+    if older:
+        wanted = list(columns) if columns else list(schema.columns)
+        lacking = [c for c in wanted if c in schema.columns and c not in actual.names]
+        if lacking:
+            raise ArtifactError(
+                f"{path}: column '{lacking[0]}' is missing: the file is {schema.name}/v{version}, which predates it "
+                f"({schema.tag} has it; rewrite the file with the current mtrack)"
+            )
+        schema = Schema(schema.name, schema.version, {c: t for c, t in schema.columns.items() if c in actual.names})
+    _check_arrow_schema(actual, schema, path)
     try:
         return pq.read_table(path, columns=list(columns) if columns else None)
     except (pa.ArrowInvalid, OSError) as exc:

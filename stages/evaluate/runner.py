@@ -34,6 +34,7 @@ from stages.errors import MtrackError
 from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
 from stages.evaluate.params import EvaluateParams
+from stages.evaluate.recorded import replay_fields
 from stages.evaluate.schemas import EPISODES, METRICS, RUN_INFO, STEPS
 from stages.progress import track
 from stages.threads import set_threads
@@ -252,6 +253,7 @@ class Worker:
             milestone = tracker.milestone()
             if tracker.tracking and is_interaction(c.action):
                 dets.resolve()  # the checker matches the mask on this frame, which the step replaces
+            replay = replay_fields(tracker, choice, cands, n_steps, dets.resolved if sees else None)
             res = sim.step(c.action, mask=c.mask if is_interaction(c.action) else None)
             if c.action != STOP:
                 agent_steps += 1
@@ -270,7 +272,7 @@ class Worker:
                 "agent_x": float(pose.x), "agent_z": float(pose.z), "rotation": int(pose.rotation),
                 "horizon": int(pose.horizon), "target_distance": monitor.distance(sim, target),
                 "target_reachable": monitor.reachable(sim, target),
-                "next_target_distance": monitor.distance(sim, nxt),
+                "next_target_distance": monitor.distance(sim, nxt), **replay,
             })
             t += 1
             dets = after
@@ -307,6 +309,11 @@ class _LazyDetections(Sequence):
     def __init__(self, worker: Worker, sim):
         self._worker, self._sim, self._t = worker, sim, sim.state.steps
         self._dets: list | None = None
+
+    @property
+    def resolved(self) -> list | None:
+        """The detections if something has read them, else None (reading this runs nothing)."""
+        return self._dets
 
     def resolve(self) -> list:
         if self._dets is None:

@@ -24,6 +24,7 @@ import pandas as pd
 
 from stages.actions import is_interaction
 from stages.artifacts import write_json, write_table
+from stages.evaluate.recorded import unrecorded
 from stages.report.inputs import EPISODES, METRICS_SCHEMA, STEPS, Plan
 from stages.world.goals import episode_success
 
@@ -207,7 +208,8 @@ def make_run(out_dir: str | Path, cfg: SyntheticConfig, seed: int = 0, split: st
     out = Path(out_dir)
     ep_df = pd.DataFrame(episodes)
     write_table(ep_df, out / "episodes.parquet", EPISODES, params={"synthetic": seed})
-    write_table(pd.DataFrame(steps), out / "steps.parquet", STEPS, params={"synthetic": seed})
+    step_df = pd.DataFrame(steps)
+    write_table(step_df.assign(**unrecorded(len(step_df))), out / "steps.parquet", STEPS, params={"synthetic": seed})
     sr = float(ep_df["success"].mean())
     gc = float(ep_df["gc_met"].sum() / ep_df["gc_total"].sum())
     w = ep_df["expert_length"].to_numpy(float)

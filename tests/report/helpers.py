@@ -10,6 +10,7 @@ import pandas as pd
 
 from stages.artifacts import write_json, write_table
 from stages.report.fatal import EpisodeSteps
+from stages.evaluate.recorded import unrecorded
 from stages.report.inputs import EPISODES, METRICS_SCHEMA, STEPS
 
 
@@ -76,7 +77,7 @@ def step_frame(walks: dict[str, Walk], run: str) -> pd.DataFrame:
     df["error"], df["milestone"], df["verdict"] = "", "", ""
     df["rank"] = 0
     df["rejected"] = [[] for _ in range(len(df))]
-    return df
+    return df.assign(**unrecorded(len(df)))
 
 
 def write_run(root: Path, episodes: list[dict], walks: dict[str, Walk] | None = None,
