@@ -11,7 +11,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export PATH := $(CURDIR)/$(BIN):$(PATH)
 
-.PHONY: setup demo test bench lint clean-data wordnet
+.PHONY: setup demo test bench lint clean-data wordnet chromium
 
 setup: $(STAMP) $(NLTK)/corpora/wordnet/lexnames
 
@@ -40,15 +40,16 @@ $(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
 # The embedded default end to end: generate -> tag -> evaluate -> report, render -> detect (the
 # detector's scores), and the learned agents (imitation data -> train_agent -> evaluate_learned).
 # `dvc repro prepare` reads the real ALFRED copy; it is not in the demo.
-demo: setup
-	$(BIN)/dvc repro evaluate_learned report report_builder detect
+demo: setup chromium
+	$(BIN)/dvc repro evaluate_learned report report_builder report_html detect
 	@cat data/report/results.md data/report/errors.md
 	@$(BIN)/python -c "import json; d = json.load(open('data/detect/score_valid_seen.json')); \
 	  print('detector on generated valid_seen: mask AP@0.5 %.3f, box AP@0.5 %.3f, reachability accuracy %.3f' \
 	  % (d['mask_ap50'], d['box_ap50'], d['reachable']['accuracy']))"
 	@$(BIN)/python -m stages.agents.learned.summary data/evaluate
+	@echo "report page: $(CURDIR)/data/report/index.html"
 
-test: setup
+test: setup chromium
 	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=15
 
 # Every benchmark runs; a script exits non-zero when its figure misses its bar, and the list of
@@ -56,6 +57,19 @@ test: setup
 bench: setup
 	@failed=""; for f in bench/bench_*.py; do echo "== $$f"; MTRACK_PROGRESS=0 $(BIN)/python $$f || failed="$$failed $$f"; done; \
 	if [ -n "$$failed" ]; then echo "below their bars:$$failed"; exit 1; fi
+
+# Chromium from Debian's packages: the report page's test opens it headless (it skips without one).
+chromium:
+	@if ! command -v chromium >/dev/null 2>&1; then \
+	  if command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing Debian's chromium"; \
+	    (apt-get install -y -q chromium >/dev/null 2>&1 || \
+	     (apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null)) || \
+	     echo "warning: could not install chromium with apt-get (run as root?): the page test will skip"; \
+	  else \
+	    echo "warning: apt-get is not available: install Chromium by hand, or the page test skips"; \
+	  fi; \
+	fi
 
 lint: setup
 	$(BIN)/ruff check mtrack_cli stages tests bench

@@ -242,6 +242,25 @@ stages:
           x: name
           template: bar_horizontal
 
+  report_html:
+    # One offline page of every table, plot and episode (data/report/index.html), with animated
+    # replays of a few episodes: two successes and the first episode of each error kind.
+    cmd: mtrack report html --plan data/generated/actions.parquet --videos demo
+    deps:
+      - data/evaluate
+      - data/generated
+      - data/tag/score_valid_seen.json
+      - data/tag/score_valid_unseen.json
+      - stages/report
+      - stages/world
+      - mtrack_cli/report.py
+    params:
+      - report
+    outs:
+      - data/report/index.html
+      - data/report/plots
+      - data/report/episodes
+
   report_builder:
     # The milestone builder's F1 beside the paper's (Table 2).
     cmd: mtrack report builder data/tag/score_valid_seen.json data/tag/score_valid_unseen.json

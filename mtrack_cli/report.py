@@ -195,3 +195,60 @@ def all_tables(
         _show(builder_report(params, files, out), params.decimals)
     else:
         err_console.print(f"no {tag_dir}/score_*.json: builder table skipped", style="yellow", highlight=False)
+
+
+ALFRED_OPT = typer.Option(None, "--alfred", help="The ALFRED root the run evaluated (default: the one its run.json names).")
+FORMAT_OPT = typer.Option("gif", "--format", help="gif, or mp4 (needs ffmpeg on PATH).")
+
+
+@cli.command("episode")
+@handle_errors
+def episode(
+    run: str = typer.Argument(..., help="A run: its name under --evaluate-dir or its directory."),
+    task: str = typer.Argument(..., help="The episode's task id (or a part of it that names one task of the run)."),
+    repeat: int = typer.Option(None, "--repeat", help="The annotation (repeat_idx); needed when the run has several."),
+    fmt: str = FORMAT_OPT,
+    evaluate_dir: Path = EVAL_OPT,
+    plan: str = typer.Option("auto", "--plan", help="As for `mtrack report errors` (the first fatal error's label)."),
+    alfred: Path = ALFRED_OPT,
+    out: Path = typer.Option(Path("data/report/episodes"), "--out", help="Where <run>/<task>-r<R>.<format> goes."),
+    params_path: Path = PARAMS_OPTION,
+) -> None:
+    """Replay one recorded episode in the world (no agent) as an annotated animation and a PNG contact sheet.
+
+    Each frame: the agent's view with the executed interaction's mask (cyan), the grounded target (yellow) and the candidates the tracker rejected (red); the instruction with the fed sentences highlighted; the milestone's checklist; the action's outcome; and the first fatal error from its step on. A replay that differs from the recording is an error.
+    """
+    from stages.report.episode import check_format
+    from stages.report.stage import episode_report
+
+    check_format(fmt)
+    dirs = _run_dirs([run], None, evaluate_dir)
+    files = episode_report(_params(params_path), dirs[0], task, repeat, out, _resolve_plan(plan, dirs), fmt, alfred)
+    console.print(f"{files.frames} steps replayed as recorded", highlight=False)
+    err_console.print(f"wrote {files.animation}, {files.sheet}", highlight=False)
+
+
+@cli.command("html")
+@handle_errors
+def html_page(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    tag_dir: Path = typer.Option(Path("data/tag"), "--tag-dir", help="Where the tagger's score_<split>.json are."),
+    plan: str = typer.Option("auto", "--plan", help="As for `mtrack report errors`."),
+    videos: str = typer.Option("demo", "--videos",
+                               help="Episodes animated: demo (two successes and one episode of each error kind), all, none."),
+    fmt: str = FORMAT_OPT,
+    alfred: Path = ALFRED_OPT,
+    out: Path = OUT_OPT,
+    params_path: Path = PARAMS_OPTION,
+) -> None:
+    """One static page, <out>/index.html: every table of `report all` with its plot, each run's episodes (filters by run, task type and error kind) and a page per episode with its step table (and animation)."""
+    from stages.report.episode import check_format
+    from stages.report.html import html_report
+
+    check_format(fmt)
+    params = _params(params_path)
+    dirs = _run_dirs(runs, runs_opt, evaluate_dir)
+    res = html_report(params, dirs, out, _resolve_plan(plan, dirs), sorted(tag_dir.glob("score_*.json")), videos, fmt,
+                      alfred)
+    err_console.print(f"wrote {res.index} ({res.episodes} episode pages, {len(res.videos)} animations)", highlight=False)
+    console.print(str(res.index.resolve()), highlight=False)

@@ -44,6 +44,10 @@ COMMANDS: dict[str, list[str]] = {
     "report builder": ["report", "builder", "{score}", "--out", "{out}"],
     "report all": ["report", "all", "--evaluate-dir", "{runs}", "--tag-dir", "{out}", "--plan", "none",
                    "--out", "{out}"],
+    "report episode": ["report", "episode", "{run}", "{task}", "--evaluate-dir", "{runs}", "--plan", "none",
+                       "--out", "{out}"],
+    "report html": ["report", "html", "--evaluate-dir", "{runs}", "--tag-dir", "{out}", "--plan", "none",
+                    "--videos", "none", "--out", "{out}"],
 }
 
 

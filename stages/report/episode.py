@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -61,6 +61,8 @@ class Context:
     n_steps: int
     success: bool
     fatal: FatalError | None
+    # Panels by what they show: consecutive steps often share one (same segment, same checklist).
+    panels: dict = field(default_factory=dict)
 
     @property
     def title(self) -> str:
@@ -192,7 +194,7 @@ def draw_panel(step: ReplayedStep, ctx: Context, height: int) -> Image.Image:
         d.text((x, y), line, fill=INK if ctx.success else FATAL_RGB, font=fb)
         y += 19
     y += 3
-    d.text((x, y), f"step {step.t + 1} of {ctx.n_steps}", fill=DIM, font=fs)
+    d.text((x, y), f"{ctx.n_steps} steps; the view is the one each action was taken on", fill=DIM, font=fs)
     y += 20
     row = step.row
     fed = set(int(i) for i in (_items(row, "fed")))
@@ -249,7 +251,7 @@ def draw_strip(step: ReplayedStep, ctx: Context, width: int) -> Image.Image:
     rank = int(row.get("rank", -1))
     oid = row.get("object_id")
     what = action + (f" on {object_type(oid)}" if isinstance(oid, str) and oid else "")
-    d.text((10, 6), f"t={step.t}  {what}", fill=INK, font=font(16))
+    d.text((10, 6), f"t={step.t} of {ctx.n_steps - 1}:  {what}", fill=INK, font=font(16))
     outcome = "ok" if ok else "FAILED: " + str(row.get("error") or "")
     extra = f"  (agent's candidate #{rank + 1})" if rank > 0 else ""
     d.text((10, 28), (outcome + extra)[:80], fill=OK_RGB if ok else FATAL_RGB, font=font(13))
@@ -274,7 +276,12 @@ def draw_frame(step: ReplayedStep, ctx: Context) -> Image.Image:
     frame = Image.new("RGB", (view.width + PANEL_W, height), (255, 255, 255))
     frame.paste(view, (0, 0))
     frame.paste(strip, (0, view.height))
-    frame.paste(draw_panel(step, ctx, height), (view.width, 0))
+    row = step.row
+    key = (tuple(_items(row, "fed")), step.subtask, row.get("milestone"), tuple(_items(row, "checklist")),
+           row.get("verdict"), height)
+    if key not in ctx.panels:
+        ctx.panels[key] = draw_panel(step, ctx, height)
+    frame.paste(ctx.panels[key], (view.width, 0))
     return frame
 
 

@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from stages.artifacts import read_table
 from stages.errors import MtrackError
+from stages.evaluate.schemas import STEPS
 from stages.report import learned, paper, tables
 from stages.report.fatal import classify_run
 from stages.report.inputs import Run, load_plan_targets, load_run, load_steps, read_builder_scores, score_root
@@ -22,7 +24,7 @@ from stages.report.tables import Table
 TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder")
 
 
-def _load(run_dirs: Sequence[Path]) -> list[Run]:
+def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
     if not run_dirs:
         raise MtrackError("no evaluation runs given")
     runs = sorted((load_run(p) for p in run_dirs), key=tables.run_order)
@@ -34,11 +36,14 @@ def _load(run_dirs: Sequence[Path]) -> list[Run]:
     return runs
 
 
-def _finish(table: Table, params: ReportParams, out_dir: Path, runs: Sequence[Run] = (),
-            trains: dict[str, learned.Training] | None = None) -> tuple[Table, dict[str, Path]]:
-    """Write the table's three files; the Markdown names the runs it was made of."""
-    if runs:
-        table.appendix = "\n".join(x for x in (table.appendix, learned.runs_markdown(list(runs), trains)) if x)
+def _named(table: Table, runs: Sequence[Run], trains: dict[str, learned.Training] | None = None) -> Table:
+    """The table with its Markdown naming the runs it was made of."""
+    table.appendix = "\n".join(x for x in (table.appendix, learned.runs_markdown(list(runs), trains)) if x)
+    return table
+
+
+def _finish(table: Table, params: ReportParams, out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    """Write the table's three files."""
     return table, write_all(table, Path(out_dir), params.decimals, params.dpi)
 
 
@@ -54,11 +59,8 @@ def classify_runs(
     return out
 
 
-def errors_report(
-    params: ReportParams, run_dirs: Sequence[Path], out_dir: Path, plan: Path | None = None
-) -> tuple[Table, dict[str, Path]]:
+def errors_table(params: ReportParams, runs: Sequence[Run], plan: Path | None = None) -> Table:
     """First fatal error table, one column per run; ``plan`` is prepare's actions.parquet (optional)."""
-    runs = _load(run_dirs)
     notes = []
     if plan is not None:  # a plan table of another world would silently classify every episode without it
         tasks = set().union(*(set(r.episodes["task"].astype(str)) for r in runs))
@@ -83,13 +85,22 @@ def errors_report(
             "No plan table (--plan): 'other object' means an interaction while the target was out of reach, and "
             "moving on is seen only from distances; both are much less reliable than with the plan."
         )
-    return _finish(table, params, out_dir, runs, trains)
+    return _named(table, runs, trains)
+
+
+def errors_report(
+    params: ReportParams, run_dirs: Sequence[Path], out_dir: Path, plan: Path | None = None
+) -> tuple[Table, dict[str, Path]]:
+    return _finish(errors_table(params, load_runs(run_dirs), plan), params, out_dir)
+
+
+def results_table(runs: Sequence[Run]) -> Table:
+    trains = learned.trainings(runs)
+    return _named(tables.results_table(runs, trains), runs, trains)
 
 
 def results_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    runs = _load(run_dirs)
-    trains = learned.trainings(runs)
-    return _finish(tables.results_table(runs, trains), params, out_dir, runs, trains)
+    return _finish(results_table(load_runs(run_dirs)), params, out_dir)
 
 
 def _learned_runs(runs: list[Run], table: str) -> list[Run]:
@@ -104,38 +115,42 @@ def train_test_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: P
     """Tracking at training x test for the learned agents (the paper's Table 3)."""
     from stages.report.learned_tables import train_test_table
 
-    runs = _learned_runs(_load(run_dirs), "2x2")
+    runs = _learned_runs(load_runs(run_dirs), "2x2")
     trains = learned.trainings(runs)
-    return _finish(train_test_table(runs, trains), params, out_dir, runs, trains)
+    return _finish(_named(train_test_table(runs, trains), runs, trains), params, out_dir)
 
 
-def ablation_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+def ablation_table(runs: Sequence[Run]) -> Table:
     """The learned agents' runs in the paper's Table 4 rows; scripted runs only: one row per
     agent x perception x tracker."""
-    runs = _load(run_dirs)
     mine = [r for r in runs if learned.is_learned(r)]
     if not mine:
-        return _finish(tables.ablation_table(runs), params, out_dir, runs)
+        return _named(tables.ablation_table(runs), runs)
     from stages.report.learned_tables import learned_ablation_table
 
     trains = learned.trainings(mine)
     table = learned_ablation_table(mine, trains)
     if len(mine) < len(runs):
         table.notes.append(f"Scripted agents' runs left out: {', '.join(r.name for r in runs if r not in mine)}.")
-    return _finish(table, params, out_dir, mine, trains)
+    return _named(table, mine, trains)
 
 
-def tasks_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    runs = _load(run_dirs)
+def ablation_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    return _finish(ablation_table(load_runs(run_dirs)), params, out_dir)
+
+
+def tasks_table(runs: Sequence[Run]) -> Table:
     trains = learned.trainings(runs)
     paper_runs = {r.name: tables.split_group(r.split) for r in runs
                   if r.field("agent") == "vlnbert" and learned.with_mtrack(r, trains.get(r.name))}
-    return _finish(tables.tasks_table(runs, paper_runs), params, out_dir, runs, trains)
+    return _named(tables.tasks_table(runs, paper_runs), runs, trains)
 
 
-def builder_report(
-    params: ReportParams, score_files: Sequence[Path], out_dir: Path
-) -> tuple[Table, dict[str, Path]]:
+def tasks_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    return _finish(tasks_table(load_runs(run_dirs)), params, out_dir)
+
+
+def builder_table(score_files: Sequence[Path]) -> Table:
     """The builder's F1 table from data/tag/score_<split>.json files."""
     if not score_files:
         raise MtrackError("no tagger score files given (expected data/tag/score_<split>.json)")
@@ -145,4 +160,42 @@ def builder_report(
         root = score_root(p)
         if root:
             table.notes.append(f"{tables.score_split(Path(p))}: scored on {root} ({p})")
-    return _finish(table, params, out_dir)
+    return table
+
+
+def builder_report(
+    params: ReportParams, score_files: Sequence[Path], out_dir: Path
+) -> tuple[Table, dict[str, Path]]:
+    """The builder's F1 table from data/tag/score_<split>.json files."""
+    return _finish(builder_table(score_files), params, out_dir)
+
+
+def all_tables(params: ReportParams, run_dirs: Sequence[Path], plan: Path | None = None,
+               score_files: Sequence[Path] = ()) -> list[Table]:
+    """Every table of `mtrack report all`, in its order, built without writing (the HTML page's)."""
+    runs = load_runs(run_dirs)
+    out = [results_table(runs), errors_table(params, runs, plan), ablation_table(runs), tasks_table(runs)]
+    if any(learned.is_learned(r) for r in runs):
+        from stages.report.learned_tables import train_test_table
+
+        mine = [r for r in runs if learned.is_learned(r)]
+        trains = learned.trainings(mine)
+        out.insert(1, _named(train_test_table(mine, trains), mine, trains))
+    return out + ([builder_table(score_files)] if score_files else [])
+
+
+def episode_report(params: ReportParams, run_dir: Path, task: str, repeat_idx: int | None, out_dir: Path,
+                   plan: Path | None = None, fmt: str = "gif", alfred: Path | None = None):
+    """One episode of a run replayed as an animation and a contact sheet (stages/report/episode.py),
+    labelled with the first fatal error the classifier finds in it."""
+    from stages.report.episode import render_episode
+    from stages.report.fatal import FatalError
+    from stages.report.replay import load_episode
+
+    run = load_run(run_dir)
+    steps = read_table(Path(run_dir) / "steps.parquet", STEPS)
+    ep = load_episode(run_dir, task, repeat_idx, run.episodes, steps)
+    targets = load_plan_targets(plan, [ep.task]) if plan is not None else None
+    fe = classify_run(pd.DataFrame([ep.row]), ep.steps, params.errors, targets).iloc[0]
+    fatal = FatalError(fe.failure, fe.next, int(fe.subtask), int(fe.t_fail), int(fe.t_next))
+    return render_episode(ep, out_dir, fatal, fmt, alfred)
