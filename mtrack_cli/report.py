@@ -25,6 +25,8 @@ RUNS_ARG = typer.Argument(None, metavar="[RUN]...", help="Runs: names under --ev
 RUNS_OPT = typer.Option(None, "--runs", help="Runs, as for RUN (repeatable, or comma-separated). Default: every run.")
 EVAL_OPT = typer.Option(Path("data/evaluate"), "--evaluate-dir", help="Where `mtrack evaluate` wrote its runs.")
 OUT_OPT = typer.Option(Path("data/report"), "--out", help="Where the .md, .csv and .png files go.")
+TAG_OPT = typer.Option(Path("data/tag"), "--tag-dir", help="Where the tagger's score_<split>.json are.")
+PLAN_OPT = typer.Option("auto", "--plan", help="As for `mtrack report errors`.")
 
 
 def _run_dirs(args: list[str] | None, opts: list[str] | None, evaluate_dir: Path) -> list[Path]:
@@ -165,8 +167,7 @@ def builder(
 @handle_errors
 def all_tables(
     runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-    tag_dir: Path = typer.Option(Path("data/tag"), "--tag-dir", help="Where the tagger's score_<split>.json are."),
-    plan: str = typer.Option("auto", "--plan", help="As for `mtrack report errors`."),
+    tag_dir: Path = TAG_OPT, plan: str = PLAN_OPT,
     out: Path = OUT_OPT,
     params_path: Path = PARAMS_OPTION,
 ) -> None:
@@ -232,13 +233,12 @@ def episode(
 @handle_errors
 def html_page(
     runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
-    tag_dir: Path = typer.Option(Path("data/tag"), "--tag-dir", help="Where the tagger's score_<split>.json are."),
-    plan: str = typer.Option("auto", "--plan", help="As for `mtrack report errors`."),
+    tag_dir: Path = TAG_OPT, plan: str = PLAN_OPT,
     videos: str = typer.Option("demo", "--videos",
                                help="Episodes animated: demo (two successes and one episode of each error kind), all, none."),
     fmt: str = FORMAT_OPT,
     alfred: Path = ALFRED_OPT,
-    out: Path = OUT_OPT,
+    out: Path = typer.Option(Path("data/report"), "--out", help="Where index.html, plots/ and episodes/ go."),
     params_path: Path = PARAMS_OPTION,
 ) -> None:
     """One static page, <out>/index.html: every table of `report all` with its plot, each run's episodes (filters by run, task type and error kind) and a page per episode with its step table (and animation)."""

@@ -22,8 +22,8 @@ from stages.actions import is_interaction
 from stages.artifacts import atomic_path
 from stages.errors import MtrackError
 from stages.evaluate.recorded import boxes
-from stages.report.inputs import object_type
 from stages.report.fatal import CRASHED, NO_ERROR, FatalError
+from stages.report.inputs import object_type
 from stages.report.replay import Episode, ReplayedStep, replay
 from stages.report.tables import FAILURE_LABELS, NEXT_LABELS
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 
 from stages.artifacts import write_json, write_table
-from stages.report.fatal import EpisodeSteps
 from stages.evaluate.recorded import unrecorded
+from stages.report.fatal import EpisodeSteps
 from stages.report.inputs import EPISODES, METRICS_SCHEMA, STEPS
 
 
