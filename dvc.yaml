@@ -244,7 +244,7 @@ stages:
 
   report_html:
     # One offline page of every table, plot and episode (data/report/index.html), with animated
-    # replays of a few episodes: two successes and the first episode of each error kind.
+    # replays of a few episodes: a success of each of three runs and the first episode of each error kind.
     cmd: mtrack report html --plan data/generated/actions.parquet --videos demo
     deps:
       - data/evaluate

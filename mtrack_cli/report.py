@@ -235,7 +235,7 @@ def html_page(
     runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
     tag_dir: Path = TAG_OPT, plan: str = PLAN_OPT,
     videos: str = typer.Option("demo", "--videos",
-                               help="Episodes animated: demo (two successes and one episode of each error kind), all, none."),
+                               help="Episodes animated: demo (a success of each of three runs and one episode of each error kind), all, none."),
     fmt: str = FORMAT_OPT,
     alfred: Path = ALFRED_OPT,
     out: Path = typer.Option(Path("data/report"), "--out", help="Where index.html, plots/ and episodes/ go."),

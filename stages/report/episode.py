@@ -130,7 +130,7 @@ def draw_view(step: ReplayedStep) -> Image.Image:
     if step.mask is not None:
         a = 0.45
         rgb[step.mask] = (1 - a) * rgb[step.mask] + a * np.array(ACTION_RGB, np.float32)
-        outlines.append((_outline(step.mask), ACTION_RGB))
+        outlines.append((_thick(_outline(step.mask)) & step.mask, ACTION_RGB))
     box_only = []
     for box in boxes(_items(row, "grounded")):
         m = _instance_of_box(step, box)
@@ -138,6 +138,8 @@ def draw_view(step: ReplayedStep) -> Image.Image:
             outlines.append((_thick(_outline(m)), GROUNDED_RGB))
         else:
             box_only.append(box)
+    for edge, color in outlines:
+        rgb[_thick(edge) & ~edge] = (0, 0, 0)  # a dark ring: visible on the world's saturated textures
     for edge, color in outlines:
         rgb[edge] = color
     h, w = step.rgb.shape[:2]
@@ -296,18 +298,24 @@ def sheet_steps(rows: list[dict], fatal: FatalError | None, n: int = SHEET_TILES
     must = {0, total - 1}
     if fatal is not None:
         must |= {t for t in (fatal.t_fail, fatal.t_next) if 0 <= t < total}
-    events = [i for i, r in enumerate(rows) if is_interaction(str(r["action"])) or not r["success"]
-              or len(_items(r, "rejected")) or str(r.get("verdict", "")).startswith(("reached", "skipped"))]
+    def event(i: int, r: dict) -> bool:
+        if not r["success"]:  # a run of the same failed action (a bump against a wall) shows once
+            prev = rows[i - 1] if i else None
+            return prev is None or prev["success"] or prev["action"] != r["action"]
+        return (is_interaction(str(r["action"])) or bool(_items(r, "rejected"))
+                or str(r.get("verdict", "")).startswith(("reached", "skipped")))
+
+    events = [i for i, r in enumerate(rows) if event(i, r)]
     picked = set(must)
-    for i in events:
-        if len(picked) >= n:
-            break
-        picked.add(i)
+    room = n - len(picked)
+    if len(events) > room:  # spread over the episode rather than the first few
+        events = [events[int(k)] for k in np.linspace(0, len(events) - 1, max(room, 0)).round()]
+    picked |= set(events)
     for i in np.linspace(0, total - 1, n).round().astype(int):
         if len(picked) >= n:
             break
         picked.add(int(i))
-    return sorted(picked)[:n] if len(picked) > n else sorted(picked)
+    return sorted(picked)
 
 
 def contact_sheet(tiles: list[tuple[ReplayedStep, Image.Image]], ctx: Context, head: str) -> Image.Image:
@@ -343,7 +351,7 @@ def contact_sheet(tiles: list[tuple[ReplayedStep, Image.Image]], ctx: Context, h
             sub = "failed: " + str(row.get("error") or "")
         elif _items(row, "rejected"):
             sub = f"tracker rejected {len(_items(row, 'rejected'))} candidate(s)"
-        d.text((x, y + th + 17), sub[:40], fill=FATAL_RGB if fatal_here else DIM, font=font(11))
+        d.text((x, y + th + 17), sub[:44], fill=FATAL_RGB if fatal_here else DIM, font=font(11))
     return sheet
 
 

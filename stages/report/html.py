@@ -28,7 +28,7 @@ from stages.report.stage import all_tables, classify_runs, load_runs
 from stages.report.tables import Table
 
 VIDEO_CHOICES = ("demo", "all", "none")
-DEMO_SUCCESSES = 2  # successes among the demo's videos (and one episode of each error kind)
+DEMO_SUCCESSES = 3  # the demo animates the first success of this many runs, and one episode of each error kind
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;color:#222;max-width:1250px}
@@ -135,20 +135,21 @@ def _fatal_of(df: pd.DataFrame) -> dict[tuple[str, int], FatalError]:
 
 
 def pick_videos(entries: Sequence[EpisodeEntry], how: str) -> list[EpisodeEntry]:
-    """Which episodes get an animation: all, none, or the demo's few: a couple of successes and the
-    first episode of each error kind (over all runs, in the page's order)."""
+    """Which episodes get an animation: all, none, or the demo's few: the first success of the first
+    DEMO_SUCCESSES runs that have one, and the first episode of each error kind (over all runs, in
+    the page's order)."""
     if how == "all":
         return [e for e in entries if e.fatal.failure != CRASHED]
     if how == "none":
         return []
-    out, kinds, successes = [], set(), 0
+    out, kinds, succeeded = [], set(), set()
     for e in entries:
         key = e.error_key
         if key == "crashed":
             continue
         if key == "success":
-            if successes < DEMO_SUCCESSES:
-                successes += 1
+            if e.run not in succeeded and len(succeeded) < DEMO_SUCCESSES:
+                succeeded.add(e.run)
                 out.append(e)
         elif key not in kinds:
             kinds.add(key)

@@ -21,6 +21,8 @@ from stages.artifacts import Schema, read_table, write_table
 from stages.errors import MtrackError
 from stages.evaluate.recorded import REPLAY_COLUMNS, box_of, boxes, rle_decode, rle_encode
 from stages.evaluate.schemas import EPISODES, STEPS
+from stages.report.episode import sheet_steps
+from stages.report.fatal import FatalError
 from stages.report.inputs import load_steps
 from stages.report.replay import load_episode, replay
 from tests.commands import one_error_line
@@ -61,6 +63,15 @@ def test_rle_round_trip_and_boxes():
     m[2:5, 3:9] = True
     assert box_of(m) == [3, 2, 9, 5] and box_of(np.zeros((4, 4), bool)) == []
     assert boxes([1, 2, 3, 4, 5, 6, 7, 8]) == [(1, 2, 3, 4), (5, 6, 7, 8)]
+
+
+def test_the_contact_sheet_keeps_the_ends_the_fatal_step_and_spreads_the_rest():
+    rows = [{"action": "MoveAhead", "success": i % 3 != 0, "verdict": ""} for i in range(200)]
+    fe = FatalError("navigation", "collision", 0, 77, 150)
+    picked = sheet_steps(rows, fe, n=20)
+    assert len(picked) == 20 and {0, 77, 150, 199} <= set(picked)
+    assert max(picked[1:-1]) > 150 and min(picked[1:]) < 30, "not only the first failed moves"
+    assert sheet_steps(rows[:7], fe, n=20) == list(range(7))
 
 
 def test_the_runner_records_what_the_replay_needs(runs):
