@@ -138,7 +138,7 @@ def draw_view(step: ReplayedStep) -> Image.Image:
             outlines.append((_thick(_outline(m)), GROUNDED_RGB))
         else:
             box_only.append(box)
-    for edge, color in outlines:
+    for edge, _ in outlines:
         rgb[_thick(edge) & ~edge] = (0, 0, 0)  # a dark ring: visible on the world's saturated textures
     for edge, color in outlines:
         rgb[edge] = color

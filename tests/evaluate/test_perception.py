@@ -37,7 +37,15 @@ def test_lazy_detection_changes_nothing_but_the_work(generated_root, monkeypatch
     monkeypatch.setattr(R._LazyDetections, "__init__", eager)
     monkeypatch.setattr(R, "VIEW_CACHE", 0)  # and every view detected afresh
     eager_eps, eager_rows, eager_frames = go()
-    assert lazy_eps == eager_eps and lazy_rows == eager_rows
+    # The grounded boxes a row keeps for the replay are those of frames the step read: where the lazy
+    # run read one, both runs recorded the same boxes; everything else is the same.
+    lazy_flat, eager_flat = sum(lazy_rows, []), sum(eager_rows, [])
+    assert all(a["grounded"] in ([], b["grounded"]) for a, b in zip(lazy_flat, eager_flat, strict=True))
+    assert sum(bool(a["grounded"]) for a in lazy_flat) < sum(bool(b["grounded"]) for b in eager_flat)
+    def rest(rows):
+        return [{k: v for k, v in r.items() if k != "grounded"} for r in rows]
+
+    assert lazy_eps == eager_eps and rest(lazy_flat) == rest(eager_flat)
     n_steps = sum(len(r) for r in lazy_rows)
     assert eager_frames == n_steps  # the first frame, then one per step but the last (Stop / done)
     # Interaction subtasks read no frame while walking; a view seen again is not detected again.
