@@ -24,6 +24,23 @@ class Detection:
     feature: np.ndarray | None = None  # RoI feature vector (float32) for agents, if asked for
 
 
+def encode_mask(mask: np.ndarray) -> dict[str, Any]:
+    """(H,W) bool -> COCO compressed RLE {"size": [H, W], "counts": str} (column-major, pycocotools)."""
+    from pycocotools import mask as mask_utils
+
+    rle = mask_utils.encode(np.asfortranarray(np.asarray(mask).astype(np.uint8)))
+    return {"size": [int(rle["size"][0]), int(rle["size"][1])], "counts": rle["counts"].decode("ascii")}
+
+
+def decode_mask(rle: dict[str, Any]) -> np.ndarray:
+    """COCO compressed RLE (counts as str or bytes) -> (H,W) bool."""
+    from pycocotools import mask as mask_utils
+
+    counts = rle["counts"]
+    r = {"size": list(rle["size"]), "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
+    return mask_utils.decode(r).astype(bool)
+
+
 @runtime_checkable
 class Predictor(Protocol):
     """A batch of frames in, one list of detections per frame out.

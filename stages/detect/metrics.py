@@ -13,28 +13,14 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
 from stages.detect.data import Instance
-from stages.detect.detection import Detection
+from stages.detect.detection import Detection, encode_mask
 from stages.track.checker import mask_iou
 
 MATCH_IOU = 0.5
-
-
-def encode_mask(mask: np.ndarray) -> dict[str, Any]:
-    """(H,W) bool -> COCO compressed RLE {"size": [H, W], "counts": str}."""
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    return {"size": [int(rle["size"][0]), int(rle["size"][1])], "counts": rle["counts"].decode("ascii")}
-
-
-def decode_mask(rle: dict[str, Any]) -> np.ndarray:
-    """COCO compressed RLE (counts as str or bytes) -> (H,W) bool."""
-    counts = rle["counts"]
-    r = {"size": list(rle["size"]), "counts": counts.encode("ascii") if isinstance(counts, str) else counts}
-    return mask_utils.decode(r).astype(bool)
 
 
 def _coco_eval(gt: dict, dets: list[dict], iou_type: str, n_classes: int) -> tuple[float, float, dict[int, tuple]]:

@@ -20,8 +20,8 @@ import torch
 from stages.artifacts import Schema, write_json, write_table
 from stages.detect.checkpoint import check_classes, load_model, read_checkpoint, save_checkpoint
 from stages.detect.data import DetectionDataset, FrameSource, class_list, collate
+from stages.detect.detection import encode_mask
 from stages.detect.engine import evaluate, iter_predictions, train_one_epoch
-from stages.detect.metrics import encode_mask
 from stages.detect.model import build_model
 from stages.detect.params import DetectParams
 from stages.detect.predictor import DetectorPredictor

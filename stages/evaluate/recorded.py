@@ -1,8 +1,8 @@
 """What a step row records for its replay (`mtrack report episode`): the executed mask, the fed
 sentences, the checklist, and the boxes of the grounded and the rejected instances.
 
-Masks are run lengths over the frame's pixels in row-major order, the first run counting False
-pixels (COCO's uncompressed RLE, row-major); boxes are (x0, y0, x1, y1) ints, x1 and y1 exclusive,
+Masks are COCO compressed RLE counts of a frame-sized mask (the detect stage's encoding; the
+frame's size is the run's world width and height); boxes are (x0, y0, x1, y1) ints, x1 and y1 exclusive,
 flattened four to an instance. Nothing here perceives: grounded boxes are recorded only for frames
 whose detections the step had read anyway, so recording costs the evaluation no detector run.
 """
@@ -15,34 +15,29 @@ from typing import Any
 import numpy as np
 
 from stages.actions import is_interaction
+from stages.detect.detection import decode_mask, encode_mask
 
 # The steps table's columns written for the replay (stages/evaluate/schemas.py, STEPS v2).
 REPLAY_COLUMNS = ("mask", "fed", "checklist", "grounded", "rejected_boxes")
 
 
-def rle_encode(mask: np.ndarray | None) -> list[int]:
-    """Run lengths of a boolean mask, row-major, starting with a (possibly empty) run of False."""
-    if mask is None:
-        return []
-    flat = np.asarray(mask, dtype=bool).ravel()
-    if flat.size == 0:
-        return []
-    change = np.flatnonzero(flat[1:] != flat[:-1]) + 1
-    bounds = np.concatenate(([0], change, [flat.size]))
-    runs = np.diff(bounds).tolist()
-    return ([0] + runs) if flat[0] else runs
+def rle_encode(mask: np.ndarray | None) -> str:
+    """A mask's COCO compressed RLE counts (stages.detect.detection.encode_mask); "" for none."""
+    return "" if mask is None else encode_mask(np.asarray(mask, dtype=bool))["counts"]
 
 
-def rle_decode(runs: Sequence[int], shape: tuple[int, int]) -> np.ndarray | None:
-    """The mask of :func:`rle_encode` (None for an empty list); ValueError when the runs do not
-    cover ``shape`` exactly."""
-    if len(runs) == 0:
+def rle_decode(counts: str | None, shape: tuple[int, int]) -> np.ndarray | None:
+    """The mask of :func:`rle_encode` on a frame of ``shape`` (None for ""); ValueError when the counts
+    do not describe a mask of that size."""
+    if not counts:
         return None
-    r = np.asarray(runs, dtype=np.int64)
-    if (r < 0).any() or int(r.sum()) != shape[0] * shape[1]:
-        raise ValueError(f"mask runs cover {int(r.sum())} pixels, the frame has {shape[0]}x{shape[1]}")
-    values = np.arange(len(r)) % 2 == 1
-    return np.repeat(values, r).reshape(shape)
+    try:
+        m = decode_mask({"size": list(shape), "counts": counts})
+    except Exception as exc:  # pycocotools raises assorted errors on foreign counts
+        raise ValueError(f"mask counts do not decode for a {shape[0]}x{shape[1]} frame ({exc})") from exc
+    if m.shape != tuple(shape):
+        raise ValueError(f"mask counts decode to {m.shape[0]}x{m.shape[1]}, the frame is {shape[0]}x{shape[1]}")
+    return m
 
 
 def box_of(mask: np.ndarray | None) -> list[int]:
@@ -92,4 +87,4 @@ def replay_fields(tracker, choice, candidates: Sequence[Any], n_sentences: int,
 
 def unrecorded(n: int) -> dict[str, list]:
     """Empty replay columns for ``n`` rows (steps not recorded by the runner: synthetic runs)."""
-    return {c: [[] for _ in range(n)] for c in REPLAY_COLUMNS}
+    return {c: ["" if c == "mask" else [] for _ in range(n)] for c in REPLAY_COLUMNS}

@@ -19,7 +19,7 @@ EPISODES = Schema(
     },
 )
 
-# v2 added the replay's columns (stages/evaluate/recorded.py): mask (run lengths), fed (sentence
+# v2 added the replay's columns (stages/evaluate/recorded.py): mask (COCO RLE counts), fed (sentence
 # indices), checklist, grounded and rejected_boxes (flattened boxes). v1 files still serve readers
 # that ask for v1's columns only (the report's tables); the replay needs v2.
 _IL = pa.list_(_I)
@@ -31,7 +31,7 @@ STEPS = Schema(
         "success": _B, "error": _S, "rank": _I, "rejected": pa.list_(_S), "milestone": _S, "verdict": _S,
         "agent_x": _F, "agent_z": _F, "rotation": _I, "horizon": _I, "target_distance": _F,
         "target_reachable": _B, "next_target_distance": _F,
-        "mask": _IL, "fed": _IL, "checklist": pa.list_(_B), "grounded": _IL, "rejected_boxes": _IL,
+        "mask": _S, "fed": _IL, "checklist": pa.list_(_B), "grounded": _IL, "rejected_boxes": _IL,
     },
     readable={1},
 )

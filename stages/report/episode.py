@@ -196,7 +196,7 @@ def draw_panel(step: ReplayedStep, ctx: Context, height: int) -> Image.Image:
         d.text((x, y), line, fill=INK if ctx.success else FATAL_RGB, font=fb)
         y += 19
     y += 3
-    d.text((x, y), f"{ctx.n_steps} steps; the view is the one each action was taken on", fill=DIM, font=fs)
+    d.text((x, y), f"{ctx.n_steps} recorded actions; the view is the one each was taken on", fill=DIM, font=fs)
     y += 20
     row = step.row
     fed = set(int(i) for i in (_items(row, "fed")))

@@ -166,7 +166,8 @@ def episode_page(entry: EpisodeEntry, steps: pd.DataFrame) -> str:
              f'<p><a href="{back}#run={_esc(entry.run)}">&larr; all episodes</a></p>',
              f"<h1>{_esc(title)}</h1>",
              f"<p>run <b>{_esc(entry.run)}</b> &middot; {_esc(r['task_type'])} &middot; "
-             f"<b>{'success' if r['success'] else 'failed'}</b> &middot; {int(r['steps'])} steps &middot; "
+             f"<b>{'success' if r['success'] else 'failed'}</b> &middot; {int(r['steps'])} steps "
+             f"({len(steps)} actions recorded: Stop is not a step) &middot; "
              f"goal conditions {int(r['gc_met'])}/{int(r['gc_total'])} &middot; first fatal error: "
              f"<b>{_esc(entry.error_label)}</b>"
              + (f" (t={fe.t_fail}, subtask {fe.subtask + 1})" if fe.t_fail >= 0 else "") + "</p>"]

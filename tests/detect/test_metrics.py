@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from stages.detect.data import class_list, instances
-from stages.detect.metrics import decode_mask, encode_mask, match_reachability, score_detections
+from stages.detect.detection import decode_mask, encode_mask
+from stages.detect.metrics import match_reachability, score_detections
 from stages.detect.oracle import OracleDetector, truth_from_sample
 from stages.detect.synthetic import SyntheticFrames
 

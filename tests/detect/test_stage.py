@@ -12,7 +12,7 @@ from torchvision.ops import box_iou
 from stages.artifacts import read_json, read_table
 from stages.detect import stage
 from stages.detect.checkpoint import load_model, read_checkpoint
-from stages.detect.metrics import decode_mask
+from stages.detect.detection import decode_mask
 from stages.detect.params import TrainParams
 from stages.detect.shards import ShardFrames, write_shard
 from stages.detect.synthetic import SyntheticFrames

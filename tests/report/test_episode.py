@@ -47,18 +47,16 @@ def runs(generated_root, tmp_path_factory):
     return tmp / "evaluate"
 
 
-def test_rle_round_trip_and_boxes():
+def test_mask_counts_round_trip_and_boxes():
     rng = np.random.default_rng(0)
     for shape in ((5, 7), (30, 20)):
         for p in (0.0, 0.3, 1.0):
             m = rng.random(shape) < p
-            runs = rle_encode(m)
-            assert sum(runs) == m.size
-            back = rle_decode(runs, shape)
+            back = rle_decode(rle_encode(m), shape)
             assert back is not None and (back == m).all()
-    assert rle_encode(None) == [] and rle_decode([], (3, 3)) is None
-    with pytest.raises(ValueError, match="cover 8 pixels"):
-        rle_decode([3, 5], (3, 3))
+    assert rle_encode(None) == "" and rle_decode("", (3, 3)) is None
+    with pytest.raises(ValueError, match="the frame is 3x4|do not decode"):
+        rle_decode(rle_encode(np.ones((5, 5), bool)), (3, 4))
     m = np.zeros((10, 10), bool)
     m[2:5, 3:9] = True
     assert box_of(m) == [3, 2, 9, 5] and box_of(np.zeros((4, 4), bool)) == []
