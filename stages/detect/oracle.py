@@ -16,12 +16,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from stages.detect.data import FrameSample
 from stages.detect.detection import Detection
+
+if TYPE_CHECKING:  # only a type here: the data module loads torch
+    from stages.detect.data import FrameSample
 
 
 @dataclass

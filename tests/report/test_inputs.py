@@ -26,14 +26,16 @@ from tests.report.helpers import Walk, episode_row, write_run
 
 
 def test_schemas_are_stages_evaluates():
-    # The report reads evaluate's own schemas, and must do so without loading the runner (torch).
+    # The report reads evaluate's own schemas, and must do so without loading the runner (torch); so do
+    # the episode replay and the page (the mask encoding they share with detect is torch-free).
     import subprocess
     import sys
 
     from stages.evaluate import schemas
 
     assert EPISODES is schemas.EPISODES and STEPS is schemas.STEPS and METRICS_SCHEMA == schemas.METRICS
-    code = "import sys, stages.report.inputs; print('torch' in sys.modules)"
+    code = ("import sys, stages.report.inputs, stages.report.episode, stages.report.html, stages.evaluate.recorded; "
+            "print('torch' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
 
