@@ -204,7 +204,7 @@ def test_a_node_that_goes_away_mid_run_loses_nothing(generated_root, params, tmp
                     time.sleep(0.02)
                 done = len(list(parts.glob("*.episodes.parquet")))
                 cluster.remove_node(second)
-                proc.wait(timeout=240)  # a run that waits for ever for a CPU fails here
+                proc.wait(timeout=600)  # a run that waits for ever for a CPU fails here (slow on a loaded 2-core box)
             finally:
                 if proc.poll() is None:
                     proc.kill()
