@@ -111,13 +111,17 @@ def _learned_runs(runs: list[Run], table: str) -> list[Run]:
     return mine
 
 
-def train_test_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
-    """Tracking at training x test for the learned agents (the paper's Table 3)."""
-    from stages.report.learned_tables import train_test_table
+def train_test_table(runs: Sequence[Run]) -> Table:
+    """Tracking at training x test for the learned agents among ``runs`` (the paper's Table 3)."""
+    from stages.report import learned_tables
 
-    runs = _learned_runs(load_runs(run_dirs), "2x2")
-    trains = learned.trainings(runs)
-    return _finish(_named(train_test_table(runs, trains), runs, trains), params, out_dir)
+    mine = _learned_runs(list(runs), "2x2")
+    trains = learned.trainings(mine)
+    return _named(learned_tables.train_test_table(mine, trains), mine, trains)
+
+
+def train_test_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    return _finish(train_test_table(load_runs(run_dirs)), params, out_dir)
 
 
 def ablation_table(runs: Sequence[Run]) -> Table:
@@ -176,11 +180,7 @@ def all_tables(params: ReportParams, run_dirs: Sequence[Path], plan: Path | None
     runs = load_runs(run_dirs)
     out = [results_table(runs), errors_table(params, runs, plan), ablation_table(runs), tasks_table(runs)]
     if any(learned.is_learned(r) for r in runs):
-        from stages.report.learned_tables import train_test_table
-
-        mine = [r for r in runs if learned.is_learned(r)]
-        trains = learned.trainings(mine)
-        out.insert(1, _named(train_test_table(mine, trains), mine, trains))
+        out.insert(1, train_test_table(runs))
     return out + ([builder_table(score_files)] if score_files else [])
 
 
