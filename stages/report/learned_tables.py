@@ -91,7 +91,8 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
                 # Every panel has the same series, so that the one legend's colours hold in each.
                 series[f"{paper.AGENT_NAMES[a]}: paper"] = [paper.TRAIN_TEST_SR[a][(tr, te)] if g == "unseen" else np.nan
                                                             for tr in (False, True) for te in (False, True)]
-            panels.append(Panel(f"{g}, {perc} perception", cats, series))
+            title = f"{g}, {perc} perception" + ("" if g == "unseen" else " (the paper gives unseen only)")
+            panels.append(Panel(title, cats, series))
     data = pd.DataFrame.from_records(records)
     value_cols = [f"{a}_test_{t}{s}" for a in agents for t in ("off", "on") for s in ("", "_paper")]
     percent = value_cols
@@ -112,7 +113,7 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
         notes.append("No learned agent's run with a known training: nothing to tabulate.")
     return Table(
         "2x2", "Tracking at training x test (like the paper's Table 3)", data, ["split", "perception", "train"],
-        PlotSpec("SR by M-Track at training x test, ours vs the paper (valid unseen)", "SR (%)", panels),
+        PlotSpec("SR by M-Track at training x test, ours vs the paper (–: not run, or no paper figure)", "SR (%)", panels),
         notes, percent, hidden, headers,
     )
 

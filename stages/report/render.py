@@ -160,7 +160,7 @@ def _heatmap(fig, ax, panel, spec) -> None:
     grid = np.array([np.asarray(panel.series[n], dtype=float) for n in names]).T  # (categories, series)
     im = ax.imshow(np.ma.masked_invalid(grid), cmap="viridis", vmin=0, vmax=100, aspect="auto")
     for (i, j), v in np.ndenumerate(grid):
-        text = "n/a" if np.isnan(v) else f"{v:.{spec.decimals}f}"
+        text = "–" if np.isnan(v) else f"{v:.{spec.decimals}f}"
         ax.text(j, i, text, ha="center", va="center", fontsize=8, color="black" if v > 60 else "white")
     ax.set_yticks(np.arange(len(panel.categories)), panel.categories, fontsize=9)
     ax.set_xticks(np.arange(len(names)), names, fontsize=8, rotation=30, ha="right")
@@ -207,7 +207,7 @@ def _bars(ax, panel, spec) -> None:
             bars = ax.barh(offs, shown, height=width, label=name, xerr=err, capsize=2, color=colour)
         else:
             bars = ax.bar(offs, shown, width=width, label=name, yerr=err, capsize=2, color=colour)
-        labels = ["n/a" if np.isnan(v) else f"{v:.{spec.decimals}f}" for v in vals]
+        labels = ["–" if np.isnan(v) else f"{v:.{spec.decimals}f}" for v in vals]
         ax.bar_label(bars, labels=labels, fontsize=7, padding=2)
     if horizontal:
         ax.set_yticks(pos, panel.categories, fontsize=8)
