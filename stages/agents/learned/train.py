@@ -144,7 +144,10 @@ def _write_curves(out: Path, rows: list[dict]) -> None:
     axes[1].set(title="A2C: mean episode return", xlabel="update")
     xs = list(range(len(rows)))
     axes[2].plot(xs, [100 * r["valid_sr"] if r.get("valid_sr") not in ("", None) else math.nan for r in rows], "o-")
-    axes[2].set(title="valid_seen SR (fixed sample), %", xlabel="selection point (epochs, then A2C checks)")
+    # Name each point by what was scored (epoch e3, A2C update u6): a bare index read as an epoch.
+    names = [f"e{r['epoch']}" if r["phase"] == "imitation" else f"u{r['update']}" for r in rows]
+    axes[2].set_xticks(xs, names, fontsize=8)
+    axes[2].set(title="valid_seen SR (fixed sample), %", xlabel="selection point (imitation epoch e, A2C update u)")
     fig.tight_layout()
     with atomic_path(out / "curves.png", ".png") as tmp:
         fig.savefig(tmp, format="png", dpi=100)
