@@ -152,9 +152,8 @@ evaluate:
   bootstrap: 1000           # resamples for the 95% intervals
   confidence: 0.95
   seed: 0
-  detector_checkpoint: data/detect/model/checkpoint.pt
+  detector_checkpoint: data/detect/model/checkpoint.pt  # --perception detector, run with the `detect` section's inference settings
   device: cpu
-  detector_score: 0.3
 
 train_agent:
   # The learned agents (stages/agents/learned/params.py): `mtrack train-agent --agent lstm|vlnbert

@@ -89,6 +89,7 @@ def timed_run(args, perception: str, sample: int | None, limit: int | None = Non
     the workers sharing nothing)."""
     from stages.agents.params import AgentParams
     from stages.evaluate import EvaluateParams, RunSpec, run
+    from stages.evaluate.runner import detector_fields
     from stages.params import load_section
     from stages.track.modes import uses_builder
     from stages.track.params import TrackParams
@@ -103,7 +104,8 @@ def timed_run(args, perception: str, sample: int | None, limit: int | None = Non
                    milestones=args.milestones if uses_builder(args.tracker) else None,
                    evaluate=ep, track=load_section(TrackParams, "track", REPO / "params.yaml"),
                    agents=load_section(AgentParams, "agents", REPO / "params.yaml"),
-                   world=load_section(WorldParams, "world", REPO / "params.yaml"))
+                   world=load_section(WorldParams, "world", REPO / "params.yaml"),
+                   **detector_fields(perception, ep, REPO / "params.yaml"))
     out = Path(args.out) / spec.run
     shutil.rmtree(out, ignore_errors=True)
     load0 = os.getloadavg()[0]
@@ -157,6 +159,8 @@ def cmd_detector_speed(args) -> None:
     import torch
 
     from stages.artifacts import read_table
+    from stages.detect.checkpoint import load_model
+    from stages.detect.inference import inference_settings
     from stages.detect.model import build_model
     from stages.detect.params import DetectParams
     from stages.detect.predictor import DetectorPredictor
@@ -165,14 +169,15 @@ def cmd_detector_speed(args) -> None:
 
     torch.set_num_threads(1)  # one thread per evaluation worker
     ck = Path(args.checkpoint)
+    params = load_section(DetectParams, "detect", REPO / "params.yaml")
     if ck.exists():
-        pred = DetectorPredictor.from_checkpoint(ck)
+        model, classes, _ = load_model(ck)
         what = f"trained checkpoint {ck}"
     else:
-        cfg = load_section(DetectParams, "detect", REPO / "params.yaml").model
         classes = ["__background__"] + [f"c{i}" for i in range(110)]
-        pred = DetectorPredictor(build_model(cfg, len(classes)), classes)
+        model = build_model(params.model, len(classes))
         what = f"UNTRAINED model ({ck} does not exist): speed only"
+    pred = DetectorPredictor.with_settings(model, classes, inference_settings(params))  # evaluate's perception
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (300, 300, 3), dtype=np.uint8) for _ in range(args.frames)]
     pred.predict(frames[:1])

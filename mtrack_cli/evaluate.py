@@ -62,7 +62,7 @@ def evaluate(
     from stages.backends import make_backend
     from stages.evaluate import EvaluateParams, RunSpec, run_name
     from stages.evaluate import run as run_eval
-    from stages.evaluate.runner import validate
+    from stages.evaluate.runner import detector_fields, validate
     from stages.params import load_section
     from stages.track.modes import reads_state, uses_builder
     from stages.track.params import TrackParams
@@ -104,6 +104,7 @@ def evaluate(
         agents=load_section(AgentParams, "agents", params_path),
         world=load_section(WorldParams, "world", params_path),
         checkpoint=agent_checkpoint, checkpoint_digest=digest, binary_digest=binary_digest,
+        **detector_fields(perception, eparams, params_path),
     )
     out_dir = out / spec.run
     res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh, backend=pool)

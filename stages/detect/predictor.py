@@ -10,6 +10,7 @@ import numpy as np
 import torch
 
 from stages.detect.detection import Detection
+from stages.detect.inference import InferenceSettings
 from stages.detect.model import ReachMaskRCNN
 from stages.detect.transforms import to_tensor
 
@@ -94,6 +95,16 @@ class DetectorPredictor:
 
         model, classes, _ = load_model(path, device)
         return cls(model, classes, device=device, **kwargs)
+
+    @classmethod
+    def with_settings(cls, model: ReachMaskRCNN, classes: Sequence[str], settings: InferenceSettings,
+                      device: str = "cpu", with_features: bool = False) -> DetectorPredictor:
+        """``model`` run with ``settings`` (stages.detect.inference), whatever its checkpoint was trained with."""
+        if settings.max_detections is not None:
+            model.roi_heads.detections_per_img = settings.max_detections
+        return cls(model, classes, device, score_thresh=settings.score_thresh, mask_thresh=settings.mask_thresh,
+                   with_features=with_features, nms_thresh=settings.nms_thresh, mask_rescore=settings.mask_rescore,
+                   refine=settings.refine)
 
     @torch.no_grad()
     def raw(self, frames: Sequence[np.ndarray]) -> list[dict[str, torch.Tensor]]:

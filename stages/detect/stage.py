@@ -22,6 +22,7 @@ from stages.detect.checkpoint import check_classes, load_model, read_checkpoint,
 from stages.detect.data import DetectionDataset, FrameSource, class_list, collate
 from stages.detect.detection import encode_mask
 from stages.detect.engine import evaluate, iter_predictions, train_one_epoch
+from stages.detect.inference import inference_settings
 from stages.detect.model import build_model
 from stages.detect.params import DetectParams
 from stages.detect.predictor import DetectorPredictor
@@ -250,13 +251,11 @@ def train(
     return ckpt_path
 
 
-def _predictor(params: DetectParams, checkpoint: str | Path, source: FrameSource, source_name: str, score: float):
+def _predictor(params: DetectParams, checkpoint: str | Path, source: FrameSource, source_name: str, for_ap: bool):
     model, classes, _ = load_model(checkpoint, params.device)
     check_classes(checkpoint, classes, source_name, _source_types(source))
-    return DetectorPredictor(
-        model, classes, params.device, score_thresh=score, mask_thresh=params.mask_thresh, with_features=params.features,
-        nms_thresh=params.nms_thresh, mask_rescore=params.mask_rescore, refine=params.refine,
-    )
+    return DetectorPredictor.with_settings(model, classes, inference_settings(params, for_ap), params.device,
+                                           with_features=params.features)
 
 
 def detect(
@@ -264,7 +263,7 @@ def detect(
 ) -> Path:
     """Run the detector on every frame of ``source``; write ``detections.parquet`` (schema above)."""
     set_threads(params.train.num_threads)
-    predictor = _predictor(params, checkpoint, source, source_name, params.score_thresh)
+    predictor = _predictor(params, checkpoint, source, source_name, for_ap=False)
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
     index = {c: i for i, c in enumerate(predictor.classes)}
     rows: dict[str, list] = {k: [] for k in DETECTIONS.columns}
@@ -294,9 +293,8 @@ def score(
 ) -> dict[str, Any]:
     """Box/mask AP and reachability scores of the checkpoint on ``source``; writes them as JSON."""
     set_threads(params.train.num_threads)
-    predictor = _predictor(params, checkpoint, source, source_name, params.eval_score_thresh)
     # AP is COCO's, which ranks up to 100 detections per image; the model's own cap serves agents.
-    predictor.model.roi_heads.detections_per_img = params.eval_max_detections
+    predictor = _predictor(params, checkpoint, source, source_name, for_ap=True)
     dataset = DetectionDataset(source, predictor.classes, params.min_pixels)
     scores = evaluate(predictor, dataset, params.batch_size)
     scores["max_detections"] = params.eval_max_detections

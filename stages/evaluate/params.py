@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from stages.params import AT_LEAST_1, NON_NEGATIVE, PROBABILITY, Range, check_ranges
+from stages.params import AT_LEAST_1, NON_NEGATIVE, Range, check_ranges
 
 
 @dataclass
@@ -18,14 +18,14 @@ class EvaluateParams:
     bootstrap: int = 1000
     confidence: float = 0.95
     seed: int = 0
-    # perception=detector: the trained checkpoint, the device it runs on, its score threshold.
+    # perception=detector: the trained checkpoint and the device it runs on; its inference settings
+    # are those of `mtrack detect` (params detect, stages/detect/inference.py).
     detector_checkpoint: str = "data/detect/model/checkpoint.pt"
     device: str = "cpu"
-    detector_score: float = 0.3
 
     def __post_init__(self) -> None:
         check_ranges(self, RANGES)
 
 
 RANGES = {"workers": AT_LEAST_1, "chunk": AT_LEAST_1, "bootstrap": NON_NEGATIVE,
-          "confidence": Range(0, 1, open_lo=True, open_hi=True), "detector_score": PROBABILITY}
+          "confidence": Range(0, 1, open_lo=True, open_hi=True)}

@@ -30,6 +30,7 @@ from stages.agents.protocol import Observation, Task
 from stages.alfred.reader import AlfredRoot, locate, read_splits, split_tasks
 from stages.artifacts import atomic_path, atomic_paths, plain_name, read_table, write_json, write_table
 from stages.backends import Backend, LocalBackend
+from stages.detect.inference import InferenceSettings
 from stages.errors import MtrackError
 from stages.evaluate.metrics import impute_unread, summarise
 from stages.evaluate.monitor import PlanMonitor
@@ -69,6 +70,10 @@ class RunSpec:
     checkpoint: str | None = None  # a learned agent's folder (or model.pt)
     checkpoint_digest: str = ""  # its model.pt's digest: a resumed run never mixes two models
     binary_digest: str = ""  # tracker binary: its head's (binary.pt beside the agent)
+    # perception=detector: the inference settings of params detect (detector_fields) and the
+    # checkpoint's digest, so a resumed run never mixes two detectors or two settings.
+    detector: InferenceSettings | None = None
+    detector_digest: str = ""
 
     @property
     def learned(self) -> bool:
@@ -80,8 +85,29 @@ class RunSpec:
         if not reads_state(self.tracker):  # what only tracker binary reads leaves the others' fingerprints as they were
             d.pop("binary_digest")
             d["track"].pop("binary_threshold")
-        d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in ("workers", "chunk")}
+        # The detector's digest says which one ran (its path may move); other perceptions read none.
+        drop = ("workers", "chunk", "detector_checkpoint") + (() if self.perception == "detector" else ("device",))
+        d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in drop}
+        if self.perception != "detector":
+            d.pop("detector")
+            d.pop("detector_digest")
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def detector_fields(perception: str, evaluate: EvaluateParams, params_path: str | os.PathLike) -> dict[str, Any]:
+    """RunSpec's detector fields for ``perception``: `mtrack detect`'s inference settings from
+    ``params_path`` (section detect) and evaluate.detector_checkpoint's digest; none for the oracle."""
+    if perception != "detector":
+        return {}
+    from stages.agents.learned.checkpoint import digest
+    from stages.detect.inference import inference_settings
+    from stages.detect.params import DetectParams
+    from stages.params import load_section
+
+    path = Path(evaluate.detector_checkpoint)
+    # A missing checkpoint is reported by check_inputs, with the rest of the run's inputs.
+    return {"detector": inference_settings(load_section(DetectParams, "detect", params_path)),
+            "detector_digest": digest(path) if path.is_file() else ""}
 
 
 def run_name(split: str, agent: str, tracker: str, perception: str) -> str:
@@ -363,10 +389,14 @@ def make_perception(spec: RunSpec):
         return OracleDetector()
     from stages.detect import DetectorPredictor
 
+    from stages.detect.checkpoint import load_model
+
     path = spec.evaluate.detector_checkpoint
+    if spec.detector is None:
+        raise ValueError("RunSpec.detector: perception 'detector' needs the inference settings (detector_fields)")
     try:
-        pred = DetectorPredictor.from_checkpoint(path, device=spec.evaluate.device,
-                                                 score_thresh=spec.evaluate.detector_score)
+        model, classes, _ = load_model(path, spec.evaluate.device)
+        pred = DetectorPredictor.with_settings(model, classes, spec.detector, spec.evaluate.device)
     except ValueError as exc:
         raise MtrackError(f"{path}: checkpoint does not match the detector ({exc})") from exc
     except MtrackError as exc:

@@ -23,15 +23,17 @@ def evaluate(world, out, *extra):
                                "--workers", "1", "--run", "r", *extra])
 
 
-@pytest.mark.parametrize(("yaml", "key"), [
-    ("world:\n  fov: -60\n", "fov"), ("world:\n  fov: 180\n", "fov"), ("world:\n  width: 0\n", "width"),
-    ("world:\n  max_steps: 0\n", "max_steps"), ("world:\n  visibility_distance: .nan\n", "visibility_distance"),
-    ("evaluate:\n  detector_score: 2\n", "detector_score"), ("evaluate:\n  chunk: -3\n", "chunk"),
+@pytest.mark.parametrize(("yaml", "key", "extra"), [
+    ("world:\n  fov: -60\n", "fov", ()), ("world:\n  fov: 180\n", "fov", ()), ("world:\n  width: 0\n", "width", ()),
+    ("world:\n  max_steps: 0\n", "max_steps", ()),
+    ("world:\n  visibility_distance: .nan\n", "visibility_distance", ()), ("evaluate:\n  chunk: -3\n", "chunk", ()),
+    # Detector perception reads the detector's inference settings from the detect section.
+    ("detect:\n  score_thresh: 2\n", "score_thresh", ("--tracker", "gt", "--perception", "detector")),
 ])
-def test_parameters_out_of_range_are_refused_before_any_episode(generated_root, tmp_path, yaml, key):
+def test_parameters_out_of_range_are_refused_before_any_episode(generated_root, tmp_path, yaml, key, extra):
     params = tmp_path / "params.yaml"
     params.write_text(yaml)
-    line = one_error_line(evaluate(generated_root, tmp_path / "out", "--params", str(params), "--limit", "1"))
+    line = one_error_line(evaluate(generated_root, tmp_path / "out", "--params", str(params), "--limit", "1", *extra))
     assert "params.yaml" in line and key in line and "must be" in line
     assert not (tmp_path / "out").exists()
 
