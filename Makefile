@@ -11,7 +11,7 @@ export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 export PATH := $(CURDIR)/$(BIN):$(PATH)
 
-.PHONY: setup demo test bench lint clean-data wordnet chromium
+.PHONY: setup demo alfred test bench lint clean-data wordnet chromium
 
 setup: $(STAMP) $(NLTK)/corpora/wordnet/lexnames
 
@@ -41,13 +41,23 @@ $(NLTK)/corpora/wordnet/lexnames: | $(STAMP)
 # detector's scores), and the learned agents (imitation data -> train_agent -> evaluate_learned).
 # `dvc repro prepare` reads the real ALFRED copy; it is not in the demo.
 demo: setup chromium
-	$(BIN)/dvc repro evaluate_learned report report_builder report_html detect
+	$(BIN)/dvc repro evaluate_learned report report_html detect
 	@cat data/report/results.md data/report/errors.md
 	@$(BIN)/python -c "import json; d = json.load(open('data/detect/score_valid_seen.json')); \
 	  print('detector on generated valid_seen: mask AP@0.5 %.3f, box AP@0.5 %.3f, reachability accuracy %.3f' \
 	  % (d['mask_ap50'], d['box_ap50'], d['reachable']['accuracy']))"
 	@$(BIN)/python -m stages.agents.learned.summary data/evaluate
 	@echo "report page: $(CURDIR)/data/report/index.html"
+
+# The ALFRED pipeline (pipelines/alfred: the same stage definitions, its own params.yaml and
+# pipeline.yaml): the whole CPU recipe on a real ALFRED copy, $$MTRACK_ALFRED or ../shared/alfred,
+# linked as pipelines/alfred/alfred. Hours on 2 cores; `dvc repro` resumes and reruns what changed.
+ALFRED_COPY := $(abspath $(or $(MTRACK_ALFRED),$(CURDIR)/../shared/alfred))
+alfred: setup chromium
+	@test -d "$(ALFRED_COPY)/json_2.1.0" || { echo "error: no ALFRED copy at $(ALFRED_COPY) (json_2.1.0/ missing; set MTRACK_ALFRED)"; exit 1; }
+	ln -sfn "$(ALFRED_COPY)" pipelines/alfred/alfred
+	$(BIN)/dvc repro pipelines/alfred/dvc.yaml
+	@cat pipelines/alfred/data/report/results.md pipelines/alfred/data/report/ablation.md
 
 test: setup chromium
 	MTRACK_PROGRESS=0 $(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=15
