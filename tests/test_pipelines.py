@@ -54,7 +54,7 @@ def test_one_set_of_stage_definitions():
 
 def test_every_stage_of_both_pipelines_runs_real_mtrack_options(stages):
     assert set(stages) == {".", "pipelines/alfred"}
-    for folder, group in stages.items():
+    for group in stages.values():
         for stage in group:
             for argv in commands(stage.cmd):
                 parse(argv)  # an unknown or renamed flag, a bad value for a choice or a number: the CLI's own error

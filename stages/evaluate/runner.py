@@ -388,7 +388,6 @@ def make_perception(spec: RunSpec):
 
         return OracleDetector()
     from stages.detect import DetectorPredictor
-
     from stages.detect.checkpoint import load_model
 
     path = spec.evaluate.detector_checkpoint
