@@ -64,10 +64,11 @@ detect:
   device: cpu
   seed: 0
   min_pixels: 16          # ground-truth objects smaller than this are ignored (train and score)
-  score_thresh: 0.3       # detections kept by the predictor / in detections.parquet
+  score_thresh: 0.3       # detections kept: detections.parquet and evaluate --perception detector
   eval_score_thresh: 0.01 # detections kept for AP (low: AP ranks them, so more recall scores higher)
   eval_max_detections: 100  # per frame, for AP (COCO's maxDets; the model keeps 50 for agents)
-  # Inference settings, selected on a quarter of valid_seen (figures in docs/history.md):
+  # Inference settings (mtrack detect, detect score and evaluate --perception detector alike),
+  # selected on a quarter of valid_seen (figures in docs/history.md):
   nms_thresh: 0.3         # per-class box NMS IoU, replacing the checkpoint's 0.5
   refine: true            # box head again on each final box; average scores and boxes
   mask_rescore: true      # score x mean mask probability over the mask

@@ -62,7 +62,7 @@ class DetectParams:
     classes: list[str] = field(default_factory=list)
     model: MaskRCNNConfig = field(default_factory=MaskRCNNConfig)
     train: TrainParams = field(default_factory=TrainParams)
-    score_thresh: float = 0.3  # detections kept by the predictor and in detections.parquet
+    score_thresh: float = 0.3  # detections kept: detections.parquet and evaluate --perception detector
     eval_score_thresh: float = 0.01  # detections kept for AP (a low cut keeps the full P/R curve)
     eval_max_detections: int = 100  # detections per frame kept for AP (COCO's maxDets)
     mask_thresh: float = 0.5  # mask probability -> binary mask
