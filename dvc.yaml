@@ -4,6 +4,8 @@
 # is a link to this file: the ALFRED pipeline runs these same definitions from its own folder, with
 # its own params.yaml. What differs between pipelines is in each folder's pipeline.yaml (the world,
 # the recipe's lengths, which runs); paths are relative to the pipeline's folder, ${repo} is the checkout.
+# The trainings' and evaluations' outputs are `persist`: DVC leaves them in place and their commands'
+# --restart-changed resumes an interrupted stage where it stopped and starts a changed one over.
 vars:
   - pipeline.yaml
 
@@ -121,7 +123,7 @@ stages:
       - {agent: perturbed, tracker: gt}
     do:
       cmd: mtrack evaluate --split valid_unseen --agent ${item.agent} --tracker ${item.tracker}
-        --perception oracle --alfred ${root} --milestones data/tag/milestones.parquet --fresh
+        --perception oracle --alfred ${root} --milestones data/tag/milestones.parquet --restart-changed
       deps:
         - ${root_dep}
         - data/tag/milestones.parquet
@@ -136,7 +138,8 @@ stages:
         - evaluate
         - world
       outs:
-        - data/evaluate/valid_unseen-${item.agent}-${item.tracker}-oracle
+        - data/evaluate/valid_unseen-${item.agent}-${item.tracker}-oracle:
+            persist: true
 
   imitation:
     # The learned agents' imitation data: the world's expert trajectories replayed, one row per
@@ -163,7 +166,7 @@ stages:
       - {agent: vlnbert, tracking: "on"}
     do:
       cmd: mtrack train-agent --agent ${item.agent} --tracking ${item.tracking} --alfred ${root}
-        --data data/agents/imitation --out data/agents/${item.agent}-tracking-${item.tracking} --fresh
+        --data data/agents/imitation --out data/agents/${item.agent}-tracking-${item.tracking} --restart-changed
       deps:
         - data/agents/imitation
         - ${root_dep}
@@ -175,9 +178,12 @@ stages:
         - world
         - track
       outs:
-        - data/agents/${item.agent}-tracking-${item.tracking}/model.pt
-        - data/agents/${item.agent}-tracking-${item.tracking}/model_imitation.pt
-        - data/agents/${item.agent}-tracking-${item.tracking}/checkpoint.pt
+        - data/agents/${item.agent}-tracking-${item.tracking}/model.pt:
+            persist: true
+        - data/agents/${item.agent}-tracking-${item.tracking}/model_imitation.pt:
+            persist: true
+        - data/agents/${item.agent}-tracking-${item.tracking}/checkpoint.pt:
+            persist: true
         - data/agents/${item.agent}-tracking-${item.tracking}/curves.png
       metrics:
         - data/agents/${item.agent}-tracking-${item.tracking}/metrics.json:
@@ -222,7 +228,7 @@ stages:
     cmd: mtrack evaluate --split ${item.split} --agent ${item.agent} --tracker ${item.row.tracker}
       --perception oracle --alfred ${root} --milestones data/tag/milestones.parquet
       --checkpoint data/agents/${item.agent}-tracking-${item.row.training}/${item.row.model}
-      --run ${item.split}-${item.agent}-${item.row.name} ${evaluate_options} --fresh
+      --run ${item.split}-${item.agent}-${item.row.name} ${evaluate_options} --restart-changed
     deps:
       - ${root_dep}
       - data/tag/milestones.parquet
@@ -235,7 +241,8 @@ stages:
       - evaluate
       - world
     outs:
-      - data/evaluate/${item.split}-${item.agent}-${item.row.name}
+      - data/evaluate/${item.split}-${item.agent}-${item.row.name}:
+          persist: true
 
   evaluate_detector:
     # The same with detector perception (the detector trained on this world's renders, run with
@@ -248,7 +255,7 @@ stages:
       --perception detector --detector-checkpoint data/detect/model/checkpoint.pt --alfred ${root}
       --milestones data/tag/milestones.parquet
       --checkpoint data/agents/${item.agent}-tracking-${item.row.training}/${item.row.model}
-      --run ${item.split}-${item.agent}-${item.row.name} ${evaluate_options} --fresh
+      --run ${item.split}-${item.agent}-${item.row.name} ${evaluate_options} --restart-changed
     deps:
       - ${root_dep}
       - data/tag/milestones.parquet
@@ -264,7 +271,8 @@ stages:
       - world
       - detect
     outs:
-      - data/evaluate/${item.split}-${item.agent}-${item.row.name}
+      - data/evaluate/${item.split}-${item.agent}-${item.row.name}:
+          persist: true
 
   report:
     # The paper's tables from every run under data/evaluate and the builder's scores (`make demo`

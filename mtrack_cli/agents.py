@@ -31,6 +31,10 @@ def train_agent(
     max_trajectories: int = typer.Option(None, "--max-trajectories", min=0,
                                          help="Imitation data: trajectories per split, 0 = all (params train_agent.imitation)."),
     fresh: bool = typer.Option(False, "--fresh", help="Discard the folder's training state instead of resuming."),
+    restart_changed: bool = typer.Option(False, "--restart-changed",
+                                         help="Resume the folder's training if it was started with this call's "
+                                              "agent, tracking and params; otherwise discard it and start over "
+                                              "(what `dvc repro` needs)."),
     data_only: bool = typer.Option(False, "--data-only",
                                    help="Only build (or check) the imitation data of train and valid_seen, then stop."),
     binary: bool = typer.Option(False, "--binary",
@@ -51,6 +55,8 @@ def train_agent(
 
     if agent not in KINDS:
         raise MtrackError(f"--agent: unknown learned agent '{agent}' (known: {', '.join(KINDS)})")
+    if fresh and restart_changed:
+        raise MtrackError("--fresh and --restart-changed: give one (--fresh always starts over)")
     if tracking not in ("on", "off"):
         raise MtrackError(f"--tracking: expected on or off, got '{tracking}'")
     p = load_section(TrainAgentParams, "train_agent", params_path,
@@ -76,7 +82,7 @@ def train_agent(
             console.print(f"{split}: {folder}", markup=False, highlight=False)
         return
     m = run(job, p, world, load_section(TrackParams, "track", params_path),
-            fresh=fresh, log=lambda s: console.print(s, markup=False, highlight=False))
+            fresh=fresh, log=lambda s: console.print(s, markup=False, highlight=False), restart_changed=restart_changed)
     table = Table(title=f"mtrack train-agent {agent} (tracking {tracking})")
     table.add_column("figure")
     table.add_column("value", justify="right")

@@ -49,13 +49,18 @@ def evaluate(
     out: Path = typer.Option(Path("data/evaluate"), "--out", help="Parent directory of the run folder."),
     fresh: bool = typer.Option(False, "--fresh", help="Discard the run folder's earlier results instead of resuming "
                                                       "(only a folder whose run.json is this run's)."),
+    restart_changed: bool = typer.Option(False, "--restart-changed",
+                                         help="Resume the run folder if it holds this same run; if it holds the "
+                                              "same run name with other settings, discard it and start over "
+                                              "(what `dvc repro` needs: an interrupted stage resumes, a changed one "
+                                              "reruns)."),
     params_path: Path = PARAMS_OPTION,
 ) -> None:
     """Evaluate an agent with M-Track (or without it) and write the run's artifacts.
 
     Writes <out>/<run>/episodes.parquet (per episode: success, goal conditions, PLW scores, steps, failed actions, subtasks, crashes, injected failures), steps.parquet (per step: action, rank of the candidate taken, rejected candidates, milestone, checker verdict, distances to the current and next subtask's targets) and metrics.json (SR, GC, PLWSR, PLWGC with seeded 95% bootstrap intervals).
 
-    Episodes run in --workers processes (or Ray actors, on this machine or a cluster: --backend ray); an interrupted run resumes where it stopped, whichever backend ran it; an episode that crashes is recorded as crashed and the run goes on; --fresh starts over.
+    Episodes run in --workers processes (or Ray actors, on this machine or a cluster: --backend ray); an interrupted run resumes where it stopped, whichever backend ran it; an episode that crashes is recorded as crashed and the run goes on; --fresh starts over; --restart-changed starts over only where the folder's settings differ.
     """
     from stages.agents.params import AgentParams
     from stages.artifacts import plain_name
@@ -69,6 +74,10 @@ def evaluate(
     from stages.world.params import WorldParams
 
     validate(agent, tracker, perception)
+    if fresh and restart_changed:
+        from stages.errors import MtrackError
+
+        raise MtrackError("--fresh and --restart-changed: give one (--fresh always starts over)")
     pool = make_backend(backend, address)
     # The run's folder is <out>/<run>: a name with a separator, '.' or '..' would leave --out.
     if run is not None:
@@ -107,7 +116,7 @@ def evaluate(
         **detector_fields(perception, eparams, params_path),
     )
     out_dir = out / spec.run
-    res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh, backend=pool)
+    res = run_eval(spec, out_dir, limit=limit, sample=sample, fresh=fresh, restart_changed=restart_changed, backend=pool)
     if res.resumed:
         err_console.print(f"resumed: {res.resumed} episodes were already done")
     m = res.metrics

@@ -572,9 +572,10 @@ def discard_run(out_dir: Path, run_name: str) -> None:
 
 
 def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
-        sample: int | None = None, fresh: bool = False, backend: Backend | None = None) -> RunResult:
-    """Evaluate ``spec`` into ``out_dir`` (resuming finished parts, or discarding them when ``fresh``),
-    then merge and score. ``backend`` runs the units (local processes by default); it is not part of
+        sample: int | None = None, fresh: bool = False, backend: Backend | None = None,
+        restart_changed: bool = False) -> RunResult:
+    """Evaluate ``spec`` into ``out_dir`` (resuming finished parts, or discarding them when ``fresh``,
+    or when ``restart_changed`` and the folder's run has other settings), then merge and score. ``backend`` runs the units (local processes by default); it is not part of
     the spec: any backend resumes any other's parts, and the artifacts do not say which ran them."""
     validate(spec.agent, spec.tracker, spec.perception)
     plain_name(spec.run, "--run")
@@ -589,10 +590,11 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
         raise MtrackError(f"{root.root}: split '{spec.split}' has no episodes")
     check_inputs(spec, root, episodes)
 
-    if fresh:
-        discard_run(out, spec.run)
     fp = spec.fingerprint()
     info = out / RUN_INFO
+    # restart_changed: the same run name with other settings is a stale result of this run, not another's.
+    if fresh or (restart_changed and info.exists() and read_run_info(info).get("fingerprint") != fp):
+        discard_run(out, spec.run)
     if info.exists():
         old = read_run_info(info).get("fingerprint")
         if old != fp:

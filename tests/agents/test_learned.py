@@ -187,9 +187,10 @@ def test_a_learned_agent_reads_no_world_state(data, tmp_path):
             agent.act(Observation(rgb=None, t=1), Instruction("g", ()))
 
 
-def _train(world, data, out, kind="lstm", tracking=True, **over):
+def _train(world, data, out, kind="lstm", tracking=True, restart_changed=False, **over):
     job = Job(kind, tracking, str(world), out, data)
-    return train_run(job, tiny_params(**over), WorldParams(), TrackParams(), log=lambda s: None)
+    return train_run(job, tiny_params(**over), WorldParams(), TrackParams(), log=lambda s: None,
+                     restart_changed=restart_changed)
 
 
 def test_train_agent_resumes_to_the_same_model_as_an_uninterrupted_run(world, data, tmp_path):
@@ -205,6 +206,22 @@ def test_train_agent_resumes_to_the_same_model_as_an_uninterrupted_run(world, da
         torch.testing.assert_close(a["model"][k], b["model"][k], rtol=0, atol=0)
     for name in ("model.pt", "model_imitation.pt", "curves.csv", "curves.png", "metrics.json"):
         assert (part / name).is_file()
+
+
+def test_restart_changed_resumes_the_same_training_and_starts_a_changed_one_over(world, data, tmp_path):
+    out = tmp_path / "agent"
+    p = tiny_params()
+    short = {"bc": dataclasses.replace(p.bc, epochs=1), "a2c": dataclasses.replace(p.a2c, updates=0)}
+    _train(world, data, out, **short)
+    before = (out / "checkpoint.pt").read_bytes()
+    resolved = ckpt.load(out / "checkpoint.pt")["resolved"]
+    m = _train(world, data, out, restart_changed=True, **short)  # the same run, finished: nothing to do
+    assert m["epochs"] == 1 and (out / "checkpoint.pt").read_bytes() == before
+    with pytest.raises(MtrackError, match="field 'resolved'"):
+        _train(world, data, out, seed=1, **short)
+    m = _train(world, data, out, restart_changed=True, seed=1, **short)
+    assert m["epochs"] == 1 and ckpt.load(out / "checkpoint.pt")["resolved"] != resolved
+    assert len((out / "curves.csv").read_text().strip().splitlines()) == 2  # header + the new run's one epoch
 
 
 def test_evaluate_runs_a_trained_agent_and_refuses_foreign_checkpoints(world, data, tmp_path):

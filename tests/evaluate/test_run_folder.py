@@ -74,3 +74,29 @@ def test_fresh_discards_this_runs_results_but_not_another_runs(generated_root, t
     line = one_error_line(evaluate(generated_root, out, "--run", "other", "--fresh"))
     assert "'spec.run'" in line and "deleted nothing" in line
     assert (other / "metrics.json").exists()
+
+
+def test_restart_changed_resumes_the_same_run_and_starts_a_changed_one_over(generated_root, tmp_path):
+    out = tmp_path / "out"
+    assert evaluate(generated_root, out, "--run", "r", "--limit", "2").exit_code == 0
+    mine = out / "r"
+    fp = json.loads((mine / "run.json").read_text())["fingerprint"]
+    (mine / "stale.txt").write_text("from an earlier run")
+    # The same settings (an interrupted dvc stage run again): resumed, nothing discarded.
+    res = evaluate(generated_root, out, "--run", "r", "--limit", "2", "--restart-changed")
+    assert res.exit_code == 0, res.output
+    assert "resumed: 2 episodes" in res.output and (mine / "stale.txt").exists()
+    # Other settings under the same run name: without the flag a one-line refusal, with it a new run.
+    line = one_error_line(evaluate(generated_root, out, "--run", "r", "--limit", "2", "--tracker", "gt"))
+    assert "'fingerprint'" in line and (mine / "stale.txt").exists()
+    res = evaluate(generated_root, out, "--run", "r", "--limit", "2", "--tracker", "gt", "--restart-changed")
+    assert res.exit_code == 0, res.output
+    assert "resumed" not in res.output and not (mine / "stale.txt").exists()
+    assert json.loads((mine / "run.json").read_text())["fingerprint"] != fp
+    # It never discards a folder that is not this run's own.
+    mine.rename(out / "other")
+    line = one_error_line(evaluate(generated_root, out, "--run", "other", "--limit", "2", "--restart-changed"))
+    assert "'spec.run'" in line and "deleted nothing" in line
+    assert (out / "other" / "metrics.json").exists()
+    assert one_error_line(evaluate(generated_root, out, "--run", "x", "--fresh", "--restart-changed")).startswith(
+        "error: --fresh and --restart-changed")

@@ -154,15 +154,19 @@ def _write_curves(out: Path, rows: list[dict]) -> None:
     plt.close(fig)
 
 
+TRAINING_FILES = ("checkpoint.pt", "model.pt", "model_imitation.pt", "curves.csv", "curves.png", "metrics.json")
+
+
 def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
-        log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Train ``job.kind`` and write its folder; resumes from ``checkpoint.pt`` unless ``fresh``."""
+        log: Callable[[str], None] = print, restart_changed: bool = False) -> dict[str, Any]:
+    """Train ``job.kind`` and write its folder; resumes from ``checkpoint.pt`` unless ``fresh`` (or,
+    with ``restart_changed``, unless the checkpoint was trained with another agent, tracking or params)."""
     if job.kind not in KINDS:
         raise MtrackError(f"--agent: unknown learned agent '{job.kind}' (known: {', '.join(KINDS)})")
     set_threads(p.threads)
     out = job.out
     if fresh and (out / "checkpoint.pt").exists():
-        for name in ("checkpoint.pt", "model.pt", "model_imitation.pt", "curves.csv", "curves.png", "metrics.json"):
+        for name in TRAINING_FILES:
             (out / name).unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     # 1. the imitation data of train (learning) and valid_seen (the selection loss)
@@ -192,6 +196,10 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
                           "bad_epochs": 0, "curves": [], "seconds": 0.0, "bc_seconds": 0.0, "a2c_seconds": 0.0,
                           "bc_best_sr": -1.0}
     path = out / "checkpoint.pt"
+    if path.exists() and restart_changed and ckpt.load(path).get("resolved") != resolved:
+        log(f"{path}: trained with other settings: starting over (--restart-changed)")
+        for name in TRAINING_FILES:
+            (out / name).unlink(missing_ok=True)
     if path.exists():
         saved = ckpt.load(path)
         if saved.get("resolved") != resolved:
