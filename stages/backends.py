@@ -3,7 +3,9 @@
 A backend starts ``workers`` workers; each builds its state once (``build(*args)``: for an
 evaluation, the milestones, perception and agent) and then runs the units it is handed
 (``state(unit)``). Results come back to the caller, which alone writes them: its files stay the
-only state, whichever backend ran the work. Ray is an optional extra (``pip install -e '.[ray]'``);
+only state, whichever backend ran the work. A call may hand every unit one ``shared`` value as
+well (``state(unit, shared)``: a policy's weights for a round of rollouts), sent to each worker
+through Ray's object store once per call rather than once per unit. Ray is an optional extra (``pip install -e '.[ray]'``);
 a Ray worker whose process or node dies is restarted and its unit run again, so nothing is lost.
 """
 
@@ -31,16 +33,17 @@ RAY_RESTARTS = 3
 # workers inherit all of it).
 FORWARDED_ENV = ("NLTK_DATA", "HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE", "OMP_WAIT_POLICY", "MTRACK_PROGRESS")
 
-Results = Callable[[Sequence[Any]], Iterator[tuple[Any, Any]]]
+Results = Callable[..., Iterator[tuple[Any, Any]]]  # (units, shared=None) -> (unit, result) as they finish
 
 
 class Backend(Protocol):
     name: str
 
-    def open(self, build: Callable[..., Callable[[Any], Any]], args: tuple,
-             workers: int) -> contextlib.AbstractContextManager[Results]:
-        """Start the workers; the context's value, called once, maps units to ``(unit, result)`` as
-        they finish."""
+    def open(self, build: Callable[..., Callable[..., Any]], args: tuple, workers: int,
+             reuse: bool = False) -> contextlib.AbstractContextManager[Results]:
+        """Start the workers; the context's value maps units (and an optional shared value) to
+        ``(unit, result)`` as they finish. Called once unless ``reuse``: then as often as the caller
+        likes, the workers kept until the context ends."""
         ...
 
 
@@ -65,9 +68,13 @@ def _build_state(build: Callable[..., Callable[[Any], Any]], *args: Any) -> None
     _STATE = build(*args)
 
 
-def _run_unit(unit: Any) -> Any:
+def _call(state: Callable[..., Any], unit: Any, shared: Any) -> Any:
+    return state(unit) if shared is None else state(unit, shared)
+
+
+def _run_unit(job: tuple[Any, Any]) -> Any:
     assert _STATE is not None
-    return _STATE(unit)
+    return _call(_STATE, *job)
 
 
 class LocalBackend:
@@ -76,14 +83,15 @@ class LocalBackend:
     name = "local"
 
     @contextlib.contextmanager
-    def open(self, build, args, workers) -> Iterator[Results]:
+    def open(self, build, args, workers, reuse=False) -> Iterator[Results]:
         if workers == 1:
             state = build(*args)
-            yield lambda units: ((u, state(u)) for u in units)
+            yield lambda units, shared=None: ((u, _call(state, u, shared)) for u in units)
             return
         with mp.get_context("spawn").Pool(workers, initializer=pool_initializer,
                                           initargs=deferred(_build_state, build, *args)) as pool:
-            yield lambda units: zip(units, pool.imap(_run_unit, units), strict=True)
+            yield lambda units, shared=None: zip(units, pool.imap(_run_unit, [(u, shared) for u in units]),
+                                                 strict=True)
 
 
 # --- Ray ------------------------------------------------------------------------------------------
@@ -106,10 +114,10 @@ class RayWorker:
         except Exception as exc:
             self.failed = f"a worker on {socket.gethostname()} could not start: {type(exc).__name__}: {exc}"
 
-    def run(self, unit: Any) -> Any:
+    def run(self, unit: Any, shared: Any = None) -> Any:
         if self.state is None:
             return StartFailed(self.failed)
-        return self.state(unit)
+        return _call(self.state, unit, shared)
 
 
 @dataclass(frozen=True)
@@ -165,9 +173,10 @@ class RayBackend:
         return int(self.ray.cluster_resources().get("CPU", 0))
 
     @contextlib.contextmanager
-    def open(self, build, args, workers) -> Iterator[Results]:
-        """Call the context's value once: as the units run out, the workers with nothing left to do
-        are ended, so that the CPUs they held can go to a worker Ray restarts for a unit still to rerun."""
+    def open(self, build, args, workers, reuse=False) -> Iterator[Results]:
+        """Unless ``reuse``, call the context's value once: as the units run out, the workers with
+        nothing left to do are ended, so that the CPUs they held can go to a worker Ray restarts for
+        a unit still to rerun."""
         ray = self.ray
         started = self._connect(workers)
         try:
@@ -181,7 +190,7 @@ class RayBackend:
             actors = [actor.remote(build, args, os.getcwd()) for _ in range(workers)]
             note(f"ray: {workers} workers on {self.describe(started)}")
             try:
-                yield lambda units: self._results(actors, units)
+                yield lambda units, shared=None: self._results(actors, units, shared, reuse)
             finally:
                 for a in actors:
                     ray.kill(a)
@@ -189,18 +198,21 @@ class RayBackend:
             if started:
                 ray.shutdown()
 
-    def _results(self, actors: list, units: Sequence[Any]) -> Iterator[tuple[Any, Any]]:
+    def _results(self, actors: list, units: Sequence[Any], shared: Any = None,
+                 reuse: bool = False) -> Iterator[tuple[Any, Any]]:
         """Each actor holds one unit at a time and gets the next as it hands one back (so fast and
-        slow workers even out); results are taken in the order they finish (``ray.wait``)."""
+        slow workers even out); results are taken in the order they finish (``ray.wait``). The shared
+        value goes into the object store once; a top-level ref argument reaches the actor resolved."""
         ray = self.ray
         todo = deque(units)
         running: dict[Any, tuple[Any, Any]] = {}  # result ref -> (unit, actor)
+        extra = () if shared is None else (ray.put(shared),)
 
         def hand(a) -> None:
             if todo:
                 u = todo.popleft()
-                running[a.run.remote(u)] = (u, a)
-            else:
+                running[a.run.remote(u, *extra)] = (u, a)
+            elif not reuse:
                 ray.kill(a)  # its share is done: free its CPU
 
         for a in actors:

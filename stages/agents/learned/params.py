@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from stages.backends import BACKENDS
+
 KINDS = ("lstm", "vlnbert")
 
 
@@ -73,6 +75,16 @@ class ImitationTrainParams:
     grad_clip: float = 40.0
     time_limit_min: float = 0.0  # 0 = no limit; the epoch in progress finishes first
     max_batches_per_epoch: int = 0  # 0 = every episode once per epoch
+    # Data-parallel processes (torch DDP on CPU, gloo): each takes a disjoint share of every batch and
+    # the gradients are averaged, so the steps equal one process's up to float order. 1 = no DDP.
+    processes: int = 1
+
+    def __post_init__(self) -> None:
+        if self.processes < 1:
+            raise ValueError(f"processes must be at least 1, got {self.processes}")
+        if self.batch_size < self.processes:
+            raise ValueError(f"batch_size ({self.batch_size}) must be at least processes ({self.processes}): "
+                             f"every process takes a share of each batch")
 
 
 @dataclass
@@ -99,8 +111,17 @@ class A2CParams:
     lr_scale: float = 1.0  # the A2C phase's learning rate relative to the agent's
     time_limit_min: float = 0.0
     milestones: str = "gt"  # tracking on: which milestones the tracker checks in rollouts (gt or builder)
+    # Where the rollouts run (stages.backends): local (1 worker: this process; more: spawned
+    # processes) or ray (actors, weights through the object store once per update). The learner stays
+    # here and replays the returned steps, so neither changes the result.
+    backend: str = "local"
+    workers: int = 1  # rollout workers, each rolling out its share of an update's envs
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got '{self.backend}'")
+        if self.workers < 1:
+            raise ValueError(f"workers must be at least 1, got {self.workers}")
         if self.milestones not in ("gt", "builder"):
             raise ValueError(f"milestones must be gt or builder, got '{self.milestones}'")
         if not 0.0 <= self.gamma <= 1.0:

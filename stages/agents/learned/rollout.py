@@ -13,7 +13,7 @@ interacting, else -v; Stop +s if every goal condition is met, else -s.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -49,6 +49,12 @@ class Episode:
     ret: float = 0.0
     # The tracker's after-action detections, reused as the next step's view (the world has not moved).
     seen_now: list | None = None
+
+    def blocked(self) -> int:
+        """The move not to repeat now (it just failed from this pose), or -1."""
+        if not self.ok and self.prev != NO_ACTION and self.prev not in INTERACTION_INDICES:
+            return self.prev
+        return -1
 
     def expected(self) -> tuple[str | None, str | None]:
         """The interaction the plan expects now and the class of its object (None if unknown)."""
@@ -137,12 +143,15 @@ class Roller:
             return 0.0
         return r.progress if d_after < d_before - 1e-6 else -r.progress
 
-    def run(self, episodes: list[Episode], max_steps: int, greedy: bool = False):
-        """Roll the episodes out for up to ``max_steps`` each. Returns per-step tensors (B, T):
-        log_probs, entropy, values, rewards, valid, and the bootstrap values (B,)."""
-        b = len(episodes)
+    @torch.no_grad()
+    def collect(self, episodes: list[Episode], max_steps: int, seeds: list[int]) -> list[Trajectory]:
+        """Roll the episodes out side by side for up to ``max_steps`` each, sampling with no grad (call
+        it in eval mode: the replay must see the very distribution sampled). Episode i draws from its
+        own generator seeded ``seeds[i]``, so what it does depends on its seed and the weights only,
+        not on which worker ran it beside which others."""
+        gens = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        trajs = [Trajectory(ep.task, ep.repeat_idx) for ep in episodes]
         state = None
-        logps, ents, vals, rews, valid = [], [], [], [], []
         for _ in range(max_steps):
             active = [not ep.done for ep in episodes]
             if not any(active):
@@ -155,31 +164,21 @@ class Roller:
                 state = self.model.init_state(lang, lmask)
             out = self.model.step(state, lang, lmask, view_tensors(xs, self.panorama))
             state = out.state
-            logits = out.action_logits.clone()
-            no_objects = torch.tensor([len(o[1]) == 0 if o is not None else True for o in obs])
-            inter = torch.tensor(INTERACTION_INDICES)
-            logits[no_objects.nonzero().squeeze(1)[:, None], inter[None, :]] = float("-inf")
-            for i, ep in enumerate(episodes):  # as the agent at test time: a failed move is not repeated
-                if active[i] and not ep.ok and ep.prev != NO_ACTION and ep.prev not in INTERACTION_INDICES:
-                    logits[i, ep.prev] = float("-inf")
-            pa = torch.distributions.Categorical(logits=logits)
-            a = pa.probs.argmax(-1) if greedy else pa.sample()
-            logp, ent = pa.log_prob(a), pa.entropy()
-            step_r = torch.zeros(b)
+            kept = [len(o[1]) if o is not None else 0 for o in obs]
+            blocked = [ep.blocked() if a else -1 for ep, a in zip(episodes, active, strict=True)]
+            logp_a = torch.log_softmax(mask_logits(out.action_logits, kept, blocked), dim=-1)
             for i, ep in enumerate(episodes):
                 if not active[i]:
                     continue
-                ai = int(a[i])
+                ai = int(torch.multinomial(logp_a[i].exp(), 1, generator=gens[i]))
+                logp = float(logp_a[i, ai])
                 name = POLICY_ACTIONS[ai]
-                mask, otype = None, None
+                mask, otype, k = None, None, -1
                 if is_interaction(name):
-                    j = INTERACTION_INDICES.index(ai)
-                    po = torch.distributions.Categorical(logits=out.object_logits[i, j, : len(obs[i][1])])
-                    k = int(po.probs.argmax()) if greedy else int(po.sample())
-                    logp = logp.clone()
-                    logp[i] = logp[i] + po.log_prob(torch.tensor(k))
-                    det = obs[i][1][k]
-                    mask = np.asarray(det.mask, bool)
+                    logp_o = torch.log_softmax(out.object_logits[i, INTERACTION_INDICES.index(ai), : kept[i]], dim=-1)
+                    k = int(torch.multinomial(logp_o.exp(), 1, generator=gens[i]))
+                    logp += float(logp_o[k])
+                    mask = np.asarray(obs[i][1][k].mask, bool)
                 target = ep.monitor.target()
                 d_before = ep.monitor.distance(ep.sim, target)
                 reachable = ep.monitor.reachable(ep.sim, target) if is_interaction(name) else False
@@ -188,32 +187,152 @@ class Roller:
                 res = ep.sim.step(name, mask=mask)
                 if res.object_id and res.object_id in ep.sim.scene.objects:
                     otype = ep.sim.scene.objects[res.object_id].object_type
-                step_r[i] = self.reward(ep, name, target, d_before, reachable, expected, res, otype)
+                r = self.reward(ep, name, target, d_before, reachable, expected, res, otype)
                 ep.monitor.update(ep.sim, name, res.success, res.object_id)
                 if ep.tracker.tracking and name != "Stop" and not ep.sim.done:
                     from stages.agents.protocol import Candidate
 
                     ep.seen_now = oracle_perceive(ep.sim)
                     ep.tracker.after(Candidate(name, mask), bool(res.success), dets_before, ep.seen_now)
+                trajs[i].add(obs[i][0], obs[i][2], kept[i], blocked[i], ai, k, r, logp)
                 ep.prev, ep.ok = ai, bool(res.success)
                 ep.steps += 1
-                ep.ret += float(step_r[i])
+                ep.ret += r
                 ep.done = ep.sim.done
-            logps.append(logp)
-            ents.append(ent)
+        for t, ep in zip(trajs, episodes, strict=True):
+            if not ep.done and t.actions:  # cut at max_steps: the learner bootstraps from the critic here
+                x, _, key, _ = self.observe(ep)
+                t.boot = (x, key)
+            t.ret, t.success = ep.ret, success(ep)
+        return trajs
+
+    def replay(self, trajs: list[Trajectory]):
+        """The model along the rollouts' own inputs, with grad, under the rollouts' masking: per-step
+        tensors (B, T) log_probs (of the action and, for an interaction, its object), entropy,
+        values, rewards, valid, and the bootstrap values (B,), no grad."""
+        b = len(trajs)
+        n = max((len(t.actions) for t in trajs), default=0)
+        state = None
+        logps, ents, vals, rews, valid = [], [], [], [], []
+        for s in range(n):
+            active = [s < len(t.actions) for t in trajs]
+            f = trajs[active.index(True)]
+            xs = [t.xs[s] if a else f.xs[s] for t, a in zip(trajs, active, strict=True)]
+            lang, lmask = self.language([t.keys[s] if a else f.keys[s] for t, a in zip(trajs, active, strict=True)])
+            if state is None:
+                state = self.model.init_state(lang, lmask)
+            out = self.model.step(state, lang, lmask, view_tensors(xs, self.panorama))
+            state = out.state
+            kept = [t.kept[s] if a else 0 for t, a in zip(trajs, active, strict=True)]
+            blocked = [t.blocked[s] if a else -1 for t, a in zip(trajs, active, strict=True)]
+            pa = torch.distributions.Categorical(logits=mask_logits(out.action_logits, kept, blocked))
+            filler = pa.logits.argmax(-1)  # a row past its episode's end takes an unmasked action
+            acts = torch.tensor([t.actions[s] if a else int(filler[i]) for i, (t, a) in
+                                 enumerate(zip(trajs, active, strict=True))])
+            objects = []
+            for i, (t, a) in enumerate(zip(trajs, active, strict=True)):
+                k = t.objects[s] if a else -1
+                if k < 0:
+                    objects.append(out.value.new_zeros(()))
+                    continue
+                row = out.object_logits[i, INTERACTION_INDICES.index(t.actions[s]), : t.kept[s]]
+                objects.append(torch.log_softmax(row, dim=-1)[k])
+            logps.append(pa.log_prob(acts) + torch.stack(objects))
+            ents.append(pa.entropy())
             vals.append(out.value)
-            rews.append(step_r)
+            rews.append(torch.tensor([t.rewards[s] if a else 0.0 for t, a in zip(trajs, active, strict=True)]))
             valid.append(torch.tensor(active))
         with torch.no_grad():
             boot = torch.zeros(b)
-            live = [i for i, ep in enumerate(episodes) if not ep.done]
+            live = [i for i, t in enumerate(trajs) if t.boot is not None]
             if live and state is not None:
-                obs = [self.observe(episodes[i]) for i in live]
-                lang, lmask = self.language([o[2] for o in obs])
+                lang, lmask = self.language([trajs[i].boot[1] for i in live])
                 sub = tuple(s[live] for s in state)
-                boot[live] = self.model.step(sub, lang, lmask, view_tensors([o[0] for o in obs], self.panorama)).value
+                xs = [trajs[i].boot[0] for i in live]
+                boot[live] = self.model.step(sub, lang, lmask, view_tensors(xs, self.panorama)).value
         stack = lambda xs: torch.stack(xs, 1) if xs else torch.zeros(b, 0)  # noqa: E731
         return stack(logps), stack(ents), stack(vals), stack(rews), stack(valid).bool(), boot
+
+
+def mask_logits(logits: torch.Tensor, kept: list[int], blocked: list[int]) -> torch.Tensor:
+    """The action logits (B, A) a rollout samples from: no interaction in a view without objects, and
+    not the move that just failed (``blocked``, -1 for none), as the agent at test time."""
+    out = logits.clone()
+    empty = [i for i, k in enumerate(kept) if k == 0]
+    if empty:
+        out[torch.tensor(empty)[:, None], torch.tensor(INTERACTION_INDICES)[None, :]] = float("-inf")
+    for i, a in enumerate(blocked):
+        if a >= 0:
+            out[i, a] = float("-inf")
+    return out
+
+
+@dataclass
+class Trajectory:
+    """What the learner needs of one rolled-out episode to replay it: per step the policy's input,
+    the fed instruction, the masking (objects kept, the move blocked), the action and object chosen,
+    the reward and the sampled log-prob (a check on the replay); the input after the last step where
+    the episode was cut rather than ended (the critic's bootstrap)."""
+
+    task: str
+    repeat_idx: int
+    xs: list[StepInput] = field(default_factory=list)
+    keys: list[tuple[str, ...]] = field(default_factory=list)
+    kept: list[int] = field(default_factory=list)
+    blocked: list[int] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+    objects: list[int] = field(default_factory=list)  # the detection row of an interaction, -1 otherwise
+    rewards: list[float] = field(default_factory=list)
+    logp: list[float] = field(default_factory=list)
+    boot: tuple[StepInput, tuple[str, ...]] | None = None
+    ret: float = 0.0
+    success: bool = False
+
+    def add(self, x: StepInput, key: tuple[str, ...], kept: int, blocked: int, action: int, obj: int,
+            reward: float, logp: float) -> None:
+        self.xs.append(x)
+        self.keys.append(key)
+        self.kept.append(kept)
+        self.blocked.append(blocked)
+        self.actions.append(action)
+        self.objects.append(obj)
+        self.rewards.append(reward)
+        self.logp.append(logp)
+
+
+class RolloutWorker:
+    """A rollout worker's state (stages.backends): the world's root, a policy copy and the sentence
+    encoder, built once. Per unit (its share of an update's episodes) it loads the learner's weights
+    if they changed, builds the episodes and rolls them out with no grad."""
+
+    def __init__(self, alfred: str, world, track, tracking: bool, milestones: str | None, kind: str,
+                 config: dict, spec: InputSpec, rewards: RewardParams, threads: int):
+        from stages.agents.learned.checkpoint import build_model
+        from stages.alfred.reader import locate
+        from stages.threads import set_threads
+
+        set_threads(threads)
+        self.root = locate(alfred)
+        self.world, self.track, self.tracking = world, track, tracking
+        self.milestones = None
+        if milestones is not None:
+            from stages.track.milestones import BuilderMilestones
+
+            self.milestones = BuilderMilestones(milestones, "train")
+        self.model = build_model(kind, config).eval()
+        self.roller = Roller(self.model, spec, rewards, SentenceEncoder(spec.encoder, spec.max_sentence_tokens))
+        self.version: object = None
+
+    def __call__(self, unit: tuple[int, list[tuple[str, int, int]], int], shared: tuple[object, dict]
+                 ) -> list[Trajectory]:
+        _, items, max_steps = unit
+        version, weights = shared
+        if version != self.version:
+            self.model.load_state_dict(weights)
+            self.version = version
+        eps = [make_episode(self.root, "train", task, rep, self.world, self.track, self.tracking, self.milestones)
+               for task, rep, _ in items]
+        return self.roller.collect(eps, max_steps, [seed for _, _, seed in items])
 
 
 def success(ep: Episode) -> bool:
@@ -223,4 +342,4 @@ def success(ep: Episode) -> bool:
     return episode_success(*goal_conditions(ep.sim, ep.traj.task_type, ep.traj.pddl))
 
 
-__all__ = ["Episode", "Roller", "make_episode", "success"]
+__all__ = ["Episode", "Roller", "RolloutWorker", "Trajectory", "make_episode", "mask_logits", "success"]

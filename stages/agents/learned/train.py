@@ -75,6 +75,10 @@ def _resolved(job: Job, p: TrainAgentParams) -> dict[str, Any]:
     for section, keys in (("bc", ("epochs", "time_limit_min", "patience")), ("a2c", ("updates", "time_limit_min"))):
         for k in keys:
             d[section].pop(k)
+    # Where the work runs changes float order at most (imitation) or nothing (the rollouts).
+    d["bc"].pop("processes")
+    for k in ("backend", "workers"):
+        d["a2c"].pop(k)
     for k in ("threads", "binary"):  # the binary head trains after the agent, apart from it
         d.pop(k)
     return json.loads(json.dumps({"kind": job.kind, "tracking": job.tracking, "milestones": job.milestones,
@@ -281,7 +285,7 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
             for g in opt.param_groups:
                 g["lr"] = _lr(job.kind, p) * p.a2c.lr_scale
             save_checkpoint()
-        _a2c(job, p, world, track, model, opt, train, segments, st, save_checkpoint, select, log)
+        _a2c(job, p, world, track, model, config, opt, train, segments, st, save_checkpoint, select, log)
     timings["imitation_s"] = st["bc_seconds"]
     timings["a2c_s"] = st["a2c_seconds"]
     _write_curves(out, st["curves"])
@@ -346,26 +350,35 @@ def _valid_loss(model, ds: ImitationSet, tracking: bool, p: TrainAgentParams) ->
     return float(np.average(losses, weights=weights)), float(np.average(accs, weights=weights))
 
 
-def _a2c(job: Job, p: TrainAgentParams, world, track, model, opt, train: ImitationSet, segments, st: dict,
-         save_checkpoint, select, log) -> None:
-    from stages.agents.learned.language import SentenceEncoder
-    from stages.agents.learned.rollout import Roller, make_episode, success
-    from stages.alfred.reader import locate
+def episode_seed(seed: int, update: int, i: int) -> int:
+    """The sampling seed of an update's i-th rollout episode (whichever worker rolls it out)."""
+    return int(np.random.SeedSequence([seed, update, i]).generate_state(1)[0])
 
-    root = locate(job.alfred)
-    enc = SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens)
-    roller = Roller(model, input_spec(p), p.rewards, enc)
+
+def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, train: ImitationSet, segments,
+         st: dict, save_checkpoint, select, log) -> None:
+    """A2C updates: the rollout workers sample an update's episodes with the current weights, no grad;
+    the learner replays their steps with grad and mixes in the imitation loss."""
+    from stages.agents.learned.language import SentenceEncoder
+    from stages.agents.learned.rollout import Roller, RolloutWorker
+    from stages.backends import make_backend
+
+    a = p.a2c
     milestones = None
-    if job.tracking and p.a2c.milestones == "builder":
+    if job.tracking and a.milestones == "builder":
         if job.milestones is None:
             raise MtrackError("--milestones: train_agent.a2c.milestones is 'builder' but no train milestones were given")
-        from stages.track.milestones import BuilderMilestones
-
-        milestones = BuilderMilestones(job.milestones, "train")
+        milestones = job.milestones
+    enc = SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens)
+    roller = Roller(model, input_spec(p), p.rewards, enc)
     items = [(t, r) for t, r, _ in train.items]
-    a = p.a2c
+    workers = min(a.workers, a.envs)
+    inline = a.backend == "local" and workers == 1  # the worker is this process: it keeps the learner's threads
+    args = (job.alfred, world, track, job.tracking, milestones, job.kind, config, input_spec(p), p.rewards,
+            p.threads if inline else 1)
     returns, wins = [], []
-    with make_progress() as progress:
+    with make_backend(a.backend).open(RolloutWorker, args, workers, reuse=True) as results, \
+            make_progress() as progress:
         task = progress.add_task(f"{job.kind} A2C", total=a.updates, completed=st["update"])
         while st["update"] < a.updates:
             if a.time_limit_min and st["a2c_seconds"] >= 60 * a.time_limit_min:
@@ -374,10 +387,16 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, opt, train: Imitati
             u0 = time.time()
             rng = np.random.default_rng(p.seed * 100003 + st["update"])
             pick = rng.choice(len(items), a.envs, replace=len(items) < a.envs)
-            eps = [make_episode(root, "train", items[i][0], items[i][1], world, track, job.tracking, milestones)
-                   for i in pick]
+            jobs = [(*items[i], episode_seed(p.seed, st["update"], n)) for n, i in enumerate(pick)]
+            units = [(c, [jobs[n] for n in share], a.rollout_steps)
+                     for c, share in enumerate(np.array_split(np.arange(len(jobs)), workers))]
+            back = dict((u[0], trajs) for u, trajs in results(units, (st["update"], model.state_dict())))
+            trajs = [t for c in sorted(back) for t in back[c]]
+            # The replay in eval mode, as the workers sampled: the log-probs are of the distribution
+            # actually sampled (dropout would draw other masks); the imitation term keeps dropout.
+            model.eval()
+            logp, ent, val, rew, valid, boot = roller.replay(trajs)
             model.train()
-            logp, ent, val, rew, valid, boot = roller.run(eps, a.rollout_steps)
             ret = discounted_returns(rew, val.detach(), valid, boot, a.gamma)
             rl, parts = a2c_loss(logp, ent, val, ret, valid, a.value_weight, a.entropy_weight)
             # The imitation loss on a teacher-forced batch, mixed in one backward pass.
@@ -391,8 +410,8 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, opt, train: Imitati
             opt.step()
             st["update"] += 1
             st["a2c_seconds"] += time.time() - u0
-            returns.append(float(np.mean([e.ret for e in eps])))
-            wins.append(float(np.mean([success(e) for e in eps])))
+            returns.append(float(np.mean([t.ret for t in trajs])))
+            wins.append(float(np.mean([t.success for t in trajs])))
             progress.update(task, advance=1, description=f"{job.kind} A2C return {np.mean(returns[-20:]):+.2f}")
             if st["update"] % p.checkpoint_every == 0 or st["update"] == a.updates:
                 sr, cand = select({"phase": "a2c", "update": st["update"]})
