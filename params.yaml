@@ -176,6 +176,7 @@ train_agent:
     patience: 3               # early stopping: epochs without a better valid_seen score
     batch_size: 8
     object_weight: 1.0        # object-selection cross-entropy beside the action's
+    processes: 1              # data-parallel ranks (torch DDP, gloo on CPU); 1 = one process, no DDP
   a2c:
     updates: 6
     envs: 2
@@ -185,6 +186,8 @@ train_agent:
     entropy_weight: 0.01
     imitation_weight: 0.2     # the imitation loss mixed into every A2C update
     milestones: gt            # tracking on: the tracker of the rollouts checks the plan's milestones
+    backend: local            # where the rollouts run: local (processes) or ray (actors)
+    workers: 1                # rollout workers; 1 local = this process
   rewards:                    # the paper's (supplement)
     progress: 1.0
     success: 3.0

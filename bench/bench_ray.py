@@ -1,13 +1,17 @@
-"""Evaluation throughput on the local and Ray backends with 1 and 2 workers, side by side.
+"""Evaluation and A2C rollout throughput on the local and Ray backends with 1 and 2 workers, side by side.
 
-Runs the same units of episodes (the generated world's train split unless --alfred names another
-root) through each backend, the way `mtrack evaluate` does, and prints episodes/s and env steps/s
-once every worker is built and has run one unit (start-up is printed apart: Ray's instance and its
-actors' imports are paid once per command). Bars: 2 workers >= 1.6x 1 worker's episodes/s, and
-Ray within 15% of the local process backend at the same worker count. The load average is printed:
-on a shared 2-core machine the figures move with whatever else runs.
+Evaluation: runs the same units of episodes (the generated world's train split unless --alfred
+names another root) through each backend, the way `mtrack evaluate` does, and prints episodes/s and
+env steps/s once every worker is built and has run one unit (start-up is printed apart: Ray's
+instance and its actors' imports are paid once per command). A2C: rounds of train-agent's rollouts
+(an untrained LSTM-L of the default size, tracking on, ``--envs`` episodes a round split over the
+workers, the weights sent once a round), then the learner's replay and backward, as `mtrack
+train-agent` runs them; env steps/s of the rollouts alone and of whole rounds, the first round left
+out (start-up). Bars: 2 workers >= 1.6x 1 worker's rate, and Ray within 15% of the local process
+backend at the same worker count. The load average is printed: on a shared 2-core machine the
+figures move with whatever else runs.
 
-    .venv/bin/python bench/bench_ray.py [--alfred data/generated] [--split train] [--chunk 2]
+    .venv/bin/python bench/bench_ray.py [--part evaluate|a2c|both] [--alfred data/generated] [--chunk 2]
 """
 
 from __future__ import annotations
@@ -63,16 +67,82 @@ def measure(backend, workers: int, spec, units: list) -> dict:
             "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0}
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--alfred", default=None, help="an ALFRED root (default: generate the tests' world in /tmp)")
-    ap.add_argument("--split", default="train")
-    ap.add_argument("--agent", default="perturbed")
-    ap.add_argument("--tracker", default="gt")
-    ap.add_argument("--chunk", type=int, default=2)
-    ap.add_argument("--limit", type=int, default=None)
-    args = ap.parse_args()
+def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps: int) -> dict:
+    """A2C rounds through ``backend``: rollouts on the workers, replay and backward here."""
+    import numpy as np
+    import torch
 
+    from stages.agents.learned import checkpoint as ckpt
+    from stages.agents.learned.engine import a2c_loss, discounted_returns
+    from stages.agents.learned.language import SentenceEncoder
+    from stages.agents.learned.params import TrainAgentParams
+    from stages.agents.learned.rollout import Roller, RolloutWorker
+    from stages.agents.learned.train import episode_seed, input_spec, model_config
+    from stages.alfred.reader import locate
+    from stages.evaluate.runner import episode_list
+    from stages.threads import set_threads
+    from stages.track.params import TrackParams
+    from stages.world.params import WorldParams
+
+    p = TrainAgentParams()
+    set_threads(p.threads)
+    spec, config = input_spec(p), model_config("lstm", p, 384)
+    torch.manual_seed(0)
+    model = ckpt.build_model("lstm", config)
+    roller = Roller(model, spec, p.rewards, SentenceEncoder(spec.encoder, spec.max_sentence_tokens))
+    eps = episode_list(locate(root), "train")
+    inline = backend.name == "local" and workers == 1
+    args = (str(root), WorldParams(), TrackParams(), True, None, "lstm", config, spec, p.rewards,
+            p.threads if inline else 1)
+    t0 = time.perf_counter()
+    t1, roll_s, n_steps = t0, 0.0, 0
+    with backend.open(RolloutWorker, args, workers, reuse=True) as results:
+        for r in range(rounds + 1):
+            r0 = time.perf_counter()
+            jobs = [(*eps[(r * envs + i) % len(eps)], episode_seed(0, r, i)) for i in range(envs)]
+            units = [(c, [jobs[n] for n in share], steps) for c, share in
+                     enumerate(np.array_split(np.arange(envs), workers))]
+            back = dict((u[0], t) for u, t in results(units, (r, model.state_dict())))
+            trajs = [t for c in sorted(back) for t in back[c]]
+            r1 = time.perf_counter()
+            model.eval()
+            logp, ent, val, rew, valid, boot = roller.replay(trajs)
+            model.train()
+            loss, _ = a2c_loss(logp, ent, val, discounted_returns(rew, val.detach(), valid, boot, 0.9), valid,
+                               0.5, 0.01)
+            model.zero_grad()
+            loss.backward()
+            if r == 0:
+                t1 = time.perf_counter()
+                continue
+            roll_s += r1 - r0
+            n_steps += sum(len(t.actions) for t in trajs)
+        t2 = time.perf_counter()
+    return {"start": t1 - t0, "work": t2 - t1, "steps": n_steps, "roll_steps_s": n_steps / roll_s,
+            "steps_s": n_steps / (t2 - t1)}
+
+
+def compare(res: dict, key: str, unit: str) -> bool:
+    """The side-by-side table of ``res[(backend, workers)][key]`` with the bars' verdicts."""
+    ok = True
+    print(f"\n{'':8s} {'1 worker':>12s} {'2 workers':>12s} {'ratio':>7s}   ({unit}; bar: ratio >= {SPEEDUP_BAR}x)")
+    for name in ("local", "ray"):
+        a, b = res[(name, 1)][key], res[(name, 2)][key]
+        met = b / a >= SPEEDUP_BAR
+        ok &= met
+        print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}")
+    for workers in (1, 2):
+        over = res[("local", workers)][key] / res[("ray", workers)][key] - 1
+        met = over <= OVERHEAD_BAR
+        ok &= met
+        extra = res[("ray", workers)]["start"] - res[("local", workers)]["start"]
+        print(f"Ray's time per unit of work vs local's, {workers} worker(s): {100 * over:+.1f}% (bar within "
+              f"{100 * OVERHEAD_BAR:.0f}%) {'met' if met else 'NOT met'}; start-up {extra:+.1f} s")
+    return ok
+
+
+def evaluation(args, root: Path) -> bool:
+    """The evaluation half: each backend at 1 and 2 workers on the same units; True if the bars are met."""
     from stages.agents.params import AgentParams
     from stages.alfred.reader import locate
     from stages.backends import LocalBackend, RayBackend
@@ -80,7 +150,6 @@ def main() -> int:
     from stages.evaluate.runner import RunSpec, episode_list, select
     from stages.track.params import TrackParams
 
-    root = world(args.alfred)
     spec = RunSpec(run="bench", split=args.split, agent=args.agent, tracker=args.tracker, perception="oracle",
                    alfred=str(root), milestones=None, evaluate=EvaluateParams(chunk=args.chunk),
                    track=TrackParams(), agents=AgentParams())
@@ -97,20 +166,47 @@ def main() -> int:
                   f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
                   f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
 
+    return compare(res, "eps_s", "episodes/s")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--alfred", default=None, help="an ALFRED root (default: generate the tests' world in /tmp)")
+    ap.add_argument("--split", default="train")
+    ap.add_argument("--agent", default="perturbed")
+    ap.add_argument("--tracker", default="gt")
+    ap.add_argument("--chunk", type=int, default=2)
+    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--part", choices=("evaluate", "a2c", "both"), default="both")
+    ap.add_argument("--rounds", type=int, default=4, help="A2C rounds measured (after one of start-up)")
+    ap.add_argument("--envs", type=int, default=4, help="A2C episodes per round")
+    ap.add_argument("--rollout-steps", type=int, default=40)
+    args = ap.parse_args()
+
+    from stages.backends import LocalBackend, RayBackend
+
+    root = world(args.alfred)
     ok = True
-    print(f"\n{'':8s} {'1 worker':>12s} {'2 workers':>12s} {'ratio':>7s}   (episodes/s; bar: ratio >= {SPEEDUP_BAR}x)")
-    for name in ("local", "ray"):
-        a, b = res[(name, 1)]["eps_s"], res[(name, 2)]["eps_s"]
-        met = b / a >= SPEEDUP_BAR
-        ok &= met
-        print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}")
-    for workers in (1, 2):
-        over = res[("local", workers)]["eps_s"] / res[("ray", workers)]["eps_s"] - 1
-        met = over <= OVERHEAD_BAR
-        ok &= met
-        extra = res[("ray", workers)]["start"] - res[("local", workers)]["start"]
-        print(f"Ray's time per episode vs local's, {workers} worker(s): {100 * over:+.1f}% (bar within "
-              f"{100 * OVERHEAD_BAR:.0f}%) {'met' if met else 'NOT met'}; start-up {extra:+.1f} s")
+    if args.part in ("evaluate", "both"):
+        ok &= evaluation(args, root)
+    if args.part in ("a2c", "both"):
+        print(f"A2C rollouts of {root} split train (untrained LSTM-L, tracking on): {args.rounds} rounds of "
+              f"{args.envs} episodes, up to {args.rollout_steps} steps each; {os.cpu_count()} cores, load "
+              f"average {os.getloadavg()[0]:.2f} at start")
+        res: dict[tuple[str, int], dict] = {}
+        for workers in (1, 2):
+            for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
+                load = os.getloadavg()[0]
+                r = res[(name, workers)] = measure_a2c(backend, workers, root, args.rounds, args.envs,
+                                                       args.rollout_steps)
+                print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['steps']} env steps in "
+                      f"{r['work']:5.1f} s: {r['roll_steps_s']:6.1f} env steps/s rolling out, {r['steps_s']:6.1f} "
+                      f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
+                      flush=True)
+        print("\nA2C rollouts")
+        ok &= compare(res, "roll_steps_s", "env steps/s rolling out")
+        print("\nA2C rounds (rollouts + the learner's replay and backward)")
+        ok &= compare(res, "steps_s", "env steps/s")
     print(f"load average at the end {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     return 0 if ok else 1
 

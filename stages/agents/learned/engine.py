@@ -20,22 +20,46 @@ class ImitationLoss:
     steps: int
 
 
+def _heads(unroll, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Teacher-forced logits beside their labels: actions (B*T, A) and (B*T,), and the pointer row of
+    the expert's own interaction at the steps whose target a detection matches (N, K) and (N,)."""
+    act, obj_all, _ = unroll(batch)  # (B, T, A), (B, T, I, K)
+    b, t = batch["action"].shape
+    obj = obj_all.gather(2, batch["inter"][:, :, None, None].expand(b, t, 1, obj_all.size(-1))).squeeze(2)
+    has_obj = batch["object"] != IGNORE
+    return act.flatten(0, 1), batch["action"].flatten(), obj[has_obj], batch["object"][has_obj]
+
+
 def imitation_loss(model, batch: dict[str, torch.Tensor], object_weight: float) -> ImitationLoss:
     """Teacher forcing along the expert steps: action CE + object-selection CE (where a detection
     matches the expert's target)."""
-    act, obj_all, _ = model.unroll(batch)  # (B, T, A), (B, T, I, K)
-    b, t = batch["action"].shape
-    # The pointer row of the expert's own interaction action.
-    obj = obj_all.gather(2, batch["inter"][:, :, None, None].expand(b, t, 1, obj_all.size(-1))).squeeze(2)
-    a_loss = F.cross_entropy(act.flatten(0, 1), batch["action"].flatten(), ignore_index=IGNORE)
-    has_obj = batch["object"] != IGNORE
-    if has_obj.any():
-        o_loss = F.cross_entropy(obj[has_obj], batch["object"][has_obj])
-    else:
-        o_loss = act.new_zeros(())
-    valid = batch["valid"]
-    acc = (act.argmax(-1) == batch["action"])[valid].float().mean()
+    act, action, obj, target = _heads(model.unroll, batch)
+    a_loss = F.cross_entropy(act, action, ignore_index=IGNORE)
+    o_loss = F.cross_entropy(obj, target) if len(target) else act.new_zeros(())
+    valid = batch["valid"].flatten()
+    acc = (act.argmax(-1) == action)[valid].float().mean()
     return ImitationLoss(a_loss + object_weight * o_loss, a_loss.item(), o_loss.item(), acc.item(), int(valid.sum()))
+
+
+@dataclass
+class ImitationSums:
+    """A share of a batch's imitation loss as sums, to be divided by the whole batch's counts."""
+
+    action: torch.Tensor  # summed action cross-entropy
+    object: torch.Tensor  # summed object cross-entropy
+    steps: int  # action steps (the action term's divisor)
+    targets: int  # object steps (the object term's divisor)
+    correct: int  # steps whose argmax action is the expert's
+
+
+def imitation_sums(unroll, batch: dict[str, torch.Tensor]) -> ImitationSums:
+    """The imitation loss of a batch as sums: shares of one batch summed and divided by the whole
+    batch's counts give the batch's mean loss (``imitation_loss``) up to float order."""
+    act, action, obj, target = _heads(unroll, batch)
+    a = F.cross_entropy(act, action, ignore_index=IGNORE, reduction="sum")
+    o = F.cross_entropy(obj, target, reduction="sum") if len(target) else act.new_zeros(())
+    keep = action != IGNORE
+    return ImitationSums(a, o, int(keep.sum()), len(target), int((act.argmax(-1) == action)[keep].sum()))
 
 
 def discounted_returns(rewards: torch.Tensor, values: torch.Tensor, valid: torch.Tensor, bootstrap: torch.Tensor,

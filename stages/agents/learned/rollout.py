@@ -319,8 +319,12 @@ class RolloutWorker:
             from stages.track.milestones import BuilderMilestones
 
             self.milestones = BuilderMilestones(milestones, "train")
-        self.model = build_model(kind, config).eval()
-        self.roller = Roller(self.model, spec, rewards, SentenceEncoder(spec.encoder, spec.max_sentence_tokens))
+        # Built without drawing from torch's global generator: a worker in the learner's process
+        # must leave the learner's random stream (its dropout masks) as a worker elsewhere would.
+        with torch.random.fork_rng(devices=[]):
+            self.model = build_model(kind, config).eval()
+            encoder = SentenceEncoder(spec.encoder, spec.max_sentence_tokens)
+        self.roller = Roller(self.model, spec, rewards, encoder)
         self.version: object = None
 
     def __call__(self, unit: tuple[int, list[tuple[str, int, int]], int], shared: tuple[object, dict]

@@ -8,6 +8,7 @@ latest training state), ``curves.csv`` + ``curves.png`` (learning curves), ``met
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import json
@@ -227,8 +228,43 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
         sr = selector.sr(cand)
         return sr, cand
 
-    # 2. imitation
+    # 2. imitation (data-parallel over bc.processes ranks, this process rank 0; one: as it always was)
     started = time.time()
+    ranks = contextlib.nullcontext()
+    if p.bc.processes > 1 and st["phase"] == "imitation" and st["epoch"] < p.bc.epochs:
+        from stages.agents.learned.ddp import Ranks, Setup
+
+        ranks = Ranks(Setup(job.kind, config, p, folders["train"], job.tracking, job.milestones), model, opt, train)
+    with ranks as dp:
+        _imitate(job, p, model, opt, train, valid, segments, st, dp, select, save_checkpoint, log)
+    # 3. A2C, from the selected imitation model (the switch happens once, before the first update:
+    # until then a resumed call with more epochs goes on imitating).
+    if st["update"] < p.a2c.updates:
+        if st["phase"] != "a2c":
+            st["phase"] = "a2c"
+            if (out / "model_imitation.pt").exists():
+                model.load_state_dict(ckpt.load(out / "model_imitation.pt")["model"])
+            for g in opt.param_groups:
+                g["lr"] = _lr(job.kind, p) * p.a2c.lr_scale
+            save_checkpoint()
+        _a2c(job, p, world, track, model, config, opt, train, segments, st, save_checkpoint, select, log)
+    timings["imitation_s"] = st["bc_seconds"]
+    timings["a2c_s"] = st["a2c_seconds"]
+    _write_curves(out, st["curves"])
+    metrics = {"agent": job.kind, "tracking": job.tracking, "epochs": st["epoch"], "updates": st["update"],
+               "valid_seen_sr_imitation": st["bc_best_sr"], "valid_seen_sr_selected": st["best_sr"],
+               "valid_episodes": p.valid_episodes, "train_items": len(train), "train_steps": int(sum(
+                   len(t) for t in train.trajectories.values())), **{k: round(v, 1) for k, v in timings.items()},
+               "wall_s_this_call": round(time.time() - started, 1)}
+    write_json(metrics, out / "metrics.json", METRICS)
+    return metrics
+
+
+def _imitate(job: Job, p: TrainAgentParams, model, opt, train: ImitationSet, valid: ImitationSet, segments,
+             st: dict, dp, select, save_checkpoint, log) -> None:
+    """Imitation epochs until the budget, the time limit or early stopping; ``dp``: the DDP group
+    (stages.agents.learned.ddp) whose rank 0 this is, or None for one process."""
+    out = job.out
     while st["phase"] == "imitation" and st["epoch"] < p.bc.epochs:
         if p.bc.time_limit_min and st["bc_seconds"] >= 60 * p.bc.time_limit_min:
             log(f"imitation time limit ({p.bc.time_limit_min} min) reached after {st['epoch']} epochs")
@@ -240,15 +276,22 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
         batches = _batches(train, p.bc.batch_size, p.seed + epoch, p.bc.max_batches_per_epoch)
         with make_progress() as progress:
             task = progress.add_task(f"{job.kind} imitation epoch {epoch + 1}/{p.bc.epochs}", total=len(batches))
+            if dp is not None:
+                dp.epoch(epoch)
             for idx in batches:
-                b = train.batch(idx, job.tracking, segments, p.bc.max_episode_steps)
-                loss = imitation_loss(model, b, p.bc.object_weight)
-                opt.zero_grad()
-                loss.loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), p.bc.grad_clip)
-                opt.step()
-                losses.append(loss.loss.item())
-                accs.append(loss.accuracy)
+                if dp is None:
+                    b = train.batch(idx, job.tracking, segments, p.bc.max_episode_steps)
+                    loss = imitation_loss(model, b, p.bc.object_weight)
+                    opt.zero_grad()
+                    loss.loss.backward()
+                    torch.nn.utils.clip_grad_norm_(model.parameters(), p.bc.grad_clip)
+                    opt.step()
+                    losses.append(loss.loss.item())
+                    accs.append(loss.accuracy)
+                else:
+                    value, acc = dp.step(idx)
+                    losses.append(value)
+                    accs.append(acc)
                 progress.update(task, advance=1,
                                 description=f"{job.kind} imitation epoch {epoch + 1}/{p.bc.epochs} loss {np.mean(losses):.3f}")
         v_loss, v_acc = _valid_loss(model, valid, job.tracking, p)
@@ -275,27 +318,6 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
             st["phase"] = "a2c-ready"
         save_checkpoint()
         _write_curves(out, st["curves"])
-    # 3. A2C, from the selected imitation model (the switch happens once, before the first update:
-    # until then a resumed call with more epochs goes on imitating).
-    if st["update"] < p.a2c.updates:
-        if st["phase"] != "a2c":
-            st["phase"] = "a2c"
-            if (out / "model_imitation.pt").exists():
-                model.load_state_dict(ckpt.load(out / "model_imitation.pt")["model"])
-            for g in opt.param_groups:
-                g["lr"] = _lr(job.kind, p) * p.a2c.lr_scale
-            save_checkpoint()
-        _a2c(job, p, world, track, model, config, opt, train, segments, st, save_checkpoint, select, log)
-    timings["imitation_s"] = st["bc_seconds"]
-    timings["a2c_s"] = st["a2c_seconds"]
-    _write_curves(out, st["curves"])
-    metrics = {"agent": job.kind, "tracking": job.tracking, "epochs": st["epoch"], "updates": st["update"],
-               "valid_seen_sr_imitation": st["bc_best_sr"], "valid_seen_sr_selected": st["best_sr"],
-               "valid_episodes": p.valid_episodes, "train_items": len(train), "train_steps": int(sum(
-                   len(t) for t in train.trajectories.values())), **{k: round(v, 1) for k, v in timings.items()},
-               "wall_s_this_call": round(time.time() - started, 1)}
-    write_json(metrics, out / "metrics.json", METRICS)
-    return metrics
 
 
 def ensure_data(job: Job, p: TrainAgentParams, world, log: Callable[[str], None] = print) -> dict[str, Path]:
