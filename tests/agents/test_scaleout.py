@@ -33,9 +33,12 @@ def _a2c_run(world, data, out, **a2c) -> dict[str, torch.Tensor]:  # noqa: F811
 
 
 def _same(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> None:
+    """The same rollouts, so the same updates up to float order: the learner's BLAS rounds by memory
+    layout, which differs with what else ran in its process (about 1e-8 here). One episode sampled
+    otherwise moves the weights by 1e-4 or more."""
     assert a.keys() == b.keys()
     for k in a:
-        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=lambda m, k=k: f"{k}: {m}")
+        torch.testing.assert_close(a[k], b[k], rtol=1e-5, atol=1e-6, msg=lambda m, k=k: f"{k}: {m}")
 
 
 @pytest.fixture(scope="module")

@@ -26,20 +26,24 @@ from torch import nn
 
 from stages.agents.learned.engine import imitation_sums
 
-# Rank 0 selects a model (evaluation episodes) between epochs while the others wait for the next.
+# The ranks meet and step within START (a rank that fails to start is an error by then); between
+# epochs the helpers wait up to WAIT for the next while rank 0 selects a model (evaluation episodes).
+START = datetime.timedelta(minutes=10)
 WAIT = datetime.timedelta(days=1)
 STOP = -1
 
 
 class _Unroll(nn.Module):
-    """The policy's teacher-forced unroll as a forward pass, which is what DDP wraps."""
+    """The policy's teacher-forced unroll as a forward pass, which is what DDP wraps. The values are
+    left out: the imitation loss reads no critic, and an output DDP sees is one it waits gradients for."""
 
     def __init__(self, model: nn.Module):
         super().__init__()
         self.model = model
 
     def forward(self, batch: dict[str, torch.Tensor]):
-        return self.model.unroll(batch)
+        act, obj, _ = self.model.unroll(batch)
+        return act, obj, None
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,7 @@ class Ranks:
         self.setup, self.model, self.opt, self.ds = setup, model, opt, ds
         self.world = setup.p.bc.processes
         self.ddp: nn.Module | None = None
+        self.control: Any = None
         self._stack = contextlib.ExitStack()
         self._procs: Any = None
 
@@ -74,14 +79,18 @@ class Ranks:
         self._procs = mp.start_processes(_helper, args=(init, self.world, os.getpid(), self.setup),
                                          nprocs=self.world - 1, join=False, start_method="spawn")
         set_threads(share_threads(self.setup.p.threads, self.world))
-        dist.init_process_group("gloo", init_method=init, rank=0, world_size=self.world, timeout=WAIT)
+        dist.init_process_group("gloo", init_method=init, rank=0, world_size=self.world, timeout=START)
+        self.control = dist.new_group(timeout=WAIT)
         self.ddp = _wrap(self.model)
         dist.broadcast_object_list([self.opt.state_dict()], src=0)
         return self
 
     def epoch(self, epoch: int) -> None:
         """Tell the helpers which epoch's batches to take (they derive them as rank 0 does)."""
-        dist.broadcast(torch.tensor([epoch]), src=0)
+        from stages.threads import set_threads
+
+        set_threads(share_threads(self.setup.p.threads, self.world))  # the model selection reset them
+        dist.broadcast(torch.tensor([epoch]), src=0, group=self.control)
 
     def step(self, idx: list[int]) -> tuple[float, float]:
         """One optimizer step on a batch; the whole batch's loss and action accuracy."""
@@ -93,7 +102,7 @@ class Ranks:
 
         try:
             if exc is None:
-                dist.broadcast(torch.tensor([STOP]), src=0)
+                dist.broadcast(torch.tensor([STOP]), src=0, group=self.control)
                 while not self._procs.join():
                     pass
             else:  # the helpers may be inside a collective that will never complete
@@ -172,7 +181,8 @@ def _helper(i: int, init: str, world: int, parent: int, setup: Setup) -> None:
     ds = ImitationSet(setup.train, im.max_objects, im.side_objects, im.frame_size, im.max_instruction_tokens)
     model = build_model(setup.kind, setup.config).train()  # its weights: rank 0's, broadcast by DDP
     opt = torch.optim.AdamW(model.parameters())
-    dist.init_process_group("gloo", init_method=init, rank=rank, world_size=world, timeout=WAIT)
+    dist.init_process_group("gloo", init_method=init, rank=rank, world_size=world, timeout=START)
+    control = dist.new_group(timeout=WAIT)
     ddp = _wrap(model)
     state = [None]
     dist.broadcast_object_list(state, src=0)
@@ -180,7 +190,7 @@ def _helper(i: int, init: str, world: int, parent: int, setup: Setup) -> None:
     try:
         while True:
             msg = torch.tensor([0])
-            dist.broadcast(msg, src=0)
+            dist.broadcast(msg, src=0, group=control)
             epoch = int(msg)
             if epoch == STOP:
                 break
