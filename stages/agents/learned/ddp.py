@@ -6,7 +6,8 @@ DDP broadcasts rank 0's weights at the start and averages the gradients of each 
 split across the ranks (rank r takes items r, r+W, ...), and each rank's loss is its share's
 summed cross-entropy over the whole batch's counts, times W: averaged, the gradient is the
 one-process batch's mean loss's, so the steps equal one process's up to float order (and the
-dropout masks, which each rank draws itself).
+dropout masks, which each rank draws itself). AdamW lets float order grow: a gradient near zero
+moves its weight by a whole step either way, so the curves agree closely, the weights less so.
 """
 
 from __future__ import annotations
@@ -124,7 +125,8 @@ def _wrap(model: nn.Module) -> nn.Module:
     from torch.nn.parallel import DistributedDataParallel
 
     # The imitation loss reads no critic: its parameters get no gradient in this phase.
-    return DistributedDataParallel(_Unroll(model), find_unused_parameters=True, broadcast_buffers=False)
+    # Buffers (the class names' features) are synced once, at the start: no rank changes them.
+    return DistributedDataParallel(_Unroll(model), find_unused_parameters=True, forward_sync_buffers=False)
 
 
 def shard_step(ddp: nn.Module, model: nn.Module, opt: torch.optim.Optimizer, ds, idx: list[int], rank: int,
