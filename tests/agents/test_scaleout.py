@@ -109,7 +109,7 @@ def test_imitation_on_two_ddp_processes_follows_the_one_process_loss_curve(world
     # batch's counts: the same gradients up to float order, which AdamW lets grow (a gradient near
     # zero moves its weight a whole step either way). Stated tolerance: the first epoch's training
     # loss within 2e-3, every epoch's training and valid_seen loss within 1% and accuracy within 0.02
-    # (measured: 0.09% on valid_seen after the first epoch).
+    # (measured on 2 cores: both epochs' losses and accuracy the same to curves.csv's 4 decimals).
     assert float(two[0]["imitation_loss"]) == pytest.approx(float(one[0]["imitation_loss"]), abs=2e-3)
     for a, b in zip(one, two, strict=True):
         for k in ("imitation_loss", "valid_loss"):

@@ -6,8 +6,8 @@ DDP broadcasts rank 0's weights at the start and averages the gradients of each 
 split across the ranks (rank r takes items r, r+W, ...), and each rank's loss is its share's
 summed cross-entropy over the whole batch's counts, times W: averaged, the gradient is the
 one-process batch's mean loss's, so the steps equal one process's up to float order (and the
-dropout masks, which each rank draws itself). AdamW lets float order grow: a gradient near zero
-moves its weight by a whole step either way, so the curves agree closely, the weights less so.
+dropout masks, which each rank draws itself). AdamW can let float order grow: a gradient near
+zero moves its weight by a whole step either way.
 """
 
 from __future__ import annotations
