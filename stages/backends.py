@@ -47,15 +47,16 @@ class Backend(Protocol):
         ...
 
 
-def make_backend(name: str, address: str | None = None) -> Backend:
-    """The backend ``--backend name`` names; a user error for an unknown one or a missing Ray."""
+def make_backend(name: str, address: str | None = None, flag: str = "--backend") -> Backend:
+    """The backend ``name`` names; a user error for an unknown one or a missing Ray, naming ``flag``
+    (the option or params key the name came from)."""
     if name not in BACKENDS:
-        raise MtrackError(f"--backend: unknown backend '{name}' (known: {', '.join(BACKENDS)})")
+        raise MtrackError(f"{flag}: unknown backend '{name}' (known: {', '.join(BACKENDS)})")
     if name == "local":
         if address is not None:
             raise MtrackError("--address: joins a Ray cluster, so it needs --backend ray")
         return LocalBackend()
-    return RayBackend(address)
+    return RayBackend(address, flag=flag)
 
 
 # --- local processes ---------------------------------------------------------------------------
@@ -125,11 +126,11 @@ class StartFailed:
     message: str
 
 
-def import_ray():
+def import_ray(flag: str = "--backend"):
     try:
         import ray
     except ImportError as exc:
-        raise MtrackError(f"--backend ray: Ray is not installed ({exc.name or 'ray'} missing); "
+        raise MtrackError(f"{flag} ray: Ray is not installed ({exc.name or 'ray'} missing); "
                           f"install the extra: {RAY_EXTRA}") from None
     return ray
 
@@ -140,8 +141,8 @@ class RayBackend:
 
     name = "ray"
 
-    def __init__(self, address: str | None = None, restarts: int = RAY_RESTARTS):
-        self.ray = import_ray()
+    def __init__(self, address: str | None = None, restarts: int = RAY_RESTARTS, flag: str = "--backend"):
+        self.ray = import_ray(flag)
         self.address = address
         self.restarts = restarts
 

@@ -216,3 +216,17 @@ def test_a_node_that_goes_away_mid_run_loses_nothing(generated_root, params, tmp
     assert 0 < done < N
     for name in ("episodes.parquet", "steps.parquet", "metrics.json"):
         assert (out / "r" / name).read_bytes() == (undisturbed / name).read_bytes(), name
+
+
+def test_a_backend_error_names_the_option_or_params_key_it_came_from(monkeypatch):
+    from stages.backends import make_backend
+    from stages.errors import MtrackError
+
+    key = "params train_agent.a2c.backend"
+    with pytest.raises(MtrackError, match=r"^params train_agent\.a2c\.backend: unknown backend 'nope'"):
+        make_backend("nope", flag=key)
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the [ray] extra were not installed
+    with pytest.raises(MtrackError, match=r"^params train_agent\.a2c\.backend ray: Ray is not installed"):
+        make_backend("ray", flag=key)
+    with pytest.raises(MtrackError, match=r"^--backend ray: Ray is not installed"):
+        make_backend("ray")

@@ -399,7 +399,7 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
     args = (job.alfred, world, track, job.tracking, milestones, job.kind, config, input_spec(p), p.rewards,
             p.threads if inline else 1)
     returns, wins = [], []
-    with make_backend(a.backend).open(RolloutWorker, args, workers, reuse=True) as results, \
+    with make_backend(a.backend, flag="params train_agent.a2c.backend").open(RolloutWorker, args, workers, reuse=True) as results, \
             make_progress() as progress:
         task = progress.add_task(f"{job.kind} A2C", total=a.updates, completed=st["update"])
         while st["update"] < a.updates:
