@@ -575,8 +575,9 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
         sample: int | None = None, fresh: bool = False, backend: Backend | None = None,
         restart_changed: bool = False) -> RunResult:
     """Evaluate ``spec`` into ``out_dir`` (resuming finished parts, or discarding them when ``fresh``,
-    or when ``restart_changed`` and the folder's run has other settings), then merge and score. ``backend`` runs the units (local processes by default); it is not part of
-    the spec: any backend resumes any other's parts, and the artifacts do not say which ran them."""
+    or when ``restart_changed`` and the folder's run has other settings), then merge and score.
+    ``backend`` runs the units (local processes by default); it is not part of the spec: any backend
+    resumes any other's parts, and the artifacts do not say which ran them."""
     validate(spec.agent, spec.tracker, spec.perception)
     plain_name(spec.run, "--run")
     out = Path(out_dir)
@@ -592,11 +593,12 @@ def run(spec: RunSpec, out_dir: str | os.PathLike, limit: int | None = None,
 
     fp = spec.fingerprint()
     info = out / RUN_INFO
+    earlier = info.exists() and not fresh
+    old = read_run_info(info).get("fingerprint") if earlier else None
     # restart_changed: the same run name with other settings is a stale result of this run, not another's.
-    if fresh or (restart_changed and info.exists() and read_run_info(info).get("fingerprint") != fp):
+    if fresh or (restart_changed and earlier and old != fp):
         discard_run(out, spec.run)
     if info.exists():
-        old = read_run_info(info).get("fingerprint")
         if old != fp:
             raise MtrackError(
                 f"{info}: field 'fingerprint' is {old}, this run's settings give {fp}: the folder holds another "

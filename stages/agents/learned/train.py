@@ -195,18 +195,20 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
         model.init_from_encoder()
     from stages.agents.learned.language import SentenceEncoder
 
-    model.class_words.fill(SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens), object_classes())
+    encoder = SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens)  # loaded once: also A2C's
+    model.class_words.fill(encoder, object_classes())
     opt = torch.optim.AdamW(model.parameters(), lr=_lr(job.kind, p), weight_decay=p.bc.weight_decay)
     st: dict[str, Any] = {"phase": "imitation", "epoch": 0, "update": 0, "best_sr": -1.0, "best_loss": math.inf,
                           "bad_epochs": 0, "curves": [], "seconds": 0.0, "bc_seconds": 0.0, "a2c_seconds": 0.0,
                           "bc_best_sr": -1.0}
     path = out / "checkpoint.pt"
-    if path.exists() and restart_changed and ckpt.load(path).get("resolved") != resolved:
+    saved = ckpt.load(path) if path.exists() else None
+    if saved is not None and restart_changed and saved.get("resolved") != resolved:
         log(f"{path}: trained with other settings: starting over (--restart-changed)")
         for name in TRAINING_FILES:
             (out / name).unlink(missing_ok=True)
-    if path.exists():
-        saved = ckpt.load(path)
+        saved = None
+    if saved is not None:
         if saved.get("resolved") != resolved:
             raise MtrackError(f"{path}: field 'resolved' differs from this call's agent, tracking or params: the folder "
                               f"holds another training run (pass --fresh to discard it, or another --out)")
@@ -247,7 +249,7 @@ def run(job: Job, p: TrainAgentParams, world, track, fresh: bool = False,
             for g in opt.param_groups:
                 g["lr"] = _lr(job.kind, p) * p.a2c.lr_scale
             save_checkpoint()
-        _a2c(job, p, world, track, model, config, opt, train, segments, st, save_checkpoint, select, log)
+        _a2c(job, p, world, track, model, config, opt, train, segments, st, save_checkpoint, select, log, encoder)
     timings["imitation_s"] = st["bc_seconds"]
     timings["a2c_s"] = st["a2c_seconds"]
     _write_curves(out, st["curves"])
@@ -378,10 +380,10 @@ def episode_seed(seed: int, update: int, i: int) -> int:
 
 
 def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, train: ImitationSet, segments,
-         st: dict, save_checkpoint, select, log) -> None:
+         st: dict, save_checkpoint, select, log, encoder) -> None:
     """A2C updates: the rollout workers sample an update's episodes with the current weights, no grad;
-    the learner replays their steps with grad and mixes in the imitation loss."""
-    from stages.agents.learned.language import SentenceEncoder
+    the learner replays their steps with grad (its instructions through ``encoder``, the run's
+    SentenceEncoder) and mixes in the imitation loss."""
     from stages.agents.learned.rollout import Roller, RolloutWorker
     from stages.backends import make_backend
 
@@ -391,8 +393,7 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
         if job.milestones is None:
             raise MtrackError("--milestones: train_agent.a2c.milestones is 'builder' but no train milestones were given")
         milestones = job.milestones
-    enc = SentenceEncoder(p.imitation.encoder, p.imitation.max_sentence_tokens)
-    roller = Roller(model, input_spec(p), p.rewards, enc)
+    roller = Roller(model, input_spec(p), p.rewards, encoder)
     items = [(t, r) for t, r, _ in train.items]
     workers = min(a.workers, a.envs)
     inline = a.backend == "local" and workers == 1  # the worker is this process: it keeps the learner's threads
