@@ -188,6 +188,7 @@ train_agent:
     milestones: gt            # tracking on: the tracker of the rollouts checks the plan's milestones
     backend: local            # where the rollouts run: local (processes) or ray (actors)
     workers: 1                # rollout workers; 1 local = this process
+    unit_episodes: 1          # episodes per unit of work: small units balance the workers
   rewards:                    # the paper's (supplement)
     progress: 1.0
     success: 3.0

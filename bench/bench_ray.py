@@ -4,8 +4,8 @@ Evaluation: runs the same units of episodes (the generated world's train split u
 names another root) through each backend, the way `mtrack evaluate` does, and prints episodes/s and
 env steps/s once every worker is built and has run one unit (start-up is printed apart: Ray's
 instance and its actors' imports are paid once per command). A2C: rounds of train-agent's rollouts
-(an untrained LSTM-L of the default size, tracking on, ``--envs`` episodes a round split over the
-workers, the weights sent once a round), then the learner's replay and backward, as `mtrack
+(an untrained LSTM-L of the default size, tracking on, ``--envs`` episodes a round in units of
+``train_agent.a2c.unit_episodes`` taken by whichever worker is free, the weights sent once a round), then the learner's replay and backward, as `mtrack
 train-agent` runs them; env steps/s of the rollouts alone and of whole rounds, the first round left
 out (start-up). Bars: 2 workers >= 1.6x 1 worker's rate, and Ray within 15% of the local process
 backend at the same worker count. The load average is printed: on a shared 2-core machine the
@@ -67,8 +67,10 @@ def measure(backend, workers: int, spec, units: list) -> dict:
             "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0}
 
 
-def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps: int) -> dict:
-    """A2C rounds through ``backend``: rollouts on the workers, replay and backward here."""
+def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps: int, unit: int | None,
+                threads: int = 0) -> dict:
+    """A2C rounds through ``backend``: rollouts on the workers in units of ``unit`` episodes (0: one
+    share per worker), replay and backward here."""
     import numpy as np
     import torch
 
@@ -84,7 +86,8 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
     from stages.track.params import TrackParams
     from stages.world.params import WorldParams
 
-    p = TrainAgentParams()
+    p = TrainAgentParams(threads=threads or TrainAgentParams().threads)
+    unit = p.a2c.unit_episodes if unit is None else unit
     set_threads(p.threads)
     spec, config = input_spec(p), model_config("lstm", p, 384)
     torch.manual_seed(0)
@@ -100,8 +103,9 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
         for r in range(rounds + 1):
             r0 = time.perf_counter()
             jobs = [(*eps[(r * envs + i) % len(eps)], episode_seed(0, r, i)) for i in range(envs)]
-            units = [(c, [jobs[n] for n in share], steps) for c, share in
-                     enumerate(np.array_split(np.arange(envs), workers))]
+            shares = (np.array_split(np.arange(envs), workers) if not unit else
+                      [np.arange(envs)[k : k + unit] for k in range(0, envs, unit)])
+            units = [(c, [jobs[n] for n in share], steps) for c, share in enumerate(shares)]
             back = dict((u[0], t) for u, t in results(units, (r, model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
             r1 = time.perf_counter()
@@ -178,9 +182,13 @@ def main() -> int:
     ap.add_argument("--chunk", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--part", choices=("evaluate", "a2c", "both"), default="both")
-    ap.add_argument("--rounds", type=int, default=4, help="A2C rounds measured (after one of start-up)")
-    ap.add_argument("--envs", type=int, default=4, help="A2C episodes per round")
-    ap.add_argument("--rollout-steps", type=int, default=40)
+    ap.add_argument("--rounds", type=int, default=8, help="A2C rounds measured (after one of start-up)")
+    ap.add_argument("--envs", type=int, default=8, help="A2C episodes per round")
+    ap.add_argument("--rollout-steps", type=int, default=80)
+    ap.add_argument("--threads", type=int, default=0,
+                    help="the learner's torch threads, and a 1-worker local backend's (default: train_agent.threads)")
+    ap.add_argument("--unit", type=int, default=None,
+                    help="A2C episodes per unit of work (default: train_agent.a2c.unit_episodes; 0: one share per worker)")
     args = ap.parse_args()
 
     from stages.backends import LocalBackend, RayBackend
@@ -198,7 +206,7 @@ def main() -> int:
             for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
                 load = os.getloadavg()[0]
                 r = res[(name, workers)] = measure_a2c(backend, workers, root, args.rounds, args.envs,
-                                                       args.rollout_steps)
+                                                       args.rollout_steps, args.unit, args.threads)
                 print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['steps']} env steps in "
                       f"{r['work']:5.1f} s: {r['roll_steps_s']:6.1f} env steps/s rolling out, {r['steps_s']:6.1f} "
                       f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",

@@ -110,15 +110,25 @@ class RayWorker:
             os.chdir(cwd)
         self.state: Callable[[Any], Any] | None = None
         self.failed = ""
+        self.shared_ref: Any = None  # the object-store ref of the shared value last fetched, and that value
+        self.shared: Any = None
         try:
             self.state = build(*args)
         except Exception as exc:
             self.failed = f"a worker on {socket.gethostname()} could not start: {type(exc).__name__}: {exc}"
 
-    def run(self, unit: Any, shared: Any = None) -> Any:
+    def run(self, unit: Any, shared: list | None = None) -> Any:
+        """``shared``: None, or a one-item list holding the shared value's ref. Nested, Ray leaves it
+        unresolved, so the value is fetched and unpickled once per call of the backend, not per unit."""
         if self.state is None:
             return StartFailed(self.failed)
-        return _call(self.state, unit, shared)
+        if shared is None:
+            return _call(self.state, unit, None)
+        if shared[0] != self.shared_ref:
+            import ray
+
+            self.shared, self.shared_ref = ray.get(shared[0]), shared[0]
+        return _call(self.state, unit, self.shared)
 
 
 @dataclass(frozen=True)
@@ -203,11 +213,11 @@ class RayBackend:
                  reuse: bool = False) -> Iterator[tuple[Any, Any]]:
         """Each actor holds one unit at a time and gets the next as it hands one back (so fast and
         slow workers even out); results are taken in the order they finish (``ray.wait``). The shared
-        value goes into the object store once; a top-level ref argument reaches the actor resolved."""
+        value goes into the object store once, and each actor fetches it once (RayWorker.run)."""
         ray = self.ray
         todo = deque(units)
         running: dict[Any, tuple[Any, Any]] = {}  # result ref -> (unit, actor)
-        extra = () if shared is None else (ray.put(shared),)
+        extra = () if shared is None else ([ray.put(shared)],)
 
         def hand(a) -> None:
             if todo:

@@ -84,4 +84,4 @@ def a2c_loss(log_probs: torch.Tensor, entropy: torch.Tensor, values: torch.Tenso
     value = 0.5 * ((returns - values) ** 2)[valid].sum() / n
     ent = entropy[valid].sum() / n
     loss = policy + value_weight * value - entropy_weight * ent
-    return loss, {"policy": float(policy), "value": float(value), "entropy": float(ent)}
+    return loss, {"policy": policy.item(), "value": value.item(), "entropy": ent.item()}

@@ -115,13 +115,19 @@ class A2CParams:
     # processes) or ray (actors, weights through the object store once per update). The learner stays
     # here and replays the returned steps, so neither changes the result.
     backend: str = "local"
-    workers: int = 1  # rollout workers, each rolling out its share of an update's envs
+    workers: int = 1  # rollout workers; each takes the next unit of episodes as it finishes one
+    # Episodes per unit of work. Small units keep the workers evenly busy (an update waits for its
+    # longest unit, and episodes end at very different lengths); a unit's episodes share the
+    # policy's forward passes. The units do not depend on ``workers``, so neither do the rollouts.
+    unit_episodes: int = 1
 
     def __post_init__(self) -> None:
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got '{self.backend}'")
         if self.workers < 1:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
+        if self.unit_episodes < 1:
+            raise ValueError(f"unit_episodes must be at least 1, got {self.unit_episodes}")
         if self.milestones not in ("gt", "builder"):
             raise ValueError(f"milestones must be gt or builder, got '{self.milestones}'")
         if not 0.0 <= self.gamma <= 1.0:

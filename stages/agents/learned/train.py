@@ -395,7 +395,7 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
         milestones = job.milestones
     roller = Roller(model, input_spec(p), p.rewards, encoder)
     items = [(t, r) for t, r, _ in train.items]
-    workers = min(a.workers, a.envs)
+    workers = min(a.workers, -(-a.envs // a.unit_episodes))  # no more workers than units
     inline = a.backend == "local" and workers == 1  # the worker is this process: it keeps the learner's threads
     args = (job.alfred, world, track, job.tracking, milestones, job.kind, config, input_spec(p), p.rewards,
             p.threads if inline else 1)
@@ -411,8 +411,8 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
             rng = np.random.default_rng(p.seed * 100003 + st["update"])
             pick = rng.choice(len(items), a.envs, replace=len(items) < a.envs)
             jobs = [(*items[i], episode_seed(p.seed, st["update"], n)) for n, i in enumerate(pick)]
-            units = [(c, [jobs[n] for n in share], a.rollout_steps)
-                     for c, share in enumerate(np.array_split(np.arange(len(jobs)), workers))]
+            units = [(c, jobs[k : k + a.unit_episodes], a.rollout_steps)
+                     for c, k in enumerate(range(0, len(jobs), a.unit_episodes))]
             back = dict((u[0], trajs) for u, trajs in results(units, (st["update"], model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
             # The replay in eval mode, as the workers sampled: the log-probs are of the distribution
