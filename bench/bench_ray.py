@@ -11,7 +11,7 @@ out (start-up). Bars: 2 workers >= 1.6x 1 worker's rate, and Ray within 15% of t
 backend at the same worker count. The load average is printed: on a shared 2-core machine the
 figures move with whatever else runs.
 
-    .venv/bin/python bench/bench_ray.py [--part evaluate|a2c|both] [--alfred data/generated] [--chunk 2]
+    .venv/bin/python bench/bench_ray.py [--part evaluate|a2c|both] [--repeat 3] [--alfred data/generated] [--chunk 2]
 """
 
 from __future__ import annotations
@@ -45,6 +45,40 @@ def world(path: str | None) -> Path:
     generate(GenerateParams(**WORLD), out)
     run(PrepareParams(), out, out)
     return out
+
+
+def settle(timeout_s: float = 20.0) -> None:
+    """Wait until the Ray instance a measurement stopped has exited: its processes winding down
+    would otherwise take CPU from the next measurement."""
+    import psutil
+
+    names = ("raylet", "gcs_server", "ray::", "default_worker", "dashboard", "log_monitor")
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        me = os.getpid()
+        busy = [p for p in psutil.process_iter(["name", "cmdline"]) if p.pid != me and any(
+            n in " ".join(p.info["cmdline"] or [p.info["name"] or ""]) for n in names)]
+        if not busy:
+            return
+        time.sleep(0.5)
+
+
+def trials(repeat: int, run, report) -> dict[tuple[str, int], list[dict]]:
+    """``run(backend, workers)`` for 1 and 2 workers on each backend, ``repeat`` times interleaved
+    (so slow drift in the machine's load falls on every configuration alike)."""
+    from stages.backends import LocalBackend, RayBackend
+
+    res: dict[tuple[str, int], list[dict]] = {}
+    for _ in range(repeat):
+        for workers in (1, 2):
+            for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
+                load = os.getloadavg()[0]
+                r = run(backend, workers)
+                res.setdefault((name, workers), []).append(r)
+                report(name, workers, r, load)
+                if name == "ray":
+                    settle()
+    return res
 
 
 def measure(backend, workers: int, spec, units: list) -> dict:
@@ -126,10 +160,15 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
             "steps_s": n_steps / (t2 - t1)}
 
 
-def compare(res: dict, key: str, unit: str) -> bool:
-    """The side-by-side table of ``res[(backend, workers)][key]`` with the bars' verdicts."""
+def compare(trial: dict, key: str, unit: str) -> bool:
+    """The side-by-side table of the median of ``trial[(backend, workers)][i][key]`` over the trials,
+    with the bars' verdicts."""
+    import statistics
+
+    res = {c: {k: statistics.median(r[k] for r in rs) for k in (key, "start")} for c, rs in trial.items()}
+    n = len(next(iter(trial.values())))
     ok = True
-    print(f"\n{'':8s} {'1 worker':>12s} {'2 workers':>12s} {'ratio':>7s}   ({unit}; bar: ratio >= {SPEEDUP_BAR}x)")
+    print(f"\n{'':8s} {'1 worker':>12s} {'2 workers':>12s} {'ratio':>7s}   ({unit}, median of {n}; bar: ratio >= {SPEEDUP_BAR}x)")
     for name in ("local", "ray"):
         a, b = res[(name, 1)][key], res[(name, 2)][key]
         met = b / a >= SPEEDUP_BAR
@@ -149,7 +188,6 @@ def evaluation(args, root: Path) -> bool:
     """The evaluation half: each backend at 1 and 2 workers on the same units; True if the bars are met."""
     from stages.agents.params import AgentParams
     from stages.alfred.reader import locate
-    from stages.backends import LocalBackend, RayBackend
     from stages.evaluate.params import EvaluateParams
     from stages.evaluate.runner import RunSpec, episode_list, select
     from stages.track.params import TrackParams
@@ -161,15 +199,12 @@ def evaluation(args, root: Path) -> bool:
     units = [[(i, t, r) for i, (t, r) in enumerate(eps)][k : k + args.chunk] for k in range(0, len(eps), args.chunk)]
     print(f"{len(eps)} episodes of {root} split {args.split} ({args.agent}, tracker {args.tracker}, oracle), "
           f"{len(units)} units of {args.chunk}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
-    res: dict[tuple[str, int], dict] = {}
-    for workers in (1, 2):
-        for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
-            load = os.getloadavg()[0]
-            r = res[(name, workers)] = measure(backend, workers, spec, units)
-            print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['episodes']} episodes in "
-                  f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
-                  f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
+    def report(name, workers, r, load):
+        print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['episodes']} episodes in "
+              f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
+              f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
 
+    res = trials(args.repeat, lambda backend, workers: measure(backend, workers, spec, units), report)
     return compare(res, "eps_s", "episodes/s")
 
 
@@ -182,6 +217,7 @@ def main() -> int:
     ap.add_argument("--chunk", type=int, default=2)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--part", choices=("evaluate", "a2c", "both"), default="both")
+    ap.add_argument("--repeat", type=int, default=3, help="measurements of each configuration (the median is compared)")
     ap.add_argument("--rounds", type=int, default=8, help="A2C rounds measured (after one of start-up)")
     ap.add_argument("--envs", type=int, default=8, help="A2C episodes per round")
     ap.add_argument("--rollout-steps", type=int, default=80)
@@ -191,8 +227,6 @@ def main() -> int:
                     help="A2C episodes per unit of work (default: train_agent.a2c.unit_episodes; 0: one share per worker)")
     args = ap.parse_args()
 
-    from stages.backends import LocalBackend, RayBackend
-
     root = world(args.alfred)
     ok = True
     if args.part in ("evaluate", "both"):
@@ -201,16 +235,14 @@ def main() -> int:
         print(f"A2C rollouts of {root} split train (untrained LSTM-L, tracking on): {args.rounds} rounds of "
               f"{args.envs} episodes, up to {args.rollout_steps} steps each; {os.cpu_count()} cores, load "
               f"average {os.getloadavg()[0]:.2f} at start")
-        res: dict[tuple[str, int], dict] = {}
-        for workers in (1, 2):
-            for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
-                load = os.getloadavg()[0]
-                r = res[(name, workers)] = measure_a2c(backend, workers, root, args.rounds, args.envs,
-                                                       args.rollout_steps, args.unit, args.threads)
-                print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['steps']} env steps in "
-                      f"{r['work']:5.1f} s: {r['roll_steps_s']:6.1f} env steps/s rolling out, {r['steps_s']:6.1f} "
-                      f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
-                      flush=True)
+        def report(name, workers, r, load):
+            print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['steps']} env steps in "
+                  f"{r['work']:5.1f} s: {r['roll_steps_s']:6.1f} env steps/s rolling out, {r['steps_s']:6.1f} "
+                  f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
+                  flush=True)
+
+        res = trials(args.repeat, lambda backend, workers: measure_a2c(
+            backend, workers, root, args.rounds, args.envs, args.rollout_steps, args.unit, args.threads), report)
         print("\nA2C rollouts")
         ok &= compare(res, "roll_steps_s", "env steps/s rolling out")
         print("\nA2C rounds (rollouts + the learner's replay and backward)")

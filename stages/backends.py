@@ -4,18 +4,22 @@ A backend starts ``workers`` workers; each builds its state once (``build(*args)
 evaluation, the milestones, perception and agent) and then runs the units it is handed
 (``state(unit)``). Results come back to the caller, which alone writes them: its files stay the
 only state, whichever backend ran the work. A call may hand every unit one ``shared`` value as
-well (``state(unit, shared)``: a policy's weights for a round of rollouts), sent to each worker
-through Ray's object store once per call rather than once per unit. Ray is an optional extra (``pip install -e '.[ray]'``);
+well (``state(unit, shared)``: a policy's weights for a round of rollouts), which each worker
+reads once per call rather than once per unit (local processes from a file, Ray actors from the
+object store). Ray is an optional extra (``pip install -e '.[ray]'``);
 a Ray worker whose process or node dies is restarted and its unit run again, so nothing is lost.
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import multiprocessing as mp
 import os
+import pickle
 import socket
+import tempfile
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -62,6 +66,7 @@ def make_backend(name: str, address: str | None = None, flag: str = "--backend")
 # --- local processes ---------------------------------------------------------------------------
 
 _STATE: Callable[[Any], Any] | None = None
+_SHARED: tuple[str | None, Any] = (None, None)  # (file, value): the shared value this process last read
 
 
 def _build_state(build: Callable[..., Callable[[Any], Any]], *args: Any) -> None:
@@ -73,13 +78,26 @@ def _call(state: Callable[..., Any], unit: Any, shared: Any) -> Any:
     return state(unit) if shared is None else state(unit, shared)
 
 
-def _run_unit(job: tuple[Any, Any]) -> Any:
+def _run_unit(job: tuple[Any, str | None]) -> Any:
+    """``job``: a unit and the file holding the call's shared value (None: no shared value)."""
+    global _SHARED
     assert _STATE is not None
-    return _call(_STATE, *job)
+    unit, path = job
+    if path is None:
+        return _call(_STATE, unit, None)
+    if _SHARED[0] != path:
+        with open(path, "rb") as f:
+            _SHARED = (path, pickle.load(f))
+    return _call(_STATE, unit, _SHARED[1])
 
 
 class LocalBackend:
-    """One worker: this process. More: spawned processes that exit with this one (stages.workers)."""
+    """One worker: this process. More: spawned processes that exit with this one (stages.workers).
+
+    A call's shared value is pickled once into a file of a private temporary folder, and each
+    worker reads it once, rather than once per unit through the pool's pipe (a policy's weights:
+    about 25 ms a unit).
+    """
 
     name = "local"
 
@@ -89,10 +107,24 @@ class LocalBackend:
             state = build(*args)
             yield lambda units, shared=None: ((u, _call(state, u, shared)) for u in units)
             return
-        with mp.get_context("spawn").Pool(workers, initializer=pool_initializer,
-                                          initargs=deferred(_build_state, build, *args)) as pool:
-            yield lambda units, shared=None: zip(units, pool.imap(_run_unit, [(u, shared) for u in units]),
-                                                 strict=True)
+        with tempfile.TemporaryDirectory(prefix="mtrack-shared-") as tmp, \
+                mp.get_context("spawn").Pool(workers, initializer=pool_initializer,
+                                             initargs=deferred(_build_state, build, *args)) as pool:
+            calls = itertools.count()
+
+            def results(units, shared=None):
+                path = None
+                if shared is not None:
+                    n = next(calls)
+                    path = os.path.join(tmp, f"shared-{n}.pkl")
+                    with open(path, "wb") as f:
+                        pickle.dump(shared, f, protocol=pickle.HIGHEST_PROTOCOL)
+                    # Two calls back: its units were all handed back before the last call began.
+                    with contextlib.suppress(FileNotFoundError):
+                        os.remove(os.path.join(tmp, f"shared-{n - 2}.pkl"))
+                return zip(units, pool.imap(_run_unit, [(u, path) for u in units]), strict=True)
+
+            yield results
 
 
 # --- Ray ------------------------------------------------------------------------------------------
