@@ -173,7 +173,9 @@ def compare(trial: dict, key: str, unit: str) -> bool:
         a, b = res[(name, 1)][key], res[(name, 2)][key]
         met = b / a >= SPEEDUP_BAR
         ok &= met
-        print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}")
+        spread = "; ".join(f"{w}: {min(r[key] for r in trial[(name, w)]):.2f}-{max(r[key] for r in trial[(name, w)]):.2f}"
+                           for w in (1, 2))
+        print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}   (range {spread})")
     for workers in (1, 2):
         over = res[("local", workers)][key] / res[("ray", workers)][key] - 1
         met = over <= OVERHEAD_BAR
