@@ -108,6 +108,14 @@ def test_thumbnail_averages_blocks():
     rgb[:3, :3] = 200
     th = thumbnail(rgb, 2)
     assert th.shape == (3, 2, 2) and th[0, 0, 0] == 200 and th[0, 1, 1] == 0
+    # Uneven blocks (300 / 32, 53 / 8): each thumbnail pixel is its block's mean, rounded.
+    rng = np.random.default_rng(0)
+    for (h, w), size in (((300, 300), 32), ((37, 53), 8)):
+        rgb = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        ys, xs = np.linspace(0, h, size + 1).astype(int), np.linspace(0, w, size + 1).astype(int)
+        want = np.array([[[np.rint(rgb[ys[i] : ys[i + 1], xs[j] : xs[j + 1], c].astype(np.float64).mean())
+                           for j in range(size)] for i in range(size)] for c in range(3)], np.uint8)
+        np.testing.assert_array_equal(thumbnail(rgb, size), want)
 
 
 def test_candidates_are_ranked_by_action_times_object_and_carry_detection_masks():

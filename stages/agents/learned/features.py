@@ -9,10 +9,12 @@ world handle ever reach a policy.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from stages.actions import ACTION_INDEX, ACTIONS, INTERACT_ACTIONS
 from stages.detect.detection import Detection
@@ -94,16 +96,32 @@ def side_table(objects: Sequence[Seen], k: int, class_index: dict[str, int],
     return tabulate(sorted(objects, key=_rank), k, class_index, frame_hw)
 
 
+@functools.lru_cache(maxsize=8)
+def _blocks(h: int, w: int, size: int) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+    """The 0/1 block-membership matrices of rows (size, H) and columns (W, size), and the block areas."""
+    ys = np.linspace(0, h, size + 1).astype(int)
+    xs = np.linspace(0, w, size + 1).astype(int)
+    rows, cols = torch.zeros(size, h), torch.zeros(w, size)
+    for i in range(size):
+        rows[i, ys[i] : ys[i + 1]] = 1.0
+        cols[xs[i] : xs[i + 1], i] = 1.0
+    return rows, cols, (np.diff(ys)[:, None] * np.diff(xs)[None, :]).astype(np.float64)
+
+
 def thumbnail(rgb: np.ndarray, size: int) -> np.ndarray:
-    """(H, W, 3) uint8 -> (3, size, size) uint8 by averaging blocks (exact area resampling)."""
+    """(H, W, 3) uint8 -> (3, size, size) uint8 by averaging blocks (exact area resampling).
+
+    The block sums are two products with 0/1 matrices (torch, on the caller's threads): sums of
+    bytes stay exact in float32 here, so this equals a pixel-by-pixel average, at half the cost of
+    numpy's reduceat."""
     h, w = rgb.shape[:2]
     if h < size or w < size:  # a frame smaller than the thumbnail: nearest pixels
         return np.ascontiguousarray(rgb[np.arange(size) * h // size][:, np.arange(size) * w // size].transpose(2, 0, 1))
-    ys = np.linspace(0, h, size + 1).astype(int)
-    xs = np.linspace(0, w, size + 1).astype(int)
-    acc = np.add.reduceat(np.add.reduceat(rgb.astype(np.float32), ys[:-1], axis=0), xs[:-1], axis=1)
-    counts = np.diff(ys)[:, None, None] * np.diff(xs)[None, :, None]
-    return np.clip(np.rint(acc / counts), 0, 255).astype(np.uint8).transpose(2, 0, 1)
+    assert -(-h // size) * -(-w // size) * 255 < 2**24, "block sums must stay exact in float32"
+    rows, cols, area = _blocks(h, w, size)
+    x = torch.from_numpy(np.ascontiguousarray(rgb).reshape(h, -1)).float()  # (H, W * 3)
+    acc = (rows @ x).view(size, w, 3).permute(0, 2, 1) @ cols  # (size, 3, size) block sums
+    return np.clip(np.rint(acc.permute(1, 0, 2).numpy() / area), 0, 255).astype(np.uint8)
 
 
 def target_row(table: ObjectTable, target_mask: np.ndarray | None, min_iou: float = 0.5) -> int:

@@ -68,6 +68,10 @@ class LSTMPolicy(nn.Module):
         z = lang.new_zeros(b, self.cfg.hidden)
         return (z, z.clone())
 
+    def prepare(self, lang: torch.Tensor, lang_mask: torch.Tensor) -> dict[str, torch.Tensor]:
+        """What a step computes from the fed instruction alone, for ``step`` to reuse while it is fed."""
+        return {"words": self.lang(lang), "names": self.class_words.table(lang, lang_mask)}
+
     def step(self, state: tuple, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict,
              words: torch.Tensor | None = None, names: torch.Tensor | None = None) -> StepOutput:
         # lang (B, L, lang_dim), lang_mask (B, L); view: classes (B, K), objects (B, K, F),

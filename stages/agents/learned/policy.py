@@ -95,13 +95,20 @@ class LearnedAgent:
         self.name = name or model.kind
         self.panorama = bool(getattr(model, "panorama", False))
         self.n_candidates = n_candidates
-        self.encoder = encoder or SentenceEncoder(spec.encoder, spec.max_sentence_tokens)
+        self._encoder = encoder  # built on the first instruction: checking a checkpoint needs none
         self.class_index = {c: i for i, c in enumerate(object_classes())}
         self._state = None
         self._memory: np.ndarray | None = None
         self._lang_key: tuple | None = None
         self._lang: tuple[torch.Tensor, torch.Tensor] | None = None
+        self._prepared: dict = {}  # the model's per-instruction work for the fed instruction
         self._last: list[Candidate] = []
+
+    @property
+    def encoder(self) -> SentenceEncoder:
+        if self._encoder is None:
+            self._encoder = SentenceEncoder(self.spec.encoder, self.spec.max_sentence_tokens)
+        return self._encoder
 
     @classmethod
     def load(cls, folder: str | Path, kind: str | None = None, n_candidates: int = 8) -> LearnedAgent:
@@ -122,6 +129,7 @@ class LearnedAgent:
             parts = self.encoder.encode(list(key))
             tokens = instruction_tokens(parts, self.spec.max_instruction_tokens)
             self._lang = pad_instructions([tokens])
+            self._prepared = self.model.prepare(*self._lang)
             self._lang_key = key
         assert self._lang is not None
         return self._lang
@@ -141,7 +149,7 @@ class LearnedAgent:
         lang, mask = self._language(instruction)
         if self._state is None:
             self._state = self.model.init_state(lang, mask)
-        out = self.model.step(self._state, lang, mask, view_tensors([x], self.panorama))
+        out = self.model.step(self._state, lang, mask, view_tensors([x], self.panorama), **self._prepared)
         self._state = out.state
         self._memory = out.memory[0].numpy().copy()
         failed = None

@@ -202,9 +202,14 @@ class VLNBertPolicy(nn.Module):
             memory=s,
         )
 
-    def step(self, state: tuple, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict) -> StepOutput:
-        lkv = self.language_kv(lang)
-        names = self.class_words.table(lang, lang_mask)
+    def prepare(self, lang: torch.Tensor, lang_mask: torch.Tensor) -> dict:
+        """What a step computes from the fed instruction alone, for ``step`` to reuse while it is fed."""
+        return {"lang_kv": self.language_kv(lang), "names": self.class_words.table(lang, lang_mask)}
+
+    def step(self, state: tuple, lang: torch.Tensor, lang_mask: torch.Tensor, view: dict,
+             lang_kv: list | None = None, names: torch.Tensor | None = None) -> StepOutput:
+        lkv = self.language_kv(lang) if lang_kv is None else lang_kv
+        names = self.class_words.table(lang, lang_mask) if names is None else names
         return self.state_step(state, lkv, lang_mask, self.view_pass(lambda: lkv, names, lang_mask, view))
 
     def unroll(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
