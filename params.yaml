@@ -191,6 +191,7 @@ train_agent:
     unit_episodes: 1          # episodes per unit of work: small units balance the workers
   rewards:                    # the paper's (supplement)
     progress: 1.0
+    turn: -1.0                # a turn or look: the paper's rule (the distance did not fall); 0 = neutral
     success: 3.0
     interaction: 1.0
     visibility: 1.0

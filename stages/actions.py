@@ -11,6 +11,8 @@ NAV_ACTIONS = ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown")
 INTERACT_ACTIONS = ("PickupObject", "PutObject", "OpenObject", "CloseObject", "ToggleObjectOn",
                     "ToggleObjectOff", "SliceObject")
 STOP = "Stop"
+# Navigation that turns the camera or the body in place: the agent's position never changes.
+TURN_ACTIONS = ("RotateLeft", "RotateRight", "LookUp", "LookDown")
 ACTIONS = NAV_ACTIONS + INTERACT_ACTIONS + (STOP,)
 # The index of each action in ACTIONS (the env's and the learned agents' action ids).
 ACTION_INDEX = {a: i for i, a in enumerate(ACTIONS)}

@@ -92,6 +92,10 @@ class RewardParams:
     """The paper's per-action rewards for the current subtask's target (supplement, "Learning")."""
 
     progress: float = 1.0  # navigation: the distance to the target fell; -progress otherwise
+    # A turn or look (stages.actions.TURN_ACTIONS) never changes the distance, so the paper's rule
+    # gives it -progress; ALFRED's routes need many, so a policy paid -1 per turn can find an early
+    # wrong Stop (-success) the better bargain. 0 makes turns neutral.
+    turn: float = -1.0
     success: float = 3.0  # Stop with the task done; -success for a Stop without it
     interaction: float = 1.0  # the interaction the plan expects now; -interaction otherwise
     visibility: float = 1.0  # the target in view within reach when interacting; -visibility otherwise

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from stages.actions import is_interaction
+from stages.actions import TURN_ACTIONS, is_interaction
 from stages.agents.learned.features import (
     INTERACTION_INDICES,
     NO_ACTION,
@@ -138,8 +138,12 @@ class Roller:
             want, want_type = expected
             right = res.success and action == want and object_type == want_type
             return (r.interaction if right else -r.interaction) + (r.visibility if reachable_before else -r.visibility)
+        if math.isnan(d_before):
+            return 0.0
+        if action in TURN_ACTIONS:
+            return r.turn
         d_after = m.distance(sim, target_before)
-        if math.isnan(d_before) or math.isnan(d_after):
+        if math.isnan(d_after):
             return 0.0
         return r.progress if d_after < d_before - 1e-6 else -r.progress
 
