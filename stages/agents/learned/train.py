@@ -441,7 +441,7 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
                 row = {"phase": "a2c", "epoch": st["epoch"], "update": st["update"],
                        "seconds": round(st["bc_seconds"] + st["a2c_seconds"], 1),
                        "rl_return": round(float(np.mean(returns)), 4), "rl_success": round(float(np.mean(wins)), 4),
-                       "valid_sr": sr, "imitation_loss": round(float(il.loss), 4)}
+                       "valid_sr": sr, "imitation_loss": round(il.loss.item(), 4)}
                 st["curves"].append(row)
                 log(f"A2C update {st['update']}: return {row['rl_return']:+.2f}, rollout success "
                     f"{100 * row['rl_success']:.1f}%, valid_seen SR {100 * sr:.1f}")
