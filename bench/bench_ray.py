@@ -17,7 +17,9 @@ figures move with whatever else runs.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,7 +36,7 @@ SPEEDUP_BAR = 1.6
 OVERHEAD_BAR = 0.15
 
 
-def world(path: str | None) -> Path:
+def world(path: str | None, train_tasks: int = WORLD["n_train"]) -> Path:
     if path:
         return Path(path)
     from stages.alfred.params import PrepareParams
@@ -42,7 +44,7 @@ def world(path: str | None) -> Path:
     from stages.world.procgen import GenerateParams, generate
 
     out = Path(tempfile.mkdtemp(prefix="bench_ray_")) / "generated"
-    generate(GenerateParams(**WORLD), out)
+    generate(GenerateParams(**{**WORLD, "n_train": train_tasks}), out)
     run(PrepareParams(), out, out)
     return out
 
@@ -63,22 +65,32 @@ def settle(timeout_s: float = 20.0) -> None:
         time.sleep(0.5)
 
 
-def trials(repeat: int, run, report) -> dict[tuple[str, int], list[dict]]:
-    """``run(backend, workers)`` for 1 and 2 workers on each backend, ``repeat`` times interleaved
-    (so slow drift in the machine's load falls on every configuration alike)."""
-    from stages.backends import LocalBackend, RayBackend
-
+def trials(repeat: int, part: str, root: Path, report) -> dict[tuple[str, int], list[dict]]:
+    """``part``'s measurement for 1 and 2 workers on each backend, ``repeat`` times interleaved (so
+    slow drift in the machine's load falls on every configuration alike)."""
     res: dict[tuple[str, int], list[dict]] = {}
     for _ in range(repeat):
         for workers in (1, 2):
-            for name, backend in (("local", LocalBackend()), ("ray", RayBackend())):
+            for name in ("local", "ray"):
                 load = os.getloadavg()[0]
-                r = run(backend, workers)
+                r = isolated(part, name, workers, root)
                 res.setdefault((name, workers), []).append(r)
                 report(name, workers, r, load)
                 if name == "ray":
                     settle()
     return res
+
+
+def isolated(part: str, name: str, workers: int, root: Path) -> dict:
+    """One measurement in a fresh Python process (this script with ``--one``): a measurement run in
+    this process would find the caches earlier ones warmed (scenes built, WordNet read), which the
+    processes of 2 local workers and Ray's actors never do."""
+    cmd = [sys.executable, __file__, *sys.argv[1:], "--alfred", str(root), "--one", f"{part}:{name}:{workers}"]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("RESULT ")]
+    if out.returncode != 0 or not lines:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{out.stderr[-3000:]}")
+    return json.loads(lines[-1].removeprefix("RESULT "))
 
 
 def measure(backend, workers: int, spec, units: list) -> dict:
@@ -186,8 +198,8 @@ def compare(trial: dict, key: str, unit: str) -> bool:
     return ok
 
 
-def evaluation(args, root: Path) -> bool:
-    """The evaluation half: each backend at 1 and 2 workers on the same units; True if the bars are met."""
+def evaluation_units(args, root: Path) -> tuple:
+    """The evaluation half's run spec, its episodes and their units."""
     from stages.agents.params import AgentParams
     from stages.alfred.reader import locate
     from stages.evaluate.params import EvaluateParams
@@ -199,6 +211,12 @@ def evaluation(args, root: Path) -> bool:
                    track=TrackParams(), agents=AgentParams())
     eps = select(episode_list(locate(root), args.split), args.limit)
     units = [[(i, t, r) for i, (t, r) in enumerate(eps)][k : k + args.chunk] for k in range(0, len(eps), args.chunk)]
+    return spec, eps, units
+
+
+def evaluation(args, root: Path) -> bool:
+    """The evaluation half: each backend at 1 and 2 workers on the same units; True if the bars are met."""
+    _, eps, units = evaluation_units(args, root)
     print(f"{len(eps)} episodes of {root} split {args.split} ({args.agent}, tracker {args.tracker}, oracle), "
           f"{len(units)} units of {args.chunk}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     def report(name, workers, r, load):
@@ -206,14 +224,33 @@ def evaluation(args, root: Path) -> bool:
               f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
               f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
 
-    res = trials(args.repeat, lambda backend, workers: measure(backend, workers, spec, units), report)
+    res = trials(args.repeat, "evaluate", root, report)
     return compare(res, "eps_s", "episodes/s")
+
+
+def one(args) -> int:
+    """A single measurement (``--one PART:BACKEND:WORKERS``), printed as a RESULT line of JSON."""
+    from stages.backends import LocalBackend, RayBackend
+
+    part, name, workers = args.one.split(":")
+    backend = LocalBackend() if name == "local" else RayBackend()
+    root = Path(args.alfred)
+    if part == "evaluate":
+        spec, _, units = evaluation_units(args, root)
+        r = measure(backend, int(workers), spec, units)
+    else:
+        r = measure_a2c(backend, int(workers), root, args.rounds, args.envs, args.rollout_steps, args.unit,
+                        args.threads)
+    print("RESULT " + json.dumps(r), flush=True)
+    return 0
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--alfred", default=None, help="an ALFRED root (default: generate the tests' world in /tmp)")
     ap.add_argument("--split", default="train")
+    ap.add_argument("--train-tasks", type=int, default=WORLD["n_train"],
+                    help="train tasks of the generated world (3 annotations each)")
     ap.add_argument("--agent", default="perturbed")
     ap.add_argument("--tracker", default="gt")
     ap.add_argument("--chunk", type=int, default=2)
@@ -227,9 +264,12 @@ def main() -> int:
                     help="the learner's torch threads, and a 1-worker local backend's (default: train_agent.threads)")
     ap.add_argument("--unit", type=int, default=None,
                     help="A2C episodes per unit of work (default: train_agent.a2c.unit_episodes; 0: one share per worker)")
+    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)  # PART:BACKEND:WORKERS, one measurement
     args = ap.parse_args()
+    if args.one:
+        return one(args)
 
-    root = world(args.alfred)
+    root = world(args.alfred, args.train_tasks)
     ok = True
     if args.part in ("evaluate", "both"):
         ok &= evaluation(args, root)
@@ -243,8 +283,7 @@ def main() -> int:
                   f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
                   flush=True)
 
-        res = trials(args.repeat, lambda backend, workers: measure_a2c(
-            backend, workers, root, args.rounds, args.envs, args.rollout_steps, args.unit, args.threads), report)
+        res = trials(args.repeat, "a2c", root, report)
         print("\nA2C rollouts")
         ok &= compare(res, "roll_steps_s", "env steps/s rolling out")
         print("\nA2C rounds (rollouts + the learner's replay and backward)")
