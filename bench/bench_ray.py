@@ -56,8 +56,8 @@ def settle(timeout_s: float = 20.0) -> None:
 
     names = ("raylet", "gcs_server", "ray::", "default_worker", "dashboard", "log_monitor")
     end = time.monotonic() + timeout_s
+    me = os.getpid()
     while time.monotonic() < end:
-        me = os.getpid()
         busy = [p for p in psutil.process_iter(["name", "cmdline"]) if p.pid != me and any(
             n in " ".join(p.info["cmdline"] or [p.info["name"] or ""]) for n in names)]
         if not busy:
@@ -125,7 +125,13 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
     from stages.agents.learned.language import SentenceEncoder
     from stages.agents.learned.params import TrainAgentParams
     from stages.agents.learned.rollout import Roller, RolloutWorker
-    from stages.agents.learned.train import episode_seed, input_spec, model_config
+    from stages.agents.learned.train import (
+        episode_seed,
+        input_spec,
+        model_config,
+        rollout_threads,
+        rollout_units,
+    )
     from stages.alfred.reader import locate
     from stages.evaluate.runner import episode_list
     from stages.threads import set_threads
@@ -140,18 +146,16 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
     model = ckpt.build_model("lstm", config)
     roller = Roller(model, spec, p.rewards, SentenceEncoder(spec.encoder, spec.max_sentence_tokens))
     eps = episode_list(locate(root), "train")
-    inline = backend.name == "local" and workers == 1
     args = (str(root), WorldParams(), TrackParams(), True, None, "lstm", config, spec, p.rewards,
-            p.threads if inline else 1)
+            rollout_threads(backend.name, workers, p.threads))
     t0 = time.perf_counter()
     t1, roll_s, n_steps = t0, 0.0, 0
     with backend.open(RolloutWorker, args, workers, reuse=True) as results:
         for r in range(rounds + 1):
             r0 = time.perf_counter()
             jobs = [(*eps[(r * envs + i) % len(eps)], episode_seed(0, r, i)) for i in range(envs)]
-            shares = (np.array_split(np.arange(envs), workers) if not unit else
-                      [np.arange(envs)[k : k + unit] for k in range(0, envs, unit)])
-            units = [(c, [jobs[n] for n in share], steps) for c, share in enumerate(shares)]
+            units = (rollout_units(jobs, unit, steps) if unit else  # train-agent's, or one share per worker:
+                     [(c, [jobs[n] for n in share], steps) for c, share in enumerate(np.array_split(np.arange(envs), workers))])
             back = dict((u[0], t) for u, t in results(units, (r, model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
             r1 = time.perf_counter()

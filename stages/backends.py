@@ -95,8 +95,8 @@ class LocalBackend:
     """One worker: this process. More: spawned processes that exit with this one (stages.workers).
 
     A call's shared value is pickled once into a file of a private temporary folder, and each
-    worker reads it once, rather than once per unit through the pool's pipe (a policy's weights:
-    about 25 ms a unit).
+    worker reads it once, rather than once per unit through the pool's pipe (a policy's weights
+    are megabytes).
     """
 
     name = "local"

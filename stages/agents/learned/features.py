@@ -112,8 +112,8 @@ def thumbnail(rgb: np.ndarray, size: int) -> np.ndarray:
     """(H, W, 3) uint8 -> (3, size, size) uint8 by averaging blocks (exact area resampling).
 
     The block sums are two products with 0/1 matrices (torch, on the caller's threads): sums of
-    bytes stay exact in float32 here, so this equals a pixel-by-pixel average, at half the cost of
-    numpy's reduceat."""
+    bytes stay exact in float32 here, so this equals a pixel-by-pixel average, and costs less than
+    numpy's reduceat (docs/history.md)."""
     h, w = rgb.shape[:2]
     if h < size or w < size:  # a frame smaller than the thumbnail: nearest pixels
         return np.ascontiguousarray(rgb[np.arange(size) * h // size][:, np.arange(size) * w // size].transpose(2, 0, 1))

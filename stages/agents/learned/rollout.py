@@ -306,8 +306,8 @@ class Trajectory:
 
 class RolloutWorker:
     """A rollout worker's state (stages.backends): the world's root, a policy copy and the sentence
-    encoder, built once. Per unit (its share of an update's episodes) it loads the learner's weights
-    if they changed, builds the episodes and rolls them out with no grad."""
+    encoder, built once. Per unit (some of an update's episodes, ``train.rollout_units``) it loads
+    the learner's weights if they changed, builds the episodes and rolls them out with no grad."""
 
     def __init__(self, alfred: str, world, track, tracking: bool, milestones: str | None, kind: str,
                  config: dict, spec: InputSpec, rewards: RewardParams, threads: int):

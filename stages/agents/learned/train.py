@@ -379,6 +379,17 @@ def episode_seed(seed: int, update: int, i: int) -> int:
     return int(np.random.SeedSequence([seed, update, i]).generate_state(1)[0])
 
 
+def rollout_units(jobs: list, unit_episodes: int, max_steps: int) -> list[tuple[int, list, int]]:
+    """An update's rollout jobs as units of work for the backend: (index, its episodes, max steps).
+    The learner orders the returned trajectories by index, whichever worker finished first."""
+    return [(c, jobs[k : k + unit_episodes], max_steps) for c, k in enumerate(range(0, len(jobs), unit_episodes))]
+
+
+def rollout_threads(backend: str, workers: int, threads: int) -> int:
+    """A rollout worker's torch threads: the learner's when the one worker is this process, else one."""
+    return threads if backend == "local" and workers == 1 else 1
+
+
 def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, train: ImitationSet, segments,
          st: dict, save_checkpoint, select, log, encoder) -> None:
     """A2C updates: the rollout workers sample an update's episodes with the current weights, no grad;
@@ -396,9 +407,8 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
     roller = Roller(model, input_spec(p), p.rewards, encoder)
     items = [(t, r) for t, r, _ in train.items]
     workers = min(a.workers, -(-a.envs // a.unit_episodes))  # no more workers than units
-    inline = a.backend == "local" and workers == 1  # the worker is this process: it keeps the learner's threads
     args = (job.alfred, world, track, job.tracking, milestones, job.kind, config, input_spec(p), p.rewards,
-            p.threads if inline else 1)
+            rollout_threads(a.backend, workers, p.threads))
     returns, wins = [], []
     with make_backend(a.backend, flag="params train_agent.a2c.backend").open(RolloutWorker, args, workers, reuse=True) as results, \
             make_progress() as progress:
@@ -411,8 +421,7 @@ def _a2c(job: Job, p: TrainAgentParams, world, track, model, config: dict, opt, 
             rng = np.random.default_rng(p.seed * 100003 + st["update"])
             pick = rng.choice(len(items), a.envs, replace=len(items) < a.envs)
             jobs = [(*items[i], episode_seed(p.seed, st["update"], n)) for n, i in enumerate(pick)]
-            units = [(c, jobs[k : k + a.unit_episodes], a.rollout_steps)
-                     for c, k in enumerate(range(0, len(jobs), a.unit_episodes))]
+            units = rollout_units(jobs, a.unit_episodes, a.rollout_steps)
             back = dict((u[0], trajs) for u, trajs in results(units, (st["update"], model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
             # The replay in eval mode, as the workers sampled: the log-probs are of the distribution
