@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import torch
+from numba import njit
 
 from stages.actions import ACTION_INDEX, ACTIONS, INTERACT_ACTIONS
 from stages.detect.detection import Detection
@@ -97,31 +97,48 @@ def side_table(objects: Sequence[Seen], k: int, class_index: dict[str, int],
 
 
 @functools.lru_cache(maxsize=8)
-def _blocks(h: int, w: int, size: int) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
-    """The 0/1 block-membership matrices of rows (size, H) and columns (W, size), and the block areas."""
-    ys = np.linspace(0, h, size + 1).astype(int)
-    xs = np.linspace(0, w, size + 1).astype(int)
-    rows, cols = torch.zeros(size, h), torch.zeros(w, size)
+def _blocks(h: int, w: int, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row block bounds (size + 1,), each (colour-interleaved) column's block (W * 3,) and the block areas."""
+    ys = np.linspace(0, h, size + 1).astype(np.int64)
+    xs = np.linspace(0, w, size + 1).astype(np.int64)
+    col_block = np.repeat(np.repeat(np.arange(size, dtype=np.int64), np.diff(xs)), 3)
+    return ys, col_block, (np.diff(ys)[:, None] * np.diff(xs)[None, :]).astype(np.float64)
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _block_means(flat, ys, col_block, area, out):  # pragma: no cover - compiled
+    # flat (H, W * 3) uint8 -> out (3, size, size) uint8: one block row at a time, its rows summed
+    # into an int32 row first (contiguous adds), then that row's colour columns into the blocks.
+    wc = flat.shape[1]
+    size = out.shape[1]
+    row = np.empty(wc, np.int32)
+    acc = np.empty((size, 3), np.int64)
     for i in range(size):
-        rows[i, ys[i] : ys[i + 1]] = 1.0
-        cols[xs[i] : xs[i + 1], i] = 1.0
-    return rows, cols, (np.diff(ys)[:, None] * np.diff(xs)[None, :]).astype(np.float64)
+        row[:] = 0
+        for y in range(ys[i], ys[i + 1]):
+            r = flat[y]
+            for q in range(wc):
+                row[q] += r[q]
+        acc[:] = 0
+        for q in range(wc):
+            acc[col_block[q], q % 3] += row[q]
+        for j in range(size):
+            for k in range(3):
+                out[k, i, j] = min(max(np.rint(acc[j, k] / area[i, j]), 0.0), 255.0)
+    return out
 
 
 def thumbnail(rgb: np.ndarray, size: int) -> np.ndarray:
     """(H, W, 3) uint8 -> (3, size, size) uint8 by averaging blocks (exact area resampling).
 
-    The block sums are two products with 0/1 matrices (torch, on the caller's threads): sums of
-    bytes stay exact in float32 here, so this equals a pixel-by-pixel average, and costs less than
-    numpy's reduceat (docs/history.md)."""
+    Integer block sums in a compiled kernel, then each mean rounded half to even: this equals a
+    pixel-by-pixel average (docs/history.md: what it costs against numpy and torch)."""
     h, w = rgb.shape[:2]
     if h < size or w < size:  # a frame smaller than the thumbnail: nearest pixels
         return np.ascontiguousarray(rgb[np.arange(size) * h // size][:, np.arange(size) * w // size].transpose(2, 0, 1))
-    assert -(-h // size) * -(-w // size) * 255 < 2**24, "block sums must stay exact in float32"
-    rows, cols, area = _blocks(h, w, size)
-    x = torch.from_numpy(np.ascontiguousarray(rgb).reshape(h, -1)).float()  # (H, W * 3)
-    acc = (rows @ x).view(size, w, 3).permute(0, 2, 1) @ cols  # (size, 3, size) block sums
-    return np.clip(np.rint(acc.permute(1, 0, 2).numpy() / area), 0, 255).astype(np.uint8)
+    ys, col_block, area = _blocks(h, w, size)
+    flat = np.ascontiguousarray(rgb, dtype=np.uint8).reshape(h, w * 3)
+    return _block_means(flat, ys, col_block, area, np.empty((3, size, size), np.uint8))
 
 
 def target_row(table: ObjectTable, target_mask: np.ndarray | None, min_iou: float = 0.5) -> int:

@@ -134,7 +134,7 @@ class LearnedAgent:
         assert self._lang is not None
         return self._lang
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: Observation, instruction: Instruction) -> list[Candidate]:
         if obs.rgb is None:
             raise ValueError("a learned agent needs the frame: the runner must hand it obs.rgb")
