@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from stages.agents.learned import checkpoint as ckpt
-from stages.agents.learned.dataset import ImitationSet
+from stages.agents.learned.dataset import VIEW_KEYS, ImitationSet
 from stages.agents.learned.engine import discounted_returns, imitation_loss
 from stages.agents.learned.features import (
     INTERACTION_INDICES,
@@ -165,6 +165,35 @@ def test_the_tiny_recipe_learns_and_a_seeded_run_repeats(data, kind):
     a, b = fit(0), fit(0)
     assert a == b  # bit-identical on one thread
     assert a[-1] < 0.7 * a[0]
+
+
+@pytest.mark.parametrize("kind", ["lstm", "vlnbert"])
+def test_teacher_forcing_gives_the_logits_of_stepping_one_step_at_a_time(data, kind):
+    """unroll (one pass over a padded batch, each distinct row of fed instructions gathered once)
+    equals ``step`` driven episode by episode, also where the fed segment changes mid-episode."""
+    p = tiny_params()
+    im = p.imitation
+    ds = ImitationSet(data / "train", im.max_objects, im.side_objects, im.frame_size, im.max_instruction_tokens)
+    torch.manual_seed(0)
+    model = ckpt.build_model(kind, model_config(kind, p, ds.sentences[0].shape[1])).eval()
+    b = ds.batch(list(range(min(3, len(ds)))), tracking=True, max_steps=30)
+    idx, valid = b["lang_idx"], b["valid"]
+    assert any(len(set(row[v].tolist())) > 1 for row, v in zip(idx, valid, strict=True))  # a segment changes
+    with torch.no_grad():
+        acts, objs, _ = model.unroll(b)
+        for i in range(idx.size(0)):
+            one = {k: v[i : i + 1] for k, v in b.items() if k not in ("lang", "lang_mask")}
+            first = idx[i, 0]
+            state = model.init_state(b["lang"][first][None], b["lang_mask"][first][None])
+            for s in range(int(valid[i].sum())):
+                j = idx[i, s]
+                out = model.step(state, b["lang"][j][None], b["lang_mask"][j][None],
+                                 {k: v[:, s] for k, v in one.items() if k in VIEW_KEYS})
+                state = out.state
+                torch.testing.assert_close(out.action_logits[0], acts[i, s], atol=1e-5, rtol=1e-4)
+                present = one["classes"][0, s] > 0
+                torch.testing.assert_close(out.object_logits[0][:, present], objs[i, s][:, present],
+                                           atol=1e-5, rtol=1e-4)
 
 
 def test_returns_are_discounted_and_bootstrapped():

@@ -106,10 +106,17 @@ class LSTMPolicy(nn.Module):
         words = self.lang(lang)  # (U, L, D): each distinct instruction projected once
         names = self.class_words.table(lang, lang_mask)  # (U, C)
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
+        # Each step's fed instructions gathered once per distinct row of them (they change only at
+        # segment boundaries): the backward of an indexing fills a zeroed (U, ...) copy per use.
+        fed: dict[tuple[int, ...], tuple[torch.Tensor, ...]] = {}
         acts, objs, vals = [], [], []
         for s in range(idx.size(1)):
-            out = self.step(state, lang[idx[:, s]], lang_mask[idx[:, s]], view_at(batch, s), words[idx[:, s]],
-                            names[idx[:, s]])
+            key = tuple(idx[:, s].tolist())
+            if key not in fed:
+                i = idx[:, s]
+                fed[key] = (lang[i], lang_mask[i], words[i], names[i])
+            step_lang, step_mask, step_words, step_names = fed[key]
+            out = self.step(state, step_lang, step_mask, view_at(batch, s), step_words, step_names)
             state = out.state
             acts.append(out.action_logits)
             objs.append(out.object_logits)

@@ -233,19 +233,23 @@ class VLNBertPolicy(nn.Module):
             full[pos] = x
             return full.view(b, t, *x.shape[1:])
 
-        kv = [(grid(k), grid(v)) for k, v in vp.kv]
-        objects, present, vmask = grid(vp.objects), grid(vp.present, False), grid(vp.mask, True)
-
-        def at(x: torch.Tensor, s: int) -> torch.Tensor:
-            return x[:, s]
+        # Per-step views by unbind, not indexing: the backward of x[:, s] fills a zeroed copy of
+        # the whole (B, T, ...) grid for every step, unbind's stacks the steps' gradients once.
+        kv = [(grid(k).unbind(1), grid(v).unbind(1)) for k, v in vp.kv]
+        objects, present, vmask = grid(vp.objects).unbind(1), grid(vp.present, False).unbind(1), grid(vp.mask, True).unbind(1)
+        # The instructions' keys and values gathered once per distinct row of fed instructions
+        # (they change only at segment boundaries), for the same reason.
+        fed: dict[tuple[int, ...], tuple[list, torch.Tensor]] = {}
 
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
         acts, objs, vals = [], [], []
         for s in range(t):
-            step_vp = ViewPass([(at(k, s), at(v, s)) for k, v in kv], at(objects, s), at(present, s),
-                               at(vmask, s))
-            step_lkv = [(k[idx[:, s]], v[idx[:, s]]) for k, v in ukv]
-            out = self.state_step(state, step_lkv, lang_mask[idx[:, s]], step_vp)
+            step_vp = ViewPass([(k[s], v[s]) for k, v in kv], objects[s], present[s], vmask[s])
+            key = tuple(idx[:, s].tolist())
+            if key not in fed:
+                fed[key] = ([(k[idx[:, s]], v[idx[:, s]]) for k, v in ukv], lang_mask[idx[:, s]])
+            step_lkv, step_mask = fed[key]
+            out = self.state_step(state, step_lkv, step_mask, step_vp)
             state = out.state
             acts.append(out.action_logits)
             objs.append(out.object_logits)
