@@ -93,24 +93,42 @@ def isolated(part: str, name: str, workers: int, root: Path) -> dict:
     return json.loads(lines[-1].removeprefix("RESULT "))
 
 
+def tree_cpu() -> float:
+    """CPU seconds (user + system) so far of this process and every live descendant: the workers,
+    and for Ray its own processes too. Beside a wall rate it separates work that grew per episode
+    (contention) from cores the machine did not deliver (a shared VM's other tenants)."""
+    import psutil
+
+    me = psutil.Process()
+    total = 0.0
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            t = proc.cpu_times()
+        except psutil.Error:  # exited meanwhile
+            continue
+        total += t.user + t.system
+    return total
+
+
 def measure(backend, workers: int, spec, units: list) -> dict:
     """Start-up (until as many units as workers are back: each built and warm, roughly) and the
     throughput over the units after those."""
     from stages.evaluate.runner import Units
 
     t0 = time.perf_counter()
-    t1, back, episodes, steps = t0, 0, 0, 0
+    t1, back, episodes, steps, c1 = t0, 0, 0, 0, 0.0
     with backend.open(Units, (spec,), workers) as results:
         for _, (eps, rows) in results(units):
             back += 1
             if back == workers:
-                t1 = time.perf_counter()
+                t1, c1 = time.perf_counter(), tree_cpu()
             elif back > workers:
                 episodes += len(eps)
                 steps += len(rows)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), tree_cpu()
     return {"start": t1 - t0, "work": t2 - t1, "episodes": episodes, "eps_s": episodes / (t2 - t1),
-            "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0}
+            "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0,
+            "cpu_per": (c2 - c1) / max(episodes, 1), "cores": (c2 - c1) / (t2 - t1)}
 
 
 def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps: int, unit: int | None,
@@ -149,16 +167,16 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
     args = (str(root), WorldParams(), TrackParams(), True, None, "lstm", config, spec, p.rewards,
             rollout_threads(backend.name, workers, p.threads))
     t0 = time.perf_counter()
-    t1, roll_s, n_steps = t0, 0.0, 0
+    t1, roll_s, n_steps, roll_cpu = t0, 0.0, 0, 0.0
     with backend.open(RolloutWorker, args, workers, reuse=True) as results:
         for r in range(rounds + 1):
-            r0 = time.perf_counter()
+            r0, c0 = time.perf_counter(), tree_cpu()
             jobs = [(*eps[(r * envs + i) % len(eps)], episode_seed(0, r, i)) for i in range(envs)]
             units = (rollout_units(jobs, unit, steps) if unit else  # train-agent's, or one share per worker:
                      [(c, [jobs[n] for n in share], steps) for c, share in enumerate(np.array_split(np.arange(envs), workers))])
             back = dict((u[0], t) for u, t in results(units, (r, model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
-            r1 = time.perf_counter()
+            r1, c1 = time.perf_counter(), tree_cpu()
             model.eval()
             logp, ent, val, rew, valid, boot = roller.replay(trajs)
             model.train()
@@ -170,15 +188,16 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
                 t1 = time.perf_counter()
                 continue
             roll_s += r1 - r0
+            roll_cpu += c1 - c0
             n_steps += sum(len(t.actions) for t in trajs)
         t2 = time.perf_counter()
     return {"start": t1 - t0, "work": t2 - t1, "steps": n_steps, "roll_steps_s": n_steps / roll_s,
-            "steps_s": n_steps / (t2 - t1)}
+            "steps_s": n_steps / (t2 - t1), "cpu_per": 1000 * roll_cpu / max(n_steps, 1), "cores": roll_cpu / roll_s}
 
 
-def compare(trial: dict, key: str, unit: str) -> bool:
+def compare(trial: dict, key: str, unit: str, cpu: str = "") -> bool:
     """The side-by-side table of the median of ``trial[(backend, workers)][i][key]`` over the trials,
-    with the bars' verdicts."""
+    with the bars' verdicts; ``cpu`` names the unit the trials' CPU seconds are per (none: not shown)."""
     import statistics
 
     res = {c: {k: statistics.median(r[k] for r in rs) for k in (key, "start")} for c, rs in trial.items()}
@@ -192,6 +211,11 @@ def compare(trial: dict, key: str, unit: str) -> bool:
         spread = "; ".join(f"{w}: {min(r[key] for r in trial[(name, w)]):.2f}-{max(r[key] for r in trial[(name, w)]):.2f}"
                            for w in (1, 2))
         print(f"{name:8s} {a:12.2f} {b:12.2f} {b / a:6.2f}x   {'met' if met else 'NOT met'}   (range {spread})")
+        if cpu:
+            c = {w: statistics.median(r["cpu_per"] for r in trial[(name, w)]) for w in (1, 2)}
+            busy = {w: statistics.median(r["cores"] for r in trial[(name, w)]) for w in (1, 2)}
+            print(f"{'':8s} CPU per {cpu}: {c[1]:.3f} / {c[2]:.3f} s ({c[2] / c[1]:.2f}x with 2 workers); "
+                  f"cores busy {busy[1]:.2f} / {busy[2]:.2f}")
     for workers in (1, 2):
         over = res[("local", workers)][key] / res[("ray", workers)][key] - 1
         met = over <= OVERHEAD_BAR
@@ -225,11 +249,11 @@ def evaluation(args, root: Path) -> bool:
           f"{len(units)} units of {args.chunk}; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start")
     def report(name, workers, r, load):
         print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['episodes']} episodes in "
-              f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s "
-              f"(load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
+              f"{r['work']:5.1f} s: {r['eps_s']:5.2f} episodes/s, {r['steps_s']:6.0f} env steps/s, "
+              f"{r['cores']:.2f} cores busy (load {load:.2f} -> {os.getloadavg()[0]:.2f})", flush=True)
 
     res = trials(args.repeat, "evaluate", root, report)
-    return compare(res, "eps_s", "episodes/s")
+    return compare(res, "eps_s", "episodes/s", "episode")
 
 
 def one(args) -> int:
@@ -284,12 +308,12 @@ def main() -> int:
         def report(name, workers, r, load):
             print(f"  {name:5s} {workers} worker(s): start-up {r['start']:5.1f} s, then {r['steps']} env steps in "
                   f"{r['work']:5.1f} s: {r['roll_steps_s']:6.1f} env steps/s rolling out, {r['steps_s']:6.1f} "
-                  f"with the learner's replay and backward (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
+                  f"with the learner's replay and backward; {r['cores']:.2f} cores busy rolling out (load {load:.2f} -> {os.getloadavg()[0]:.2f})",
                   flush=True)
 
         res = trials(args.repeat, "a2c", root, report)
         print("\nA2C rollouts")
-        ok &= compare(res, "roll_steps_s", "env steps/s rolling out")
+        ok &= compare(res, "roll_steps_s", "env steps/s rolling out", "1,000 env steps")
         print("\nA2C rounds (rollouts + the learner's replay and backward)")
         ok &= compare(res, "steps_s", "env steps/s")
     print(f"load average at the end {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
