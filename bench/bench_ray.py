@@ -93,21 +93,51 @@ def isolated(part: str, name: str, workers: int, root: Path) -> dict:
     return json.loads(lines[-1].removeprefix("RESULT "))
 
 
-def tree_cpu() -> float:
-    """CPU seconds (user + system) so far of this process and every live descendant: the workers,
-    and for Ray its own processes too. Beside a wall rate it separates work that grew per episode
-    (contention) from cores the machine did not deliver (a shared VM's other tenants)."""
-    import psutil
+class CpuMeter:
+    """CPU seconds (user + system) of this process, its descendants and Ray's actors, polled every
+    ``period`` s and kept per process: Ray ends an actor once its units are done, and its time must
+    stay counted (up to one period of an exiting process's work is missed). Beside a wall rate it
+    separates work that grew per episode (contention) from cores the machine did not deliver."""
 
-    me = psutil.Process()
-    total = 0.0
-    for proc in [me, *me.children(recursive=True)]:
-        try:
-            t = proc.cpu_times()
-        except psutil.Error:  # exited meanwhile
-            continue
-        total += t.user + t.system
-    return total
+    def __init__(self, period: float = 0.5) -> None:
+        import threading
+
+        self.seen: dict[int, float] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(period,), daemon=True)
+        self._thread.start()
+
+    def _poll(self) -> None:
+        import psutil
+
+        me = psutil.Process()
+        procs = {p.pid: p for p in [me, *me.children(recursive=True)]}
+        # Not all of Ray's actor processes descend from the driver; one Ray instance runs at a
+        # time here (settle), so their title finds them.
+        for p in psutil.process_iter(["cmdline"]):
+            if p.pid not in procs and any(a.startswith("ray::") for a in p.info["cmdline"] or []):
+                procs[p.pid] = p
+        for pid, proc in procs.items():
+            try:
+                t = proc.cpu_times()
+            except psutil.Error:  # exited meanwhile: keep what was seen
+                continue
+            with self._lock:
+                self.seen[pid] = t.user + t.system
+
+    def _run(self, period: float) -> None:
+        while not self._stop.wait(period):
+            self._poll()
+
+    def total(self) -> float:
+        self._poll()
+        with self._lock:
+            return sum(self.seen.values())
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def measure(backend, workers: int, spec, units: list) -> dict:
@@ -117,15 +147,17 @@ def measure(backend, workers: int, spec, units: list) -> dict:
 
     t0 = time.perf_counter()
     t1, back, episodes, steps, c1 = t0, 0, 0, 0, 0.0
+    meter = CpuMeter()
     with backend.open(Units, (spec,), workers) as results:
         for _, (eps, rows) in results(units):
             back += 1
             if back == workers:
-                t1, c1 = time.perf_counter(), tree_cpu()
+                t1, c1 = time.perf_counter(), meter.total()
             elif back > workers:
                 episodes += len(eps)
                 steps += len(rows)
-        t2, c2 = time.perf_counter(), tree_cpu()
+        t2, c2 = time.perf_counter(), meter.total()
+    meter.close()
     return {"start": t1 - t0, "work": t2 - t1, "episodes": episodes, "eps_s": episodes / (t2 - t1),
             "steps_s": steps / (t2 - t1), "total": time.perf_counter() - t0,
             "cpu_per": (c2 - c1) / max(episodes, 1), "cores": (c2 - c1) / (t2 - t1)}
@@ -168,15 +200,16 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
             rollout_threads(backend.name, workers, p.threads))
     t0 = time.perf_counter()
     t1, roll_s, n_steps, roll_cpu = t0, 0.0, 0, 0.0
+    meter = CpuMeter()
     with backend.open(RolloutWorker, args, workers, reuse=True) as results:
         for r in range(rounds + 1):
-            r0, c0 = time.perf_counter(), tree_cpu()
+            r0, c0 = time.perf_counter(), meter.total()
             jobs = [(*eps[(r * envs + i) % len(eps)], episode_seed(0, r, i)) for i in range(envs)]
             units = (rollout_units(jobs, unit, steps) if unit else  # train-agent's, or one share per worker:
                      [(c, [jobs[n] for n in share], steps) for c, share in enumerate(np.array_split(np.arange(envs), workers))])
             back = dict((u[0], t) for u, t in results(units, (r, model.state_dict())))
             trajs = [t for c in sorted(back) for t in back[c]]
-            r1, c1 = time.perf_counter(), tree_cpu()
+            r1, c1 = time.perf_counter(), meter.total()
             model.eval()
             logp, ent, val, rew, valid, boot = roller.replay(trajs)
             model.train()
@@ -191,6 +224,7 @@ def measure_a2c(backend, workers: int, root: Path, rounds: int, envs: int, steps
             roll_cpu += c1 - c0
             n_steps += sum(len(t.actions) for t in trajs)
         t2 = time.perf_counter()
+    meter.close()
     return {"start": t1 - t0, "work": t2 - t1, "steps": n_steps, "roll_steps_s": n_steps / roll_s,
             "steps_s": n_steps / (t2 - t1), "cpu_per": 1000 * roll_cpu / max(n_steps, 1), "cores": roll_cpu / roll_s}
 
