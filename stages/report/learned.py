@@ -99,16 +99,24 @@ def with_mtrack(run: Run, training: Training | None) -> bool | None:
 
 
 def runs_markdown(runs: list[Run], trains: dict[str, Training] | None = None) -> str:
-    """The runs a table is made of, each with its folder, fingerprint and (learned) checkpoint."""
+    """The runs a table is made of, each with its episode count, folder, fingerprint and (learned)
+    checkpoint; a note where runs of one split hold different numbers of episodes (a sample beside
+    a whole split: their figures are over different episodes)."""
     trains = trains or {}
-    lines = ["## Runs", "", "| run | split | agent | tracker | perception | training | fingerprint | checkpoint digest |"
-             " folder |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["## Runs", "", "| run | split | episodes | agent | tracker | perception | training | fingerprint |"
+             " checkpoint digest | folder |", "| --- | --- | ---: | --- | --- | --- | --- | --- | --- | --- |"]
     for r in runs:
         t = trains.get(r.name)
-        lines.append(f"| {r.name} | {r.split} | {r.field('agent')} | {r.field('tracker')} | {r.field('perception')} | "
-                     f"{t.describe() if t else ''} | {r.fingerprint or 'no run.json'} | "
+        lines.append(f"| {r.name} | {r.split} | {len(r.episodes)} | {r.field('agent')} | {r.field('tracker')} | "
+                     f"{r.field('perception')} | {t.describe() if t else ''} | {r.fingerprint or 'no run.json'} | "
                      f"{r.spec.get('checkpoint_digest', '') or ''} | {r.path} |")
     notes = [f"- {r.name}: {t.why}" for r in runs if (t := trains.get(r.name)) and t.why]
+    counts: dict[str, set[int]] = {}
+    for r in runs:
+        counts.setdefault(r.split, set()).add(len(r.episodes))
+    notes += [f"- {split}: runs of {', '.join(str(n) for n in sorted(ns))} episodes: their figures are over different "
+              "episodes (a sample beside the whole split), so rows compare only where the counts match"
+              for split, ns in counts.items() if len(ns) > 1]
     return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 

@@ -31,11 +31,12 @@ def agent(root: Path, kind: str, tracking: bool, rl: bool = True) -> tuple[str, 
 
 
 def run(root: Path, split: str, kind: str, tracker: str, wins: int, checkpoint: tuple[str, str],
-        perception: str = "oracle", alfred: str = "world", name: str | None = None, milestones: str | None = None) -> str:
+        perception: str = "oracle", alfred: str = "world", name: str | None = None, milestones: str | None = None,
+        n: int = N) -> str:
     name = name or f"{split}-{kind}-{tracker}-{perception}-{Path(checkpoint[0]).name}"
     types = list(paper.TASK_TYPE_NAMES)
     eps = [episode_row(f"t/{i}", success=i < wins, run=name, split=split, agent=kind, tracker=tracker,
-                       perception=perception, task_type=types[i % 2]) for i in range(N)]
+                       perception=perception, task_type=types[i % 2]) for i in range(n)]
     write_run(root / "evaluate", eps, spec={"alfred": str(root / alfred), "checkpoint": checkpoint[0],
                                             "checkpoint_digest": checkpoint[1], "milestones": milestones})
     return name
@@ -86,6 +87,20 @@ def test_results_name_the_training_and_stand_beside_the_paper(runs, tmp_path):
         for n in kind.values():
             assert f"| {n} |" in md and f"fp-{n}" in md
     assert (tmp_path / "out" / "results.png").stat().st_size > 0
+
+
+def test_the_runs_table_counts_each_run_s_episodes_and_flags_a_sample_beside_a_whole_split(runs, tmp_path):
+    evaluate, names = runs
+    res = report("tasks", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    md = (tmp_path / "out" / "tasks.md").read_text()
+    assert f"| {names['lstm']['off/none']} | valid_unseen | {N} |" in md and "episodes: their figures" not in md
+    sample = run(tmp_path, "valid_unseen", "lstm", "passive", 1, agent(tmp_path, "lstm", True), n=N // 2)
+    res = report("tasks", evaluate, tmp_path / "out2")
+    assert res.exit_code == 0, res.output
+    md = (tmp_path / "out2" / "tasks.md").read_text()
+    assert f"| {sample} | valid_unseen | {N // 2} |" in md
+    assert f"- valid_unseen: runs of {N // 2}, {N} episodes: their figures are over different episodes" in md
 
 
 def test_the_2x2_is_tracking_at_training_by_test(runs, tmp_path):
