@@ -137,3 +137,17 @@ VIEW_KEYS = ("classes", "objects", "frame", "prev_action", "prev_success", "side
 
 def view_at(batch: dict[str, torch.Tensor], t: int) -> dict[str, torch.Tensor]:
     return {k: batch[k][:, t] for k in VIEW_KEYS}
+
+
+def fed_rows(idx: torch.Tensor, *tensors: torch.Tensor) -> list[tuple[torch.Tensor, ...]]:
+    """Per step s of ``idx`` (B, T), the rows ``idx[:, s]`` of each tensor, gathered once per distinct
+    column of ``idx``: the fed instructions change only at segment boundaries, and the backward of
+    each indexing zero-fills a copy of the whole tensor."""
+    gathered: dict[tuple[int, ...], tuple[torch.Tensor, ...]] = {}
+    out = []
+    for s in range(idx.size(1)):
+        key = tuple(idx[:, s].tolist())
+        if key not in gathered:
+            gathered[key] = tuple(t[idx[:, s]] for t in tensors)
+        out.append(gathered[key])
+    return out

@@ -124,7 +124,7 @@ def _block_means(flat, ys, col_block, area, out):  # pragma: no cover - compiled
             acc[col_block[q], q % 3] += row[q]
         for j in range(size):
             for k in range(3):
-                out[k, i, j] = min(max(np.rint(acc[j, k] / area[i, j]), 0.0), 255.0)
+                out[k, i, j] = np.rint(acc[j, k] / area[i, j])  # a mean of bytes: within 0..255
     return out
 
 

@@ -100,22 +100,14 @@ class LSTMPolicy(nn.Module):
 
     def unroll(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Teacher forcing over (B, T): action logits (B, T, A), object logits (B, T, I, K), values (B, T)."""
-        from stages.agents.learned.dataset import view_at
+        from stages.agents.learned.dataset import fed_rows, view_at
 
         lang, lang_mask, idx = batch["lang"], batch["lang_mask"], batch["lang_idx"]
         words = self.lang(lang)  # (U, L, D): each distinct instruction projected once
         names = self.class_words.table(lang, lang_mask)  # (U, C)
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
-        # Each step's fed instructions gathered once per distinct row of them (they change only at
-        # segment boundaries): the backward of an indexing fills a zeroed (U, ...) copy per use.
-        fed: dict[tuple[int, ...], tuple[torch.Tensor, ...]] = {}
         acts, objs, vals = [], [], []
-        for s in range(idx.size(1)):
-            key = tuple(idx[:, s].tolist())
-            if key not in fed:
-                i = idx[:, s]
-                fed[key] = (lang[i], lang_mask[i], words[i], names[i])
-            step_lang, step_mask, step_words, step_names = fed[key]
+        for s, (step_lang, step_mask, step_words, step_names) in enumerate(fed_rows(idx, lang, lang_mask, words, names)):
             out = self.step(state, step_lang, step_mask, view_at(batch, s), step_words, step_names)
             state = out.state
             acts.append(out.action_logits)

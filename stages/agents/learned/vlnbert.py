@@ -215,7 +215,7 @@ class VLNBertPolicy(nn.Module):
     def unroll(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Teacher forcing over (B, T): the view pass of every step at once, then the state loop.
         Returns action logits (B, T, A), object logits (B, T, I, K) and values (B, T)."""
-        from stages.agents.learned.dataset import VIEW_KEYS
+        from stages.agents.learned.dataset import VIEW_KEYS, fed_rows
 
         lang, lang_mask, idx = batch["lang"], batch["lang_mask"], batch["lang_idx"]  # (U, L, D), (U, L), (B, T)
         b, t = idx.shape
@@ -237,18 +237,14 @@ class VLNBertPolicy(nn.Module):
         # the whole (B, T, ...) grid for every step, unbind's stacks the steps' gradients once.
         kv = [(grid(k).unbind(1), grid(v).unbind(1)) for k, v in vp.kv]
         objects, present, vmask = grid(vp.objects).unbind(1), grid(vp.present, False).unbind(1), grid(vp.mask, True).unbind(1)
-        # The instructions' keys and values gathered once per distinct row of fed instructions
-        # (they change only at segment boundaries), for the same reason.
-        fed: dict[tuple[int, ...], tuple[list, torch.Tensor]] = {}
+        fed = fed_rows(idx, lang_mask, *(x for pair in ukv for x in pair))  # per step: mask, k0, v0, k1, v1, ...
 
         state = self.init_state(lang[idx[:, 0]], lang_mask[idx[:, 0]])
         acts, objs, vals = [], [], []
         for s in range(t):
             step_vp = ViewPass([(k[s], v[s]) for k, v in kv], objects[s], present[s], vmask[s])
-            key = tuple(idx[:, s].tolist())
-            if key not in fed:
-                fed[key] = ([(k[idx[:, s]], v[idx[:, s]]) for k, v in ukv], lang_mask[idx[:, s]])
-            step_lkv, step_mask = fed[key]
+            step_mask, *step_kv = fed[s]
+            step_lkv = list(zip(step_kv[::2], step_kv[1::2], strict=True))
             out = self.state_step(state, step_lkv, step_mask, step_vp)
             state = out.state
             acts.append(out.action_logits)
