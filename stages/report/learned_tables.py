@@ -84,15 +84,21 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
                     notes.append(f"{g} {perc} {paper.AGENT_NAMES[a]}: both ({v[(True, True)]:.2f}) "
                                  f"{'>' if keeps else 'is not above'} either alone ({v[(True, False)]:.2f} training, "
                                  f"{v[(False, True)]:.2f} test): the paper's order {'holds' if keeps else 'does not hold'}")
-            cats = [f"train {SIGN[tr]} / test {SIGN[te]}" for tr in (False, True) for te in (False, True)]
-            series = {}
+            order = [(tr, te) for tr in (False, True) for te in (False, True)]
+            cats = [f"train {SIGN[tr]} / test {SIGN[te]}" for tr, te in order]
+            series, intervals, labels = {}, {}, {}
             for a in agents:
-                series[paper.AGENT_NAMES[a]] = [_sr(grid[(a, tr, te)].run) for tr in (False, True) for te in (False, True)]
+                ours, theirs = paper.AGENT_NAMES[a], f"{paper.AGENT_NAMES[a]}: paper"
+                cells = [grid[(a, *k)].run for k in order]
+                series[ours] = [_sr(r) for r in cells]
+                spans = [_interval(r, "SR") for r in cells]
+                intervals[ours] = ([lo for lo, _ in spans], [hi for _, hi in spans])
+                labels[ours] = [_bar_label(r) for r in cells]
                 # Every panel has the same series, so that the one legend's colours hold in each.
-                series[f"{paper.AGENT_NAMES[a]}: paper"] = [paper.TRAIN_TEST_SR[a][(tr, te)] if g == "unseen" else np.nan
-                                                            for tr in (False, True) for te in (False, True)]
+                series[theirs] = [paper.TRAIN_TEST_SR[a][k] if g == "unseen" else np.nan for k in order]
+                labels[theirs] = [f"{v:.1f}" if np.isfinite(v) else "no figure" for v in series[theirs]]
             title = f"{g}, {perc} perception" + ("" if g == "unseen" else " (the paper gives unseen only)")
-            panels.append(Panel(title, cats, series))
+            panels.append(Panel(title, cats, series, intervals, labels))
     data = pd.DataFrame.from_records(records)
     value_cols = [f"{a}_test_{t}{s}" for a in agents for t in ("off", "on") for s in ("", "_paper")]
     percent = value_cols
@@ -113,9 +119,30 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
         notes.append("No learned agent's run with a known training: nothing to tabulate.")
     return Table(
         "2x2", "Tracking at training x test (like the paper's Table 3)", data, ["split", "perception", "train"],
-        PlotSpec("SR by M-Track at training x test, ours vs the paper (–: not run, or no paper figure)", "SR (%)", panels),
+        PlotSpec("SR by M-Track at training x test, ours vs the paper", "SR (%)", panels,
+                 colors=_paired_colours([paper.AGENT_NAMES[a] for a in agents], ": paper"),
+                 caption="ours: SR with its 95% interval over n episodes; a line at 0 is a measured 0",
+                 legend_columns=max(len(agents), 1)),
         notes, percent, hidden, headers,
     )
+
+
+# Ours dark, the paper's the light shade of the same hue: one hue per agent.
+_SHADES = (("#08519c", "#9ecae1"), ("#006d2c", "#a1d99b"), ("#a63603", "#fdae6b"), ("#54278f", "#bcbddc"))
+
+
+def _paired_colours(names: list[str], suffix: str) -> dict[str, str]:
+    out = {}
+    for name, (dark, light) in zip(names, _SHADES * (1 + len(names) // len(_SHADES)), strict=False):
+        out[name], out[f"{name}{suffix}"] = dark, light
+    return out
+
+
+def _bar_label(run: Run | None, metric: str = "SR") -> str:
+    """A bar's text: its value and the episodes it is over, or that its run is missing."""
+    if run is None:
+        return "not run"
+    return f"{_sr(run, metric):.1f}\nn={len(run.episodes)}"
 
 
 @dataclass(frozen=True)
@@ -161,6 +188,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
     agents = [a for a in paper.AGENT_NAMES if any(r.field("agent") == a for r in known)]
     groups = [g for g in ("unseen", "seen")] + sorted({split_group(r.split) for r in known} - {"unseen", "seen"})
     records, notes, missing = [], [], []
+    filled: dict[tuple[str, str, str], Run | None] = {}  # (agent, row name, split group) -> its run
     for a in agents:
         by_name: dict[str, dict[str, Cell]] = {}
         for row in ABLATION:
@@ -179,11 +207,13 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
             ran = any(c.run is not None for c in cells.values())
             if not row.key and not ran:
                 continue  # an oracle counterpart nobody ran: not one of the paper's rows
-            rec: dict = {"agent": paper.AGENT_NAMES[a], "row": row.name, "status": "ran" if ran else "not run",
+            kept = row.rl and any(c.run is not None and trains[c.run.name].kept_imitation for c in cells.values())
+            status = ("ran; A2C ran, selection kept an imitation model" if kept else "ran") if ran else "not run"
+            rec: dict = {"agent": paper.AGENT_NAMES[a], "row": row.name, "status": status,
                          "tracker": row.tracker, "perception": row.perception}
             figures = paper.ABLATION[a].get(row.key) if row.key else None
             for g in groups:
-                run = cells[g].run
+                run = filled[(a, row.name, g)] = cells[g].run
                 for i, m in enumerate(("SR", "GC")):
                     rec[f"{g}_{m}"] = _sr(run, m)
                     rec[f"{g}_{m}_lo"], rec[f"{g}_{m}_hi"] = _interval(run, m)
@@ -217,15 +247,45 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
         "paper: its validation figures (ALFRED). Brackets: 95% interval.",
         *([f"not run: {', '.join(missing)}"] if missing else []), *notes,
     ]
-    panels = []
-    if not data.empty:
-        labels = [f"{a}: {r}" for a, r in zip(data["agent"], data["row"], strict=True)]
-        for g in groups:
-            if f"{g}_SR" in hidden:
-                continue
-            panels.append(Panel(g, labels, {"SR ours": list(data[f"{g}_SR"]), "SR paper": list(data[f"{g}_SR_paper"])}))
+    panels = [] if data.empty else [_ablation_panel(data, filled, g, agents) for g in groups if f"{g}_SR" not in hidden]
     return Table(
         "ablation", "Ablation of the learned agents (like the paper's Table 4)", data, ["agent", "row", "status"],
-        PlotSpec("Ablation: SR by component, ours vs the paper (validation)", "SR (%)", panels, horizontal=True),
+        PlotSpec("Ablation: SR by component, ours vs the paper (validation)", "SR (%)", panels, horizontal=True,
+                 colors={OURS: "#08519c", OURS_ORACLE: "#6baed6", PAPER: "#bdbdbd"},
+                 caption="a paper row per line, our oracle-perception counterpart beside it\n"
+                         "*: A2C ran, valid_seen selection kept an imitation model"),
         notes, percent, hidden, headers,
     )
+
+
+OURS, OURS_ORACLE, PAPER = "ours", "ours, oracle perception in place of the detector", "paper"
+
+
+def _ablation_panel(data: pd.DataFrame, filled: dict[tuple[str, str, str], Run | None], g: str,
+                    agents: list[str]) -> Panel:
+    """The paper's rows, one line each, with ours, our oracle-perception counterpart (detector rows)
+    and the paper's figure side by side; a bar's text gives its episode count or that it was not run."""
+    rows = {(r["agent"], r["row"]): r for r in data.to_dict("records")}
+    cats, series, labels = [], {OURS: [], OURS_ORACLE: [], PAPER: []}, {OURS: [], OURS_ORACLE: [], PAPER: []}
+    lo_hi = {OURS: ([], []), OURS_ORACLE: ([], [])}
+    for a in agents:
+        name = paper.AGENT_NAMES[a]
+        for row in (r for r in ABLATION if r.key):
+            rec = rows.get((name, row.name))
+            if rec is None:
+                continue
+            run = filled.get((a, row.name, g))
+            twin = filled.get((a, ORACLE_OF[row.key], g)) if row.perception == "detector" else None
+            star = "*" if rec["status"].startswith("ran;") else ""
+            cats.append(f"{name}: {row.name}{star}")
+            for key, r in ((OURS, run), (OURS_ORACLE, twin)):
+                series[key].append(_sr(r))
+                lo, hi = _interval(r, "SR")
+                lo_hi[key][0].append(lo)
+                lo_hi[key][1].append(hi)
+                labels[key].append(_bar_label(r).replace("\n", " ") if key == OURS or row.perception == "detector"
+                                   else "")
+            v = rec[f"{g}_SR_paper"]
+            series[PAPER].append(v)
+            labels[PAPER].append(f"{v:.1f}" if np.isfinite(v) else "no figure")
+    return Panel(g, cats, series, lo_hi, labels)

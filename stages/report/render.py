@@ -145,7 +145,7 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
     fig.tight_layout()
     if handles:
         # Below the axes, outside them; savefig's tight bounding box makes room for it.
-        ncol = 2 if spec.stacked else min(len(labels), 3)
+        ncol = spec.legend_columns or (2 if spec.stacked else min(len(labels), 3))
         fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=8,
                    frameon=False)
     with atomic_path(path, ".png") as tmp:
@@ -202,13 +202,23 @@ def _bars(ax, panel, spec) -> None:
             if np.isfinite(lo).any():
                 err = np.nan_to_num(np.vstack([np.clip(vals - lo, 0, None), np.clip(hi - vals, 0, None)]))
         shown = np.nan_to_num(vals)
-        colour = spec.colors.get(name)
+        colour = spec.colors.get(name) or f"C{j}"
+        # An outline makes a measured 0 a visible line at the axis; a missing bar gets none, so the
+        # two never look alike.
+        edge = np.where(np.isnan(vals), 0.0, 1.0)
+        style = dict(label=name, capsize=2, color=colour, edgecolor=colour, linewidth=edge)
         if horizontal:
-            bars = ax.barh(offs, shown, height=width, label=name, xerr=err, capsize=2, color=colour)
+            bars = ax.barh(offs, shown, height=width, xerr=err, **style)
         else:
-            bars = ax.bar(offs, shown, width=width, label=name, yerr=err, capsize=2, color=colour)
-        labels = ["–" if np.isnan(v) else f"{v:.{spec.decimals}f}" for v in vals]
-        ax.bar_label(bars, labels=labels, fontsize=7, padding=2)
+            bars = ax.bar(offs, shown, width=width, yerr=err, **style)
+        labels = panel.labels.get(name) or ["–" if np.isnan(v) else f"{v:.{spec.decimals}f}" for v in vals]
+        if err is None:
+            ax.bar_label(bars, labels=labels, fontsize=7, padding=2)
+            continue
+        # Past the interval's end, not the bar's, so that the whisker never runs through the text.
+        for at, end, text in zip(offs, shown + err[1], labels, strict=True):
+            xy, ha, va, off = ((end, at), "left", "center", (3, 0)) if horizontal else ((at, end), "center", "bottom", (0, 2))
+            ax.annotate(text, xy, xytext=off, textcoords="offset points", ha=ha, va=va, fontsize=7)
     if horizontal:
         ax.set_yticks(pos, panel.categories, fontsize=8)
         ax.invert_yaxis()

@@ -40,6 +40,9 @@ class Panel:
     series: dict[str, list[float]]
     # Optional 95% intervals per series, as (lo, hi) lists aligned with ``categories``.
     intervals: dict[str, tuple[list[float], list[float]]] = field(default_factory=dict)
+    # Optional text per bar (aligned with ``categories``) in place of its value, e.g. the value and its
+    # episode count, or why a bar is missing ("not run" is not "no paper figure").
+    labels: dict[str, list[str]] = field(default_factory=dict)
 
 
 @dataclass
@@ -57,6 +60,7 @@ class PlotSpec:
     decimals: int = 1
     # A line under the title (e.g. what the shortened run names leave out).
     caption: str = ""
+    legend_columns: int = 0  # 0: up to 3; the legend fills column by column
 
 
 @dataclass

@@ -142,6 +142,75 @@ def test_the_ablation_has_the_paper_s_rows_and_says_which_were_not_run(runs, tmp
     assert "not run: LSTM-L + passive, LSTM-L + proactive (M-Track), LSTM-L gt milestones" in md
 
 
+def _table(name: str, evaluate: Path, *names: str):
+    from stages.report import stage
+    from stages.report.inputs import resolve_runs
+
+    runs = stage.load_runs(resolve_runs(list(names) or None, evaluate))
+    return stage.train_test_table(runs) if name == "2x2" else stage.ablation_table(runs)
+
+
+def test_the_2x2_plot_gives_each_bar_its_interval_and_episode_count_and_names_a_missing_one(runs):
+    evaluate, names = runs
+    # VLN-BERT-L's train + / test − run, rewritten with 4 episodes
+    run(evaluate.parent, "valid_unseen", "vlnbert", "none", 1, agent(evaluate.parent, "vlnbert", True), n=4,
+        name=names["vlnbert"]["on/none"])
+    panels = {p.title: p for p in _table("2x2", evaluate).plot.panels}
+    unseen, seen = panels["unseen, oracle perception"], panels["seen, oracle perception (the paper gives unseen only)"]
+    assert unseen.categories[3] == "train + / test +"
+    assert unseen.labels["LSTM-L"][3] == f"{500 / N:.1f}\nn={N}"
+    assert unseen.labels["VLN-BERT-L"][2] == f"{100 / 4:.1f}\nn=4"  # the 4-episode run fills train + / test −
+    lo, hi = unseen.intervals["LSTM-L"]
+    assert lo[3] == pytest.approx(500 / N - 10) and hi[3] == pytest.approx(500 / N + 10)
+    assert seen.labels["LSTM-L"][0] == "not run" and seen.labels["LSTM-L: paper"][0] == "no figure"
+    assert unseen.labels["LSTM-L: paper"][3] == "15.8"
+
+
+def test_the_ablation_plot_puts_the_oracle_counterpart_on_the_paper_row_s_line(runs, tmp_path):
+    evaluate, names = runs
+    kept = tmp_path / "agents" / "kept"  # A2C ran, but selection kept an imitation epoch's model
+    kept.mkdir()
+    ckpt.save(kept / "model.pt", {"kind": "lstm", "tracking": False, "phase": "imitation", "model": {}})
+    (kept / "metrics.json").write_text('{"updates": 6}')
+    rl = run(tmp_path, "valid_unseen", "lstm", "none", 2, (str(kept), ckpt.digest(kept / "model.pt")), n=4)
+    pick = [n for k, n in names["lstm"].items() if k not in ("off/none",)] + [rl]
+    table = _table("ablation", evaluate, *pick)
+    (panel,) = (p for p in table.plot.panels if p.title == "unseen")
+    rows = [c.split(": ", 1)[1] for c in panel.categories]
+    assert rows == ["imitation only", "+ RL*", "+ RL + detector", "+ binary", "+ passive", "+ proactive (M-Track)",
+                    "gt milestones"]  # the paper's rows only: no ', oracle' lines of their own
+    detector = rows.index("+ RL + detector")
+    assert panel.series["ours"][detector] == pytest.approx(100 / N)  # the detector run
+    assert panel.series["ours, oracle perception in place of the detector"][detector] == pytest.approx(50.0)
+    assert panel.labels["ours, oracle perception in place of the detector"][detector] == "50.0 n=4"
+    assert panel.labels["ours, oracle perception in place of the detector"][0] == ""  # an oracle row has no twin
+    assert panel.labels["ours"][rows.index("+ passive")] == "not run"
+    assert panel.series["paper"][rows.index("+ passive")] == 15.22
+    status = table.data.set_index("row").loc["+ RL", "status"]
+    assert status == "ran; A2C ran, selection kept an imitation model"
+
+
+def test_a_measured_zero_is_a_visible_line_and_a_missing_bar_is_not(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    from stages.report.render import _bars
+    from stages.report.tables import Panel, PlotSpec
+
+    panel = Panel("t", ["a", "b", "c"], {"ours": [0.0, float("nan"), 5.0]},
+                  {"ours": ([0.0, float("nan"), 3.0], [1.0, float("nan"), 8.0])}, {"ours": ["0.0", "not run", "5.0"]})
+    fig, ax = plt.subplots()
+    _bars(ax, panel, PlotSpec("t", "SR", [panel]))
+    widths = [bar.get_linewidth() for bar in ax.patches]
+    assert widths[0] > 0 and widths[1] == 0 and widths[2] > 0
+    assert ax.patches[0].get_edgecolor()[3] > 0  # drawn, not a transparent outline
+    texts = {t.get_text(): t.xy for t in ax.texts}
+    assert texts["5.0"][1] == pytest.approx(8.0) and texts["not run"][1] == pytest.approx(0.0)  # above the whisker
+    plt.close(fig)
+
+
 def test_errors_and_tasks_put_the_paper_beside_its_setting(runs, tmp_path):
     evaluate, names = runs
     pick = [names["lstm"]["off/none"], names["lstm"]["on/proactive"], names["vlnbert"]["on/proactive"],
