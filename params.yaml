@@ -193,6 +193,7 @@ train_agent:
     progress: 1.0
     turn: -1.0                # a turn or look: the paper's rule (the distance did not fall); 0 = neutral
     success: 3.0
+    failed_stop: 0.0          # a Stop leaving the task undone: 0 = the paper's -success; else this cost
     interaction: 1.0
     visibility: 1.0
   lstm:

@@ -200,6 +200,7 @@ train_agent:
   rewards:
     progress: 1.0
     success: 3.0
+    failed_stop: 0.0          # a Stop leaving the task undone: 0 = the paper's -success; else this cost
     interaction: 1.0
     visibility: 1.0
   lstm:

@@ -1,5 +1,5 @@
 """A2C's rewards (the paper's supplement): navigation by the sign of the distance change, turns by
-``rewards.turn``, a Stop by the task's success. On the tests' generated world."""
+``rewards.turn``, a Stop by the task's success (a failed one at ``rewards.failed_stop`` where set). On the tests' generated world."""
 
 from __future__ import annotations
 
@@ -22,9 +22,10 @@ def _reward(roller: Roller, ep, action: str) -> float:
     return roller.reward(ep, action, target, d_before, False, ep.expected(), res, None)
 
 
-@pytest.mark.parametrize("turn", [-1.0, 0.0, 0.25])
-def test_turns_earn_rewards_turn_moves_the_sign_of_progress_and_a_wrong_stop_minus_success(generated_root, turn):
-    rewards = RewardParams(turn=turn)
+@pytest.mark.parametrize(("turn", "failed_stop"), [(-1.0, 0.0), (0.0, 0.0), (0.25, 10.0)])
+def test_turns_earn_rewards_turn_moves_the_sign_of_progress_and_a_wrong_stop_costs_its_penalty(generated_root, turn,
+                                                                                             failed_stop):
+    rewards = RewardParams(turn=turn, failed_stop=failed_stop)
     roller = Roller(None, None, rewards, None)
     root = locate(generated_root)
     task, rep = episode_list(root, "train")[0]
@@ -43,4 +44,5 @@ def test_turns_earn_rewards_turn_moves_the_sign_of_progress_and_a_wrong_stop_min
         if r < 0:
             ep.sim.step("RotateRight")
     assert seen == {rewards.progress, -rewards.progress}
-    assert _reward(roller, ep, "Stop") == -rewards.success  # the task is not done
+    # the task is not done: the paper's -success, or the raised cost
+    assert _reward(roller, ep, "Stop") == -(failed_stop or rewards.success)

@@ -96,7 +96,19 @@ class RewardParams:
     # gives it -progress; ALFRED's routes need many, so a policy paid -1 per turn can find an early
     # wrong Stop (-success) the better bargain. 0 makes turns neutral.
     turn: float = -1.0
-    success: float = 3.0  # Stop with the task done; -success for a Stop without it
+    success: float = 3.0  # Stop with the task done
+    # The cost of a Stop that ends an unfinished task: the paper's -success by default (0 here). A cost
+    # below what wandering sums to (up to progress / (1 - gamma) discounted) makes an early wrong Stop
+    # A2C's best bargain; raising it keeps a rollout going.
+    failed_stop: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.failed_stop < 0:
+            raise ValueError(f"failed_stop must be 0 (the paper's -success) or a cost above 0, got {self.failed_stop}")
+
+    @property
+    def stop_penalty(self) -> float:
+        return self.failed_stop or self.success
     interaction: float = 1.0  # the interaction the plan expects now; -interaction otherwise
     visibility: float = 1.0  # the target in view within reach when interacting; -visibility otherwise
 

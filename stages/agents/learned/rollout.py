@@ -133,7 +133,7 @@ class Roller:
         r = self.rewards
         sim, m = ep.sim, ep.monitor
         if action == "Stop":
-            return r.success if success(ep) else -r.success
+            return r.success if success(ep) else -r.stop_penalty
         if is_interaction(action):
             want, want_type = expected
             right = res.success and action == want and object_type == want_type
