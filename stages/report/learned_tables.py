@@ -276,7 +276,8 @@ def _ablation_panel(data: pd.DataFrame, filled: dict[tuple[str, str, str], Run |
                 continue
             run = filled.get((a, row.name, g))
             twin = filled.get((a, ORACLE_OF[row.key], g)) if row.perception == "detector" else None
-            star = "*" if rec["status"].startswith("ran;") else ""
+            twin_rec = rows.get((name, ORACLE_OF[row.key])) if row.perception == "detector" else None
+            star = "*" if any(r is not None and r["status"].startswith("ran;") for r in (rec, twin_rec)) else ""
             cats.append(f"{name}: {row.name}{star}")
             for key, r in ((OURS, run), (OURS_ORACLE, twin)):
                 series[key].append(_sr(r))

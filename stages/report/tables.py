@@ -230,7 +230,9 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
             intervals[r["model"]] = ([r[f"{g}_{m}_lo"] for m in metrics], [r[f"{g}_{m}_hi"] for m in metrics])
             if trains and np.isfinite([r[f"{g}_{m}_paper"] for m in metrics]).any():
                 series[f"{r['model']}: paper (test)"] = [r[f"{g}_{m}_paper"] for m in metrics]
-        panels.append(Panel(f"{g} (n = {int(data[f'{g}_n'].max())})", list(metrics), series, intervals))
+        counts = sorted({int(v) for v in data[f"{g}_n"] if v})
+        n = " or ".join(map(str, counts)) if len(counts) <= 2 else f"{counts[0]}-{counts[-1]}"
+        panels.append(Panel(f"{g} (n = {n} episodes per run)", list(metrics), series, intervals))
     notes.append("Scores in %; PLWSR is SR weighted by expert/agent path length (ALFRED's definition).")
     if trains:
         notes.append("paper: the paper's Table 1 (ALFRED *test* unseen / seen, its enhanced agents with RL and its "

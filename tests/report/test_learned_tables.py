@@ -101,6 +101,11 @@ def test_the_runs_table_counts_each_run_s_episodes_and_flags_a_sample_beside_a_w
     md = (tmp_path / "out2" / "tasks.md").read_text()
     assert f"| {sample} | valid_unseen | {N // 2} |" in md
     assert f"- valid_unseen: runs of {N // 2}, {N} episodes: their figures are over different episodes" in md
+    from stages.report import stage
+    from stages.report.inputs import resolve_runs
+
+    titles = [p.title for p in stage.results_table(stage.load_runs(resolve_runs(None, evaluate))).plot.panels]
+    assert f"unseen (n = {N // 2} or {N} episodes per run)" in titles  # not the largest count alone
 
 
 def test_the_2x2_is_tracking_at_training_by_test(runs, tmp_path):
@@ -177,9 +182,11 @@ def test_the_ablation_plot_puts_the_oracle_counterpart_on_the_paper_row_s_line(r
     table = _table("ablation", evaluate, *pick)
     (panel,) = (p for p in table.plot.panels if p.title == "unseen")
     rows = [c.split(": ", 1)[1] for c in panel.categories]
-    assert rows == ["imitation only", "+ RL*", "+ RL + detector", "+ binary", "+ passive", "+ proactive (M-Track)",
-                    "gt milestones"]  # the paper's rows only: no ', oracle' lines of their own
-    detector = rows.index("+ RL + detector")
+    # the paper's rows only (no ', oracle' lines of their own); * where the row's run or its oracle twin
+    # is an A2C recipe whose selection kept an imitation model
+    assert rows == ["imitation only", "+ RL*", "+ RL + detector*", "+ binary", "+ passive", "+ proactive (M-Track)",
+                    "gt milestones"]
+    detector = rows.index("+ RL + detector*")
     assert panel.series["ours"][detector] == pytest.approx(100 / N)  # the detector run
     assert panel.series["ours, oracle perception in place of the detector"][detector] == pytest.approx(50.0)
     assert panel.labels["ours, oracle perception in place of the detector"][detector] == "50.0 n=4"
