@@ -133,8 +133,8 @@ _SHADES = (("#08519c", "#9ecae1"), ("#006d2c", "#a1d99b"), ("#a63603", "#fdae6b"
 
 def _paired_colours(names: list[str], suffix: str) -> dict[str, str]:
     out = {}
-    for name, (dark, light) in zip(names, _SHADES * (1 + len(names) // len(_SHADES)), strict=False):
-        out[name], out[f"{name}{suffix}"] = dark, light
+    for i, name in enumerate(names):
+        out[name], out[f"{name}{suffix}"] = _SHADES[i % len(_SHADES)]
     return out
 
 

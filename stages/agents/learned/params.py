@@ -101,6 +101,8 @@ class RewardParams:
     # below what wandering sums to (up to progress / (1 - gamma) discounted) makes an early wrong Stop
     # A2C's best bargain; raising it keeps a rollout going.
     failed_stop: float = 0.0
+    interaction: float = 1.0  # the interaction the plan expects now; -interaction otherwise
+    visibility: float = 1.0  # the target in view within reach when interacting; -visibility otherwise
 
     def __post_init__(self) -> None:
         if self.failed_stop < 0:
@@ -108,9 +110,8 @@ class RewardParams:
 
     @property
     def stop_penalty(self) -> float:
+        """What a Stop that leaves the task undone costs."""
         return self.failed_stop or self.success
-    interaction: float = 1.0  # the interaction the plan expects now; -interaction otherwise
-    visibility: float = 1.0  # the target in view within reach when interacting; -visibility otherwise
 
 
 @dataclass
