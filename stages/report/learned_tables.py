@@ -93,7 +93,7 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
                 series[ours] = [_sr(r) for r in cells]
                 spans = [_interval(r, "SR") for r in cells]
                 intervals[ours] = ([lo for lo, _ in spans], [hi for _, hi in spans])
-                labels[ours] = [_bar_label(r) for r in cells]
+                labels[ours] = [_bar_label(r, v) for r, v in zip(cells, series[ours], strict=True)]
                 # Every panel has the same series, so that the one legend's colours hold in each.
                 series[theirs] = [paper.TRAIN_TEST_SR[a][k] if g == "unseen" else np.nan for k in order]
                 labels[theirs] = [f"{v:.1f}" if np.isfinite(v) else "no figure" for v in series[theirs]]
@@ -138,11 +138,11 @@ def _paired_colours(names: list[str], suffix: str) -> dict[str, str]:
     return out
 
 
-def _bar_label(run: Run | None, metric: str = "SR") -> str:
+def _bar_label(run: Run | None, value: float) -> str:
     """A bar's text: its value and the episodes it is over, or that its run is missing."""
     if run is None:
         return "not run"
-    return f"{_sr(run, metric):.1f}\nn={len(run.episodes)}"
+    return f"{value:.1f}\nn={len(run.episodes)}"
 
 
 @dataclass(frozen=True)
@@ -189,6 +189,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
     groups = [g for g in ("unseen", "seen")] + sorted({split_group(r.split) for r in known} - {"unseen", "seen"})
     records, notes, missing = [], [], []
     filled: dict[tuple[str, str, str], Run | None] = {}  # (agent, row name, split group) -> its run
+    kept_rows: set[tuple[str, str]] = set()  # (agent, row name) whose A2C recipe kept an imitation model
     for a in agents:
         by_name: dict[str, dict[str, Cell]] = {}
         for row in ABLATION:
@@ -209,6 +210,8 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
                 continue  # an oracle counterpart nobody ran: not one of the paper's rows
             kept = row.rl and any(c.run is not None and trains[c.run.name].kept_imitation for c in cells.values())
             status = ("ran; A2C ran, selection kept an imitation model" if kept else "ran") if ran else "not run"
+            if kept:
+                kept_rows.add((a, row.name))
             rec: dict = {"agent": paper.AGENT_NAMES[a], "row": row.name, "status": status,
                          "tracker": row.tracker, "perception": row.perception}
             figures = paper.ABLATION[a].get(row.key) if row.key else None
@@ -247,7 +250,8 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
         "paper: its validation figures (ALFRED). Brackets: 95% interval.",
         *([f"not run: {', '.join(missing)}"] if missing else []), *notes,
     ]
-    panels = [] if data.empty else [_ablation_panel(data, filled, g, agents) for g in groups if f"{g}_SR" not in hidden]
+    panels = [] if data.empty else [_ablation_panel(data, filled, kept_rows, g, agents) for g in groups
+                                    if f"{g}_SR" not in hidden]
     return Table(
         "ablation", "Ablation of the learned agents (like the paper's Table 4)", data, ["agent", "row", "status"],
         PlotSpec("Ablation: SR by component, ours vs the paper (validation)", "SR (%)", panels, horizontal=True,
@@ -261,8 +265,8 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
 OURS, OURS_ORACLE, PAPER = "ours", "ours, oracle perception in place of the detector", "paper"
 
 
-def _ablation_panel(data: pd.DataFrame, filled: dict[tuple[str, str, str], Run | None], g: str,
-                    agents: list[str]) -> Panel:
+def _ablation_panel(data: pd.DataFrame, filled: dict[tuple[str, str, str], Run | None],
+                    kept_rows: set[tuple[str, str]], g: str, agents: list[str]) -> Panel:
     """The paper's rows, one line each, with ours, our oracle-perception counterpart (detector rows)
     and the paper's figure side by side; a bar's text gives its episode count or that it was not run."""
     rows = {(r["agent"], r["row"]): r for r in data.to_dict("records")}
@@ -274,18 +278,18 @@ def _ablation_panel(data: pd.DataFrame, filled: dict[tuple[str, str, str], Run |
             rec = rows.get((name, row.name))
             if rec is None:
                 continue
+            twin_name = ORACLE_OF[row.key] if row.perception == "detector" else None
             run = filled.get((a, row.name, g))
-            twin = filled.get((a, ORACLE_OF[row.key], g)) if row.perception == "detector" else None
-            twin_rec = rows.get((name, ORACLE_OF[row.key])) if row.perception == "detector" else None
-            star = "*" if any(r is not None and r["status"].startswith("ran;") for r in (rec, twin_rec)) else ""
+            twin = filled.get((a, twin_name, g)) if twin_name else None
+            star = "*" if {(a, row.name), (a, twin_name)} & kept_rows else ""
             cats.append(f"{name}: {row.name}{star}")
             for key, r in ((OURS, run), (OURS_ORACLE, twin)):
                 series[key].append(_sr(r))
                 lo, hi = _interval(r, "SR")
                 lo_hi[key][0].append(lo)
                 lo_hi[key][1].append(hi)
-                labels[key].append(_bar_label(r).replace("\n", " ") if key == OURS or row.perception == "detector"
-                                   else "")
+                shown = key == OURS or twin_name  # an oracle row has no twin: no text beside its own bar
+                labels[key].append(_bar_label(r, series[key][-1]).replace("\n", " ") if shown else "")
             v = rec[f"{g}_SR_paper"]
             series[PAPER].append(v)
             labels[PAPER].append(f"{v:.1f}" if np.isfinite(v) else "no figure")

@@ -219,9 +219,8 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
             data[f"{g}_{what}"] = [next((r[what] for r in rows if r["group"] == g and r["model"] == x), "")
                                    for x in models]
     hidden = [f"{g}_{what}" for g in groups for what in ("n", "run", "fingerprint")]
-    for g in groups:
-        counts = sorted({int(v) for v in data[f"{g}_n"] if v})
-        notes.append(f"{g}: {', '.join(map(str, counts))} episodes per run")
+    counts = {g: sorted({int(v) for v in data[f"{g}_n"] if v}) for g in groups}
+    notes += [f"{g}: {', '.join(map(str, counts[g]))} episodes per run" for g in groups]
     panels = []
     for g in groups:
         series, intervals = {}, {}
@@ -230,8 +229,8 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
             intervals[r["model"]] = ([r[f"{g}_{m}_lo"] for m in metrics], [r[f"{g}_{m}_hi"] for m in metrics])
             if trains and np.isfinite([r[f"{g}_{m}_paper"] for m in metrics]).any():
                 series[f"{r['model']}: paper (test)"] = [r[f"{g}_{m}_paper"] for m in metrics]
-        counts = sorted({int(v) for v in data[f"{g}_n"] if v})
-        n = " or ".join(map(str, counts)) if len(counts) <= 2 else f"{counts[0]}-{counts[-1]}"
+        c = counts[g]
+        n = " or ".join(map(str, c)) if len(c) <= 2 else f"{c[0]}-{c[-1]}"
         panels.append(Panel(f"{g} (n = {n} episodes per run)", list(metrics), series, intervals))
     notes.append("Scores in %; PLWSR is SR weighted by expert/agent path length (ALFRED's definition).")
     if trains:
