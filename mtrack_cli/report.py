@@ -12,7 +12,8 @@ cli = typer.Typer(
     name="report",
     help=(
         "The paper's tables from evaluation runs (data/evaluate/<run>/): first fatal errors, results, "
-        "ablation, completion by task type, and the milestone builder's F1. Each writes "
+        "ablation, completion by task type, the milestone builder's F1, and paired differences between "
+        "runs. Each writes "
         "<out>/<table>.md, .csv (for `dvc plots`) and .png, and prints the table."
     ),
     no_args_is_help=True,
@@ -144,6 +145,22 @@ def tasks(
 ) -> None:
     """Subtask completion and SR by task type, one column pair per run."""
     _run_table("tasks_report", runs, runs_opt, evaluate_dir, out, params_path)
+
+
+@cli.command("compare")
+@handle_errors
+def compare(
+    base: str = typer.Argument(..., metavar="BASE", help="The run the others are compared with (name or folder)."),
+    runs: list[str] = typer.Argument(None, metavar="RUN...", help="Runs to compare with BASE (names or folders)."),
+    evaluate_dir: Path = EVAL_OPT, out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """Each RUN minus BASE, episode by episode: SR and GC differences (PLWSR and PLWGC in the CSV) over the episodes both ran, with paired bootstrap intervals (params: report.paired), and whether each lies above 0. Runs must be of one split; a --sample run pairs with a full run over the episodes they share."""
+    from stages.report import compare_report
+
+    base_dir = _run_dirs([base], None, evaluate_dir)[0]
+    dirs = _run_dirs(runs, None, evaluate_dir) if runs else []
+    params = _params(params_path)
+    _show(compare_report(params, base_dir, dirs, out), params.decimals)
 
 
 @cli.command("builder")

@@ -56,6 +56,11 @@ report:
     approach_m: 1.0       # heading for the next subtask: its target's distance falls this much (m)
     approach_margin: 0.5  # ... and this much more than the current target's distance
     approach_window: 40   # ... within this many steps
+  # `mtrack report compare`: run minus base, episode by episode, resampled in pairs.
+  paired:
+    bootstrap: 2000       # resamples of the shared episodes
+    confidence: 0.95      # two-sided percentile interval
+    seed: 0
   decimals: 2             # percentages in the tables
   dpi: 110                # PNG resolution
 

@@ -81,3 +81,29 @@ def summarise(episodes: pd.DataFrame, params: EvaluateParams) -> dict[str, Any]:
             lo = hi = float(v)
         out[k] = {"value": float(v), "lo": float(lo), "hi": float(hi)}
     return out
+
+
+def paired_differences(a: pd.DataFrame, b: pd.DataFrame, bootstrap: int, confidence: float,
+                       seed: int) -> dict[str, dict[str, float]]:
+    """Each metric of run ``b`` minus run ``a`` over the same episodes (row i of both is one episode),
+    with a paired percentile-bootstrap interval: every resample draws episodes once and scores both
+    runs on that draw, so the interval reflects the per-episode difference, not two independent spreads.
+    """
+    if len(a) != len(b):
+        raise ValueError(f"paired runs need the same episodes: {len(a)} vs {len(b)} rows")
+    if len(a) == 0:
+        raise ValueError("paired runs share no episode")
+    cols = []
+    for ep in (a, b):
+        ep, _ = impute_unread(ep.reset_index(drop=True))
+        cols.append([np.asarray(ep[c], dtype=np.float64) for c in
+                     ("success", "gc_met", "gc_total", "plw_sr", "plw_gc", "expert_length")])
+    pa, pb = _ratios(*cols[0]), _ratios(*cols[1])
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(bootstrap, len(a)))
+    ba, bb = _ratios(*(c[idx] for c in cols[0])), _ratios(*(c[idx] for c in cols[1]))
+    alpha = (1.0 - confidence) / 2
+    out = {}
+    for k in pa:
+        lo, hi = np.quantile(bb[k] - ba[k], [alpha, 1 - alpha])
+        out[k] = {"a": float(pa[k]), "b": float(pb[k]), "diff": float(pb[k] - pa[k]), "lo": float(lo), "hi": float(hi)}
+    return out

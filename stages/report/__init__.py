@@ -7,6 +7,7 @@ from stages.report.stage import (
     ablation_report,
     builder_report,
     classify_runs,
+    compare_report,
     errors_report,
     results_report,
     tasks_report,
@@ -15,6 +16,6 @@ from stages.report.stage import (
 
 __all__ = [
     "TABLES", "ErrorParams", "FatalError", "ReportParams", "ablation_report", "builder_report", "classify",
-    "classify_run", "classify_runs", "errors_report", "results_report", "tasks_report",
+    "classify_run", "classify_runs", "compare_report", "errors_report", "results_report", "tasks_report",
     "train_test_report",
 ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from stages.params import NON_NEGATIVE, POSITIVE, Range, check_ranges
+from stages.params import AT_LEAST_1, NON_NEGATIVE, POSITIVE, Range, check_ranges
 
 
 def _default_aliases() -> dict[str, list[str]]:
@@ -41,11 +41,24 @@ ERROR_RANGES = {"reach_distance": POSITIVE, "approach_m": POSITIVE, "approach_ma
 
 
 @dataclass
+class PairedParams:
+    """The paired bootstrap of `mtrack report compare` (per-episode differences between two runs)."""
+
+    bootstrap: int = 2000
+    confidence: float = 0.95
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_ranges(self, {"bootstrap": AT_LEAST_1, "confidence": Range(0, 1, open_lo=True, open_hi=True)})
+
+
+@dataclass
 class ReportParams:
     """Everything the report tables need besides their inputs."""
 
     errors: ErrorParams = field(default_factory=ErrorParams)
     injected_aliases: dict[str, list[str]] = field(default_factory=_default_aliases)
+    paired: PairedParams = field(default_factory=PairedParams)
     # Scores are shown as percentages with this many decimals (the paper uses 2).
     decimals: int = 2
     dpi: int = 110

@@ -86,8 +86,8 @@ def markdown(table: Table, decimals: int = 2) -> str:
     lines.append("| " + " | ".join(align) + " |")
     lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in body]
     bounds = [c for c in table.data.columns if c.endswith("_lo")]
-    if any(np.isfinite(table.data[c].to_numpy(dtype=float)).any() for c in bounds):
-        lines += ["", "Brackets: 95% bootstrap interval from the run's metrics.json."]
+    if table.interval_note and any(np.isfinite(table.data[c].to_numpy(dtype=float)).any() for c in bounds):
+        lines += ["", table.interval_note]
     lines += [""] + [f"- {n}" for n in table.notes] + [""]
     if table.appendix:
         lines += [table.appendix]
@@ -219,6 +219,9 @@ def _bars(ax, panel, spec) -> None:
         for at, end, text in zip(offs, shown + err[1], labels, strict=True):
             xy, ha, va, off = ((end, at), "left", "center", (3, 0)) if horizontal else ((at, end), "center", "bottom", (0, 2))
             ax.annotate(text, xy, xytext=off, textcoords="offset points", ha=ha, va=va, fontsize=7)
+    if any(np.nanmin(np.asarray(v, dtype=float), initial=0.0) < 0 for v in panel.series.values()):
+        # Differences of either sign: the zero line is what a reader compares them with.
+        (ax.axvline if horizontal else ax.axhline)(0.0, color="black", linewidth=0.8)
     if horizontal:
         ax.set_yticks(pos, panel.categories, fontsize=8)
         ax.invert_yaxis()

@@ -21,7 +21,7 @@ from stages.report.params import ReportParams
 from stages.report.render import write_all
 from stages.report.tables import Table
 
-TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder")
+TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder", "compare")
 
 
 def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
@@ -172,6 +172,19 @@ def builder_report(
 ) -> tuple[Table, dict[str, Path]]:
     """The builder's F1 table from data/tag/score_<split>.json files."""
     return _finish(builder_table(score_files), params, out_dir)
+
+
+def compare_report(params: ReportParams, base_dir: Path, run_dirs: Sequence[Path],
+                   out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    """Each run minus the base run, episode by episode, with paired bootstrap intervals (compare.py)."""
+    from stages.report.compare import compare_table
+
+    runs = load_runs([base_dir, *run_dirs])
+    base = next(r for r in runs if r.path == Path(base_dir))
+    by_path = {r.path: r for r in runs}
+    others = [by_path[Path(d)] for d in run_dirs if by_path[Path(d)] is not base]  # in the order asked for
+    trains = learned.trainings(runs)
+    return _finish(_named(compare_table(base, others, params.paired), runs, trains), params, out_dir)
 
 
 def all_tables(params: ReportParams, run_dirs: Sequence[Path], plan: Path | None = None,

@@ -81,6 +81,9 @@ class Table:
     headers: dict[str, str] = field(default_factory=dict)
     # Markdown appended after the notes (e.g. the paper's own table, for comparison).
     appendix: str = ""
+    # What the brackets are, said under the Markdown table where it has intervals ('' for none: the
+    # notes say it).
+    interval_note: str = "Brackets: 95% bootstrap interval from the run's metrics.json."
 
 
 def short_names(names: list[str]) -> dict[str, str]:

@@ -1,0 +1,90 @@
+"""Paired comparison of evaluation runs: each run minus a base run, episode by episode.
+
+Two runs of one split share their episodes (task, repeat_idx), so the question "does B beat A?"
+is answered by the per-episode difference, resampled in pairs (stages/evaluate/metrics.py,
+``paired_differences``), not by comparing two independent intervals. Runs of a ``--sample`` are
+paired with a full run over the episodes they share.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from stages.errors import MtrackError
+from stages.evaluate.metrics import paired_differences
+from stages.report.inputs import METRIC_NAMES, Run
+from stages.report.params import PairedParams
+from stages.report.tables import Panel, PlotSpec, Table
+
+KEY = ["task", "repeat_idx"]
+SHOWN = ("SR", "GC")  # PLWSR and PLWGC stay in the CSV
+
+
+def verdict(lo: float, hi: float) -> str:
+    """Where the interval of a difference lies with respect to 0."""
+    return "above 0" if lo > 0 else "below 0" if hi < 0 else "overlaps 0"
+
+
+def pair(base: Run, run: Run) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Both runs' rows of the episodes they share, in one order; an error when they share none."""
+    if base.split != run.split:
+        raise MtrackError(f"runs {base.name} ({base.split}) and {run.name} ({run.split}) are of different splits: "
+                          "a paired comparison needs the same episodes")
+    a = base.episodes.drop_duplicates(KEY).set_index(KEY)
+    b = run.episodes.drop_duplicates(KEY).set_index(KEY)
+    shared = a.index.intersection(b.index).sort_values()
+    if len(shared) == 0:
+        raise MtrackError(f"runs {base.name} ({base.path}) and {run.name} ({run.path}) share no episode "
+                          "(task, repeat_idx): nothing to pair")
+    return a.loc[shared].reset_index(), b.loc[shared].reset_index()
+
+
+def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
+    """One row per run: its metrics minus the base run's over their shared episodes, with paired intervals."""
+    if not runs:
+        raise MtrackError(f"report compare: only the base run {base.name} given: name at least one run to compare with it")
+    records, notes = [], []
+    for run in runs:
+        a, b = pair(base, run)
+        diffs = paired_differences(a, b, params.bootstrap, params.confidence, params.seed)
+        rec: dict = {"run": run.name, "base": base.name, "n": len(a), "n_run": len(run.episodes),
+                     "n_base": len(base.episodes)}
+        for m in METRIC_NAMES:
+            d = diffs[m]
+            rec[f"{m}_base"], rec[f"{m}_run"] = 100 * d["a"], 100 * d["b"]
+            rec[f"{m}_diff"], rec[f"{m}_diff_lo"], rec[f"{m}_diff_hi"] = 100 * d["diff"], 100 * d["lo"], 100 * d["hi"]
+        rec["SR_verdict"] = verdict(rec["SR_diff_lo"], rec["SR_diff_hi"])
+        rec["GC_verdict"] = verdict(rec["GC_diff_lo"], rec["GC_diff_hi"])
+        records.append(rec)
+        if len(a) < max(len(run.episodes), len(base.episodes)):
+            notes.append(f"{run.name}: paired over the {len(a)} episodes it shares with {base.name} "
+                         f"({len(run.episodes)} and {len(base.episodes)} in the runs); the base and run columns "
+                         "are over those episodes")
+    data = pd.DataFrame.from_records(records)
+    percent = [f"{m}_{s}" for m in METRIC_NAMES for s in ("base", "run", "diff")]
+    hidden = ["base", "n_run", "n_base"] + [f"{m}_{s}" for m in METRIC_NAMES if m not in SHOWN
+                                             for s in ("base", "run", "diff")]
+    headers = {f"{m}_{s}": f"{m} {s}" for m in METRIC_NAMES for s in ("base", "run")}
+    headers.update({f"{m}_diff": f"{m} run − base" for m in METRIC_NAMES})
+    headers.update({"SR_verdict": "SR difference", "GC_verdict": "GC difference", "n": "paired episodes"})
+    share = int(round(100 * params.confidence))
+    notes.insert(0, f"Each row: the run minus {base.name}, episode by episode. Brackets: {share}% paired "
+                    f"percentile-bootstrap interval ({params.bootstrap} resamples of the shared episodes, seed "
+                    f"{params.seed}; report.paired in params.yaml); a difference is above or below 0 where its "
+                    "whole interval is.")
+    labels = {m: [f"{v:+.1f} [{lo:+.1f}, {hi:+.1f}] n={n}" for v, lo, hi, n in
+                  zip(data[f"{m}_diff"], data[f"{m}_diff_lo"], data[f"{m}_diff_hi"], data["n"], strict=True)]
+              for m in SHOWN}
+    panel = Panel(
+        title=f"minus {base.name}", categories=list(data["run"]),
+        series={m: list(data[f"{m}_diff"]) for m in SHOWN},
+        intervals={m: (list(data[f"{m}_diff_lo"]), list(data[f"{m}_diff_hi"])) for m in SHOWN},
+        labels=labels,
+    )
+    plot = PlotSpec(title="Paired differences from the base run", value_label="difference (percentage points)",
+                    panels=[panel], horizontal=True,
+                    caption=f"{share}% paired bootstrap intervals; an interval clear of 0 is a difference")
+    return Table(name="compare", title=f"Paired differences from {base.name}", data=data,
+                 labels=["run", "base"], plot=plot, notes=notes, percent=percent, hidden=hidden, headers=headers,
+                 interval_note="")
+
