@@ -294,6 +294,8 @@ stages:
       - data/report/errors.png
       - data/report/2x2.md
       - data/report/2x2.png
+      - data/report/gains.md
+      - data/report/gains.png
       - data/report/ablation.md
       - data/report/ablation.png
       - data/report/tasks.md
@@ -327,6 +329,11 @@ stages:
       - data/report/2x2.csv:
           cache: false
           x: train
+          template: bar_horizontal
+      - data/report/gains.csv:
+          cache: false
+          x: run
+          y: SR_diff
           template: bar_horizontal
 
   report_html:

@@ -137,6 +137,16 @@ def ablation(
     _run_table("ablation_report", runs, runs_opt, evaluate_dir, out, params_path)
 
 
+@cli.command("gains")
+@handle_errors
+def gains(
+    runs: list[str] = RUNS_ARG, runs_opt: list[str] = RUNS_OPT, evaluate_dir: Path = EVAL_OPT,
+    out: Path = OUT_OPT, params_path: Path = PARAMS_OPTION,
+) -> None:
+    """Each learned agent's runs minus its untracked run (trained and run without tracking, oracle perception) on the same split, episode by episode, with paired bootstrap intervals: the M-Track gain of every mode, and whether it lies above 0 (as `report compare`, with the base chosen per agent and split)."""
+    _run_table("gains_report", runs, runs_opt, evaluate_dir, out, params_path)
+
+
 @cli.command("tasks")
 @handle_errors
 def tasks(
@@ -188,11 +198,12 @@ def all_tables(
     out: Path = OUT_OPT,
     params_path: Path = PARAMS_OPTION,
 ) -> None:
-    """Every table: errors, results, 2x2 (with learned agents' runs), ablation, tasks, and builder when score files exist (the dvc stage)."""
+    """Every table: errors, results, 2x2 and gains (with learned agents' runs: each run minus its agent's untracked run, paired), ablation, tasks, and builder when score files exist (the dvc stage)."""
     from stages.report import (
         ablation_report,
         builder_report,
         errors_report,
+        gains_report,
         results_report,
         tasks_report,
         train_test_report,
@@ -205,6 +216,7 @@ def all_tables(
     _show(results_report(params, dirs, out), params.decimals)
     if any(is_learned(load_run(d)) for d in dirs):
         _show(train_test_report(params, dirs, out), params.decimals)
+        _show(gains_report(params, dirs, out), params.decimals)
     _show(errors_report(params, dirs, out, _resolve_plan(plan, dirs)), params.decimals)
     _show(ablation_report(params, dirs, out), params.decimals)
     _show(tasks_report(params, dirs, out), params.decimals)

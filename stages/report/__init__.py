@@ -9,6 +9,7 @@ from stages.report.stage import (
     classify_runs,
     compare_report,
     errors_report,
+    gains_report,
     results_report,
     tasks_report,
     train_test_report,
@@ -16,6 +17,6 @@ from stages.report.stage import (
 
 __all__ = [
     "TABLES", "ErrorParams", "FatalError", "ReportParams", "ablation_report", "builder_report", "classify",
-    "classify_run", "classify_runs", "compare_report", "errors_report", "results_report", "tasks_report",
+    "classify_run", "classify_runs", "compare_report", "errors_report", "gains_report", "results_report", "tasks_report",
     "train_test_report",
 ]

@@ -12,7 +12,9 @@ import pandas as pd
 
 from stages.errors import MtrackError
 from stages.evaluate.metrics import paired_differences
+from stages.report import paper
 from stages.report.inputs import METRIC_NAMES, Run
+from stages.report.learned import Training
 from stages.report.params import PairedParams
 from stages.report.tables import Panel, PlotSpec, Table
 
@@ -39,10 +41,8 @@ def pair(base: Run, run: Run) -> tuple[pd.DataFrame, pd.DataFrame]:
     return a.loc[shared].reset_index(), b.loc[shared].reset_index()
 
 
-def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
-    """One row per run: its metrics minus the base run's over their shared episodes, with paired intervals."""
-    if not runs:
-        raise MtrackError(f"report compare: only the base run {base.name} given: name at least one run to compare with it")
+def _records(base: Run, runs: list[Run], params: PairedParams) -> tuple[list[dict], list[str]]:
+    """One record per run: its metrics minus the base run's over their shared episodes."""
     records, notes = [], []
     for run in runs:
         a, b = pair(base, run)
@@ -60,31 +60,92 @@ def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
             notes.append(f"{run.name}: paired over the {len(a)} episodes it shares with {base.name} "
                          f"({len(run.episodes)} and {len(base.episodes)} in the runs); the base and run columns "
                          "are over those episodes")
-    data = pd.DataFrame.from_records(records)
+    return records, notes
+
+
+def _panel(title: str, data: pd.DataFrame) -> Panel:
+    return Panel(
+        title=title, categories=list(data["run"]),
+        series={m: list(data[f"{m}_diff"]) for m in SHOWN},
+        intervals={m: (list(data[f"{m}_diff_lo"]), list(data[f"{m}_diff_hi"])) for m in SHOWN},
+        labels={m: [f"{v:+.1f} [{lo:+.1f}, {hi:+.1f}] n={n}" for v, lo, hi, n in
+                    zip(data[f"{m}_diff"], data[f"{m}_diff_lo"], data[f"{m}_diff_hi"], data["n"], strict=True)]
+                for m in SHOWN},
+    )
+
+
+def _table(name: str, title: str, data: pd.DataFrame, panels: list[Panel], notes: list[str], labels: list[str],
+           params: PairedParams, what: str) -> Table:
     percent = [f"{m}_{s}" for m in METRIC_NAMES for s in ("base", "run", "diff")]
-    hidden = ["base", "n_run", "n_base"] + [f"{m}_{s}" for m in METRIC_NAMES if m not in SHOWN
-                                             for s in ("base", "run", "diff")]
+    hidden = ["n_run", "n_base"] + [f"{m}_{s}" for m in METRIC_NAMES if m not in SHOWN for s in ("base", "run", "diff")]
     headers = {f"{m}_{s}": f"{m} {s}" for m in METRIC_NAMES for s in ("base", "run")}
     headers.update({f"{m}_diff": f"{m} run − base" for m in METRIC_NAMES})
     headers.update({"SR_verdict": "SR difference", "GC_verdict": "GC difference", "n": "paired episodes"})
     share = int(round(100 * params.confidence))
-    notes.insert(0, f"Each row: the run minus {base.name}, episode by episode. Brackets: {share}% paired "
+    notes.insert(0, f"Each row: the run minus {what}, episode by episode. Brackets: {share}% paired "
                     f"percentile-bootstrap interval ({params.bootstrap} resamples of the shared episodes, seed "
                     f"{params.seed}; report.paired in params.yaml); a difference is above or below 0 where its "
                     "whole interval is.")
-    labels = {m: [f"{v:+.1f} [{lo:+.1f}, {hi:+.1f}] n={n}" for v, lo, hi, n in
-                  zip(data[f"{m}_diff"], data[f"{m}_diff_lo"], data[f"{m}_diff_hi"], data["n"], strict=True)]
-              for m in SHOWN}
-    panel = Panel(
-        title=f"minus {base.name}", categories=list(data["run"]),
-        series={m: list(data[f"{m}_diff"]) for m in SHOWN},
-        intervals={m: (list(data[f"{m}_diff_lo"]), list(data[f"{m}_diff_hi"])) for m in SHOWN},
-        labels=labels,
-    )
-    plot = PlotSpec(title="Paired differences from the base run", value_label="difference (percentage points)",
-                    panels=[panel], horizontal=True,
+    plot = PlotSpec(title=title, value_label="difference (percentage points)", panels=panels, horizontal=True,
                     caption=f"{share}% paired bootstrap intervals; an interval clear of 0 is a difference")
-    return Table(name="compare", title=f"Paired differences from {base.name}", data=data,
-                 labels=["run", "base"], plot=plot, notes=notes, percent=percent, hidden=hidden, headers=headers,
-                 interval_note="")
+    return Table(name=name, title=title, data=data, labels=labels, plot=plot, notes=notes, percent=percent,
+                 hidden=hidden, headers=headers, interval_note="")
 
+
+def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
+    """One row per run: its metrics minus the base run's over their shared episodes, with paired intervals."""
+    if not runs:
+        raise MtrackError(f"report compare: only the base run {base.name} given: name at least one run to compare with it")
+    records, notes = _records(base, runs, params)
+    data = pd.DataFrame.from_records(records)
+    table = _table("compare", f"Paired differences from {base.name}", data, [_panel(f"minus {base.name}", data)],
+                  notes, ["run", "base"], params, base.name)
+    table.hidden.append("base")  # the title names it
+    return table
+
+
+def gains_table(runs: list[Run], trains: dict[str, Training], params: PairedParams) -> Table:
+    """Per learned agent and split, every other run minus the agent's untracked run (trained without
+    tracking, run without it, oracle perception: the paper's baseline), episode by episode; no rows
+    (the notes say why) where no agent has such a run beside another."""
+    from stages.report.learned import is_learned, with_mtrack
+    from stages.report.tables import run_order
+
+    groups: dict[tuple[str, str], list[Run]] = {}
+    for r in sorted((r for r in runs if is_learned(r)), key=run_order):
+        groups.setdefault((r.field("agent"), r.split), []).append(r)
+    records, notes = [], []
+    for (agent, split), members in groups.items():
+        bases = [r for r in members if with_mtrack(r, trains.get(r.name)) is False and r.field("perception") == "oracle"]
+        if not bases:
+            notes.append(f"{agent} {split}: no untracked run of the agent trained without tracking (oracle "
+                         "perception) to compare the others with")
+            continue
+        base = max(bases, key=lambda r: len(r.episodes))  # the whole split over a sample of it
+        others = [r for r in members if r is not base and trains.get(r.name) is not None
+                  and trains[r.name].tracking is not None]
+        shared = [r for r in others if len(base.episodes.merge(r.episodes[KEY], on=KEY)) > 0]
+        notes += [f"{r.name}: shares no episode with {base.name}, left out" for r in others if r not in shared]
+        if not shared:
+            continue
+        recs, more = _records(base, shared, params)
+        for rec in recs:
+            rec.update(agent=paper.AGENT_NAMES.get(agent, agent), split=split, training=trains[rec["run"]].describe())
+        records += recs
+        notes += more
+    if not records:
+        notes.append("No learned run to compare with its agent's untracked run.")
+        records = [{"agent": "", "split": "", "run": "", "training": "", "base": "", "n": 0, "n_run": 0, "n_base": 0,
+                    **{f"{m}_{x}": float("nan") for m in METRIC_NAMES for x in ("base", "run", "diff", "diff_lo", "diff_hi")},
+                    "SR_verdict": "", "GC_verdict": ""}]
+    data = pd.DataFrame.from_records(records)
+    data = data[data["run"] != ""].reset_index(drop=True)
+    # One panel, every run a line (its name says its agent and split): panels per group would give a
+    # one-line group bars as tall as the figure.
+    panels = [_panel("minus its agent's untracked run on the same split (bases: the table's base column)", data)] \
+        if len(data) else []
+    data = data[["agent", "split", "run", "training", "base"] + [c for c in data.columns
+                                                              if c not in ("agent", "split", "run", "training", "base")]]
+    return _table("gains", "Each learned run minus its agent's untracked run, episode by episode", data, panels,
+                  notes, ["agent", "split", "run", "training", "base"], params,
+                  "its agent's untracked run on the same split (trained and run without tracking)")

@@ -21,7 +21,7 @@ from stages.report.params import ReportParams
 from stages.report.render import write_all
 from stages.report.tables import Table
 
-TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder", "compare")
+TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder", "compare", "gains")
 
 
 def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
@@ -187,6 +187,19 @@ def compare_report(params: ReportParams, base_dir: Path, run_dirs: Sequence[Path
     return _finish(_named(compare_table(base, others, params.paired), runs, trains), params, out_dir)
 
 
+def gains_table(params: ReportParams, runs: Sequence[Run]) -> Table:
+    """Every learned run minus its agent's untracked run, paired (compare.py)."""
+    from stages.report.compare import gains_table as build
+
+    mine = _learned_runs(list(runs), "gains")
+    trains = learned.trainings(mine)
+    return _named(build(mine, trains, params.paired), mine, trains)
+
+
+def gains_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:
+    return _finish(gains_table(params, load_runs(run_dirs)), params, out_dir)
+
+
 def all_tables(params: ReportParams, run_dirs: Sequence[Path], plan: Path | None = None,
                score_files: Sequence[Path] = ()) -> list[Table]:
     """Every table of `mtrack report all`, in its order, built without writing (the HTML page's)."""
@@ -194,6 +207,7 @@ def all_tables(params: ReportParams, run_dirs: Sequence[Path], plan: Path | None
     out = [results_table(runs), errors_table(params, runs, plan), ablation_table(runs), tasks_table(runs)]
     if any(learned.is_learned(r) for r in runs):
         out.insert(1, train_test_table(runs))
+        out.insert(2, gains_table(params, runs))
     return out + ([builder_table(score_files)] if score_files else [])
 
 

@@ -254,3 +254,40 @@ def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
     scripted = write_run(evaluate, [episode_row("t/0")]).name
     line = one_error_line(report("2x2", evaluate, tmp_path / "out", scripted))
     assert "learned agent" in line and scripted in line
+
+
+def test_gains_pair_every_run_with_its_agent_s_untracked_run(runs, tmp_path):
+    evaluate, names = runs
+    res = report("gains", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    g = pd.read_csv(tmp_path / "out" / "gains.csv")
+    lstm = g[(g["agent"] == "LSTM-L") & (g["split"] == "valid_unseen")].set_index("run")
+    mine = names["lstm"]
+    # the base is the RL agent trained and run without tracking with oracle perception, never the
+    # imitation-only or the detector run, which are rows like any other
+    assert set(lstm["base"]) == {mine["off/none"]}
+    assert set(lstm.index) == {mine[k] for k in ("off/proactive", "on/none", "on/proactive", "imitation", "detector",
+                                                  "binary")}
+    row = lstm.loc[mine["on/proactive"]]
+    assert (row["n"], row["SR_base"], row["SR_run"]) == (N, 100 / N, 500 / N)
+    assert row["SR_diff"] == pytest.approx(400 / N) and row["SR_diff_lo"] > 0 and row["SR_verdict"] == "above 0"
+    assert lstm.loc[mine["imitation"], "SR_diff"] == pytest.approx(-100 / N)
+    assert lstm.loc[mine["imitation"], "training"] == "trained without tracking, imitation only"
+    md = (tmp_path / "out" / "gains.md").read_text()
+    assert "no untracked run of the agent trained without tracking" in md  # valid_seen has only a tracked run
+    assert "paired percentile-bootstrap interval" in md and "## Runs" in md
+    # `report all` writes it too
+    res = runner.invoke(app, ["report", "all", "--evaluate-dir", str(evaluate), "--out", str(tmp_path / "all"),
+                              "--plan", "none", "--tag-dir", str(tmp_path / "no-tag")])
+    assert res.exit_code == 0, res.output
+    assert pd.read_csv(tmp_path / "all" / "gains.csv").equals(g)
+
+
+def test_gains_without_an_untracked_base_say_so_and_write_no_rows(runs, tmp_path):
+    evaluate, names = runs
+    res = report("gains", evaluate, tmp_path / "out", names["lstm"]["on/proactive"], names["vlnbert"]["seen"])
+    assert res.exit_code == 0, res.output
+    assert len(pd.read_csv(tmp_path / "out" / "gains.csv")) == 0
+    md = (tmp_path / "out" / "gains.md").read_text()
+    assert "No learned run to compare with its agent's untracked run." in md
+    assert (tmp_path / "out" / "gains.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
