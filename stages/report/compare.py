@@ -22,6 +22,12 @@ KEY = ["task", "repeat_idx"]
 SHOWN = ("SR", "GC")  # PLWSR and PLWGC stay in the CSV
 
 
+# A record's columns after its labels (_records), and the gains table's labels.
+VALUES = ["n", "n_run", "n_base"] + [f"{m}_{x}" for m in METRIC_NAMES for x in ("base", "run", "diff", "diff_lo", "diff_hi")] \
+    + ["SR_verdict", "GC_verdict"]
+GAINS_LABELS = ["agent", "split", "run", "training", "base"]
+
+
 def verdict(lo: float, hi: float) -> str:
     """Where the interval of a difference lies with respect to 0."""
     return "above 0" if lo > 0 else "below 0" if hi < 0 else "overlaps 0"
@@ -124,6 +130,8 @@ def gains_table(runs: list[Run], trains: dict[str, Training], params: PairedPara
         base = max(bases, key=lambda r: len(r.episodes))  # the whole split over a sample of it
         others = [r for r in members if r is not base and trains.get(r.name) is not None
                   and trains[r.name].tracking is not None]
+        notes += [f"{r.name}: training unknown ({trains[r.name].why}), left out" for r in members
+                  if r is not base and r not in others and r.name in trains]
         shared = [r for r in others if len(base.episodes.merge(r.episodes[KEY], on=KEY)) > 0]
         notes += [f"{r.name}: shares no episode with {base.name}, left out" for r in others if r not in shared]
         if not shared:
@@ -135,17 +143,11 @@ def gains_table(runs: list[Run], trains: dict[str, Training], params: PairedPara
         notes += more
     if not records:
         notes.append("No learned run to compare with its agent's untracked run.")
-        records = [{"agent": "", "split": "", "run": "", "training": "", "base": "", "n": 0, "n_run": 0, "n_base": 0,
-                    **{f"{m}_{x}": float("nan") for m in METRIC_NAMES for x in ("base", "run", "diff", "diff_lo", "diff_hi")},
-                    "SR_verdict": "", "GC_verdict": ""}]
-    data = pd.DataFrame.from_records(records)
-    data = data[data["run"] != ""].reset_index(drop=True)
+    data = pd.DataFrame.from_records(records, columns=GAINS_LABELS + VALUES)
     # One panel, every run a line (its name says its agent and split): panels per group would give a
     # one-line group bars as tall as the figure.
     panels = [_panel("minus its agent's untracked run on the same split (bases: the table's base column)", data)] \
         if len(data) else []
-    data = data[["agent", "split", "run", "training", "base"] + [c for c in data.columns
-                                                              if c not in ("agent", "split", "run", "training", "base")]]
     return _table("gains", "Each learned run minus its agent's untracked run, episode by episode", data, panels,
-                  notes, ["agent", "split", "run", "training", "base"], params,
+                  notes, GAINS_LABELS, params,
                   "its agent's untracked run on the same split (trained and run without tracking)")
