@@ -182,6 +182,19 @@ def _matches(run: Run, row: AblationRow, t: Training) -> bool:
             and (row.train_tracking is None or t.tracking == row.train_tracking))
 
 
+def _shared_drop(oracle: Run, detector: Run | None) -> float:
+    """Oracle minus detector SR over the episodes both ran: a detector sample beside a whole-split
+    oracle run is compared on the sample's episodes, not on two different sets."""
+    if detector is None:
+        return np.nan
+    key = ["task", "repeat_idx"]
+    shared = detector.episodes[key].merge(oracle.episodes, on=key)
+    if shared.empty:
+        return np.nan
+    mine = detector.episodes.merge(shared[key], on=key)
+    return 100 * (float(shared["success"].astype(float).mean()) - float(mine["success"].astype(float).mean()))
+
+
 def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Table:
     """The paper's Table 4 for each learned agent: one row per component, ours beside the paper's."""
     known = [r for r in runs if r.name in trains and trains[r.name].tracking is not None]
@@ -226,7 +239,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
                 rec[f"{g}_fingerprint"] = run.fingerprint if run else ""
             oracle = by_name.get(ORACLE_OF.get(row.key, ""), {}).get("unseen")
             if row.perception == "detector" and oracle is not None and oracle.run is not None:
-                rec["unseen_SR_detector_drop"] = _sr(oracle.run) - rec["unseen_SR"]
+                rec["unseen_SR_detector_drop"] = _shared_drop(oracle.run, cells["unseen"].run)
             else:
                 rec["unseen_SR_detector_drop"] = np.nan
             if not ran:
@@ -240,7 +253,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
     for g in groups:
         if not data.empty and not np.isfinite(data[f"{g}_SR"].to_numpy(float)).any():
             hidden += [f"{g}_{m}" for m in ("SR", "GC")]  # a split group nobody ran: its paper columns stay
-    headers = {"unseen_SR_detector_drop": "unseen SR: oracle − detector"}
+    headers = {"unseen_SR_detector_drop": "unseen SR: oracle − detector (shared episodes)"}
     notes = [
         "Rows as the paper's Table 4: imitation only (no A2C), + RL (A2C), + detector perception (our "
         "counterpart of its ALFRED-OD: the detector trained on our renders, in place of oracle perception), then "

@@ -291,3 +291,19 @@ def test_gains_without_an_untracked_base_say_so_and_write_no_rows(runs, tmp_path
     md = (tmp_path / "out" / "gains.md").read_text()
     assert "No learned run to compare with its agent's untracked run." in md
     assert (tmp_path / "out" / "gains.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_detector_drop_compares_a_sample_with_the_oracle_run_on_the_sample_s_episodes(tmp_path):
+    off = agent(tmp_path, "lstm", False)
+    # the oracle run wins t/0 only, of 8; the detector ran a sample of 2 (t/0 and t/4) and won none
+    oracle = run(tmp_path, "valid_unseen", "lstm", "none", 1, off)
+    name = "valid_unseen-lstm-none-detector-sample"
+    eps = [episode_row(f"t/{i}", success=False, run=name, agent="lstm", perception="detector") for i in (0, 4)]
+    write_run(tmp_path / "evaluate", eps, spec={"alfred": str(tmp_path / "world"), "checkpoint": off[0],
+                                                "checkpoint_digest": off[1], "milestones": None})
+    res = report("ablation", tmp_path / "evaluate", tmp_path / "out", oracle, name)
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "ablation.csv").set_index("row")
+    # 1 of the 2 shared episodes against 0 of them: 50 points, not 1/8 - 0 over different episodes
+    assert d.loc["+ RL + detector", "unseen_SR_detector_drop"] == pytest.approx(50.0)
+    assert "oracle − detector (shared episodes)" in (tmp_path / "out" / "ablation.md").read_text()
