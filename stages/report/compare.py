@@ -33,25 +33,33 @@ def verdict(lo: float, hi: float) -> str:
     return "above 0" if lo > 0 else "below 0" if hi < 0 else "overlaps 0"
 
 
-def pair(base: Run, run: Run) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Both runs' rows of the episodes they share, in one order; an error when they share none."""
-    if base.split != run.split:
-        raise MtrackError(f"runs {base.name} ({base.split}) and {run.name} ({run.split}) are of different splits: "
-                          "a paired comparison needs the same episodes")
+def align(base: Run, run: Run) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Both runs' rows of the episodes they share, in one order (empty where they share none)."""
     a = base.episodes.drop_duplicates(KEY).set_index(KEY)
     b = run.episodes.drop_duplicates(KEY).set_index(KEY)
     shared = a.index.intersection(b.index).sort_values()
-    if len(shared) == 0:
-        raise MtrackError(f"runs {base.name} ({base.path}) and {run.name} ({run.path}) share no episode "
-                          "(task, repeat_idx): nothing to pair")
     return a.loc[shared].reset_index(), b.loc[shared].reset_index()
 
 
-def _records(base: Run, runs: list[Run], params: PairedParams) -> tuple[list[dict], list[str]]:
+def pair(base: Run, run: Run) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`align` for a paired comparison: an error for runs of other splits or no shared episode."""
+    if base.split != run.split:
+        raise MtrackError(f"runs {base.name} ({base.split}) and {run.name} ({run.split}) are of different splits: "
+                          "a paired comparison needs the same episodes")
+    a, b = align(base, run)
+    if a.empty:
+        raise MtrackError(f"runs {base.name} ({base.path}) and {run.name} ({run.path}) share no episode "
+                          "(task, repeat_idx): nothing to pair")
+    return a, b
+
+
+Paired = tuple[Run, pd.DataFrame, pd.DataFrame]  # a run, then the base's and its rows of their shared episodes
+
+
+def _records(base: Run, pairs: list[Paired], params: PairedParams) -> tuple[list[dict], list[str]]:
     """One record per run: its metrics minus the base run's over their shared episodes."""
     records, notes = [], []
-    for run in runs:
-        a, b = pair(base, run)
+    for run, a, b in pairs:
         diffs = paired_differences(a, b, params.bootstrap, params.confidence, params.seed)
         rec: dict = {"run": run.name, "base": base.name, "n": len(a), "n_run": len(run.episodes),
                      "n_base": len(base.episodes)}
@@ -102,7 +110,7 @@ def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
     """One row per run: its metrics minus the base run's over their shared episodes, with paired intervals."""
     if not runs:
         raise MtrackError(f"report compare: only the base run {base.name} given: name at least one run to compare with it")
-    records, notes = _records(base, runs, params)
+    records, notes = _records(base, [(r, *pair(base, r)) for r in runs], params)
     data = pd.DataFrame.from_records(records)
     table = _table("compare", f"Paired differences from {base.name}", data, [_panel(f"minus {base.name}", data)],
                   notes, ["run", "base"], params, base.name)
@@ -113,12 +121,12 @@ def compare_table(base: Run, runs: list[Run], params: PairedParams) -> Table:
 def gains_table(runs: list[Run], trains: dict[str, Training], params: PairedParams) -> Table:
     """Per learned agent and split, every other run minus the agent's untracked run (trained without
     tracking, run without it, oracle perception: the paper's baseline), episode by episode; no rows
-    (the notes say why) where no agent has such a run beside another."""
-    from stages.report.learned import is_learned, with_mtrack
+    (the notes say why) where no agent has such a run beside another. ``runs`` are learned runs."""
+    from stages.report.learned import with_mtrack
     from stages.report.tables import run_order
 
     groups: dict[tuple[str, str], list[Run]] = {}
-    for r in sorted((r for r in runs if is_learned(r)), key=run_order):
+    for r in sorted(runs, key=run_order):
         groups.setdefault((r.field("agent"), r.split), []).append(r)
     records, notes = [], []
     for (agent, split), members in groups.items():
@@ -132,11 +140,12 @@ def gains_table(runs: list[Run], trains: dict[str, Training], params: PairedPara
                   and trains[r.name].tracking is not None]
         notes += [f"{r.name}: training unknown ({trains[r.name].why}), left out" for r in members
                   if r is not base and r not in others and r.name in trains]
-        shared = [r for r in others if len(base.episodes.merge(r.episodes[KEY], on=KEY)) > 0]
-        notes += [f"{r.name}: shares no episode with {base.name}, left out" for r in others if r not in shared]
-        if not shared:
+        pairs = [(r, *align(base, r)) for r in others]
+        notes += [f"{r.name}: shares no episode with {base.name}, left out" for r, a, _ in pairs if a.empty]
+        pairs = [p for p in pairs if not p[1].empty]
+        if not pairs:
             continue
-        recs, more = _records(base, shared, params)
+        recs, more = _records(base, pairs, params)
         for rec in recs:
             rec.update(agent=paper.AGENT_NAMES.get(agent, agent), split=split, training=trains[rec["run"]].describe())
         records += recs

@@ -185,14 +185,14 @@ def _matches(run: Run, row: AblationRow, t: Training) -> bool:
 def _shared_drop(oracle: Run, detector: Run | None) -> float:
     """Oracle minus detector SR over the episodes both ran: a detector sample beside a whole-split
     oracle run is compared on the sample's episodes, not on two different sets."""
+    from stages.report.compare import align
+
     if detector is None:
         return np.nan
-    key = ["task", "repeat_idx"]
-    shared = detector.episodes[key].merge(oracle.episodes, on=key)
-    if shared.empty:
+    o, d = align(oracle, detector)
+    if o.empty:
         return np.nan
-    mine = detector.episodes.merge(shared[key], on=key)
-    return 100 * (float(shared["success"].astype(float).mean()) - float(mine["success"].astype(float).mean()))
+    return 100 * (float(o["success"].astype(float).mean()) - float(d["success"].astype(float).mean()))
 
 
 def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Table:
