@@ -458,7 +458,11 @@ class Units:
 
 def _write_part(parts: Path, unit: list[tuple[int, str, int]], eps: list[dict], steps: list[dict],
                 spec: RunSpec) -> None:
-    stem = f"part_{unit[0][0]:05d}_{len(unit):03d}"
+    # Named by the episodes it holds, not only by their place: a run resumed with another selection
+    # (a sample, then the whole split) numbers its episodes otherwise, and a name taken from the
+    # place alone would overwrite a finished part with other episodes.
+    held = hashlib.sha256("\n".join(f"{t}:{r}" for _, t, r in unit).encode()).hexdigest()[:10]
+    stem = f"part_{unit[0][0]:05d}_{len(unit):03d}_{held}"
     # Steps first: a part counts as done only once its episodes file exists.
     write_table(_steps_frame(steps), parts / f"{stem}.steps.parquet", STEPS, params=spec)
     write_table(pd.DataFrame(eps, columns=list(EPISODES.columns)), parts / f"{stem}.episodes.parquet", EPISODES,

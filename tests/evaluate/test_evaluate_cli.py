@@ -106,3 +106,23 @@ def test_trackers_run(tmp_path, generated_root, tracker):
     assert res.exit_code == 0, res.output
     eps = read_table(tmp_path / "ev" / f"valid_unseen-expert-{tracker}-oracle" / "episodes.parquet", EPISODES)
     assert len(eps) == 1 and not eps["crashed"].any(), eps["error"].tolist()
+
+
+def test_a_full_run_resumed_over_a_sample_keeps_every_sampled_episode(tmp_path, generated_root):
+    # One episode a part: the sample's parts are numbered by their place in the sample and the full
+    # run's by their place in the split, so one number can name two different episodes.
+    from stages.evaluate.runner import episode_list, locate, select
+
+    params = tmp_path / "params.yaml"
+    params.write_text("evaluate:\n  chunk: 1\n")
+    split = episode_list(locate(generated_root), "valid_unseen")
+    sample = select(split, sample=2)
+    n = split.index(sample[1]) + 1  # the first n episodes hold both sampled ones
+    assert n > 2
+    res = evaluate(tmp_path, generated_root, "--tracker", "gt", "--params", str(params), "--sample", "2")
+    assert res.exit_code == 0, res.output
+    res = evaluate(tmp_path, generated_root, "--tracker", "gt", "--params", str(params), "--limit", str(n))
+    assert res.exit_code == 0, res.output
+    assert "resumed: 2" in res.output
+    eps = read_table(tmp_path / "ev" / "valid_unseen-expert-gt-oracle" / "episodes.parquet", EPISODES)
+    assert list(zip(eps["task"], eps["repeat_idx"], strict=True)) == split[:n]
