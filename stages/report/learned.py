@@ -16,6 +16,8 @@ from stages.agents import LEARNED
 from stages.report.inputs import Run
 from stages.track.modes import MODES, uses_builder
 
+KEPT_NOTE = "*: A2C ran, valid_seen selection kept an imitation model"  # what "+ RL*" means
+
 
 @dataclass(frozen=True)
 class Training:
@@ -29,7 +31,7 @@ class Training:
     def describe(self) -> str:
         if self.tracking is None:
             return "training unknown"
-        rl = "+ RL (selection kept its imitation model)" if self.kept_imitation else "+ RL" if self.rl else "imitation only"
+        rl = "+ RL*" if self.kept_imitation else "+ RL" if self.rl else "imitation only"
         return f"trained {'with' if self.tracking else 'without'} tracking, {rl}"
 
 

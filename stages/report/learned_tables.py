@@ -10,7 +10,7 @@ import pandas as pd
 
 from stages.report import paper
 from stages.report.inputs import Run
-from stages.report.learned import Training
+from stages.report.learned import KEPT_NOTE, Training
 from stages.report.tables import Panel, PlotSpec, Table, _group_order, episode_metrics, split_group
 
 SIGN = {False: "−", True: "+"}
@@ -270,7 +270,7 @@ def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Tabl
         PlotSpec("Ablation: SR by component, ours vs the paper (validation)", "SR (%)", panels, horizontal=True,
                  colors={OURS: "#08519c", OURS_ORACLE: "#6baed6", PAPER: "#bdbdbd"},
                  caption="a paper row per line, our oracle-perception counterpart beside it\n"
-                         "*: A2C ran, valid_seen selection kept an imitation model"),
+                         + KEPT_NOTE),
         notes, percent, hidden, headers,
     )
 

@@ -249,7 +249,8 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
     return Table(
         "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
         PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels,
-                 colors=colors),
+                 colors=colors,
+                 caption=learned.KEPT_NOTE if any(t.kept_imitation for t in (trains or {}).values()) else ""),
         notes, percent, hidden,
     )
 
