@@ -187,13 +187,26 @@ def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = N
                     )
             row[f"{key}_lo"], row[f"{key}_hi"] = lo, hi
         rows.append(row)
-    # Two runs of one model on one split group would collide in a row: name them by run instead.
-    seen: dict[tuple[str, str], int] = {}
+    # Two runs of one model on one split group would collide in a row. A sample beside the whole
+    # split is the same measurement on fewer episodes: keep the run with the most. Where that does
+    # not decide, name each row by its run instead.
+    by_key: dict[tuple[str, str], list[dict]] = {}
     for row in rows:
-        seen[(row["model"], row["group"])] = seen.get((row["model"], row["group"]), 0) + 1
-    for row in rows:
-        if seen[(row["model"], row["group"])] > 1:
-            row["model"] = row["run"]
+        by_key.setdefault((row["model"], row["group"]), []).append(row)
+    for (model, group), same in by_key.items():
+        if len(same) < 2:
+            continue
+        most = max(r["n"] for r in same)
+        top = [r for r in same if r["n"] == most]
+        if len(top) == 1:
+            left = [r for r in same if r is not top[0]]
+            rows = [r for r in rows if all(r is not x for x in left)]
+            others = ", ".join(f"{r['run']} ({r['n']})" for r in left)
+            notes.append(f"{model}, {group}: {top[0]['run']} ({most} episodes) is shown; {others} of the same "
+                         "model is left out")
+        else:
+            for r in same:
+                r["model"] = r["run"]
     return rows, notes
 
 

@@ -108,6 +108,28 @@ def test_the_runs_table_counts_each_run_s_episodes_and_flags_a_sample_beside_a_w
     assert f"unseen (n = {N // 2} or {N} episodes per run)" in titles  # not the largest count alone
 
 
+def test_results_show_the_whole_split_where_a_sample_of_the_same_model_exists(runs, tmp_path):
+    evaluate, names = runs
+    on = agent(tmp_path, "lstm", True)
+    sample = run(tmp_path, "valid_unseen", "lstm", "proactive", 0, on, name="valid_unseen-lstm-proactive-s4", n=N // 2)
+    res = report("results", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "results.csv").set_index("model")
+    mtrack = "LSTM-L (trained with tracking, + RL) + proactive (oracle)"
+    assert d.loc[mtrack, "unseen_run"] == names["lstm"]["on/proactive"]
+    assert d.loc[mtrack, "unseen_SR"] == pytest.approx(500 / N)
+    assert sample not in set(d.index)  # not a row named by its run either
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert f"{names['lstm']['on/proactive']} ({N} episodes) is shown; {sample} ({N // 2})" in md
+    # Two runs of one model with as many episodes each: neither is preferred, each row is named by its run.
+    twin = run(tmp_path, "valid_unseen", "lstm", "proactive", 1, on, name="valid_unseen-lstm-proactive-twin")
+    res = report("results", evaluate, tmp_path / "out2")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out2" / "results.csv").set_index("model")
+    assert {twin, names["lstm"]["on/proactive"], sample} <= set(d.index)
+    assert d.loc[twin, "unseen_SR"] == pytest.approx(100 / N)
+
+
 def test_the_2x2_is_tracking_at_training_by_test(runs, tmp_path):
     evaluate, names = runs
     res = report("2x2", evaluate, tmp_path / "out")
