@@ -19,6 +19,11 @@ from stages.track.modes import MODES, uses_builder
 KEPT_NOTE = "*: A2C ran, valid_seen selection kept an imitation model"  # what "+ RL*" means
 
 
+def any_kept(trains: dict[str, Training] | None) -> bool:
+    """Whether a table of these trainings shows a "+ RL*" and so needs :data:`KEPT_NOTE`."""
+    return any(t.kept_imitation for t in (trains or {}).values())
+
+
 @dataclass(frozen=True)
 class Training:
     """How a learned run's agent was trained (None: unknown, ``why`` says so)."""

@@ -190,9 +190,7 @@ def _shared_drop(oracle: Run, detector: Run | None) -> float:
     if detector is None:
         return np.nan
     o, d = align(oracle, detector)
-    if o.empty:
-        return np.nan
-    return 100 * (float(o["success"].astype(float).mean()) - float(d["success"].astype(float).mean()))
+    return 100 * (episode_metrics(o)["SR"] - episode_metrics(d)["SR"])  # NaN where they share none
 
 
 def learned_ablation_table(runs: list[Run], trains: dict[str, Training]) -> Table:

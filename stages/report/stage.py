@@ -38,7 +38,7 @@ def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
 
 def _named(table: Table, runs: Sequence[Run], trains: dict[str, learned.Training] | None = None) -> Table:
     """The table with its Markdown naming the runs it was made of (and what a starred training means)."""
-    if any(t.kept_imitation for t in (trains or {}).values()) and learned.KEPT_NOTE not in table.notes:
+    if learned.any_kept(trains) and learned.KEPT_NOTE not in table.notes:
         table.notes.append(learned.KEPT_NOTE)
     table.appendix = "\n".join(x for x in (table.appendix, learned.runs_markdown(list(runs), trains)) if x)
     return table

@@ -193,6 +193,7 @@ def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = N
     by_key: dict[tuple[str, str], list[dict]] = {}
     for row in rows:
         by_key.setdefault((row["model"], row["group"]), []).append(row)
+    left_out: set[int] = set()  # ids of row dicts: two folders may hold runs of one name
     for (model, group), same in by_key.items():
         if len(same) < 2:
             continue
@@ -200,14 +201,14 @@ def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = N
         top = [r for r in same if r["n"] == most]
         if len(top) == 1:
             left = [r for r in same if r is not top[0]]
-            rows = [r for r in rows if all(r is not x for x in left)]
+            left_out |= {id(r) for r in left}
             others = ", ".join(f"{r['run']} ({r['n']})" for r in left)
             notes.append(f"{model}, {group}: {top[0]['run']} ({most} episodes) is shown; {others} of the same "
                          "model is left out")
         else:
             for r in same:
                 r["model"] = r["run"]
-    return rows, notes
+    return [r for r in rows if id(r) not in left_out], notes
 
 
 def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = None) -> Table:
@@ -263,7 +264,7 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
         "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
         PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels,
                  colors=colors,
-                 caption=learned.KEPT_NOTE if any(t.kept_imitation for t in (trains or {}).values()) else ""),
+                 caption=learned.KEPT_NOTE if learned.any_kept(trains) else ""),
         notes, percent, hidden,
     )
 
