@@ -25,10 +25,11 @@ class Cell:
 
 
 def _pick(cands: list[Run], trains: dict[str, Training]) -> Cell:
-    """The matching run, the one whose selected model came out of A2C first; ties by name."""
+    """The matching run, the one whose selected model came out of A2C first, then the one with the
+    most episodes (the whole split over a sample of it, as the results and gains tables choose); ties by name."""
     if not cands:
         return Cell(None)
-    ranked = sorted(cands, key=lambda r: (not trains[r.name].rl, r.name))
+    ranked = sorted(cands, key=lambda r: (not trains[r.name].rl, -len(r.episodes), r.name))
     return Cell(ranked[0], tuple(r.name for r in ranked[1:]))
 
 

@@ -149,6 +149,17 @@ def test_the_2x2_is_tracking_at_training_by_test(runs, tmp_path):
     assert "unseen oracle LSTM-L: both (62.50) > either alone (37.50 training, 25.00 test): the paper's order holds" in md
 
 
+def test_a_2x2_cell_takes_the_whole_split_over_a_sample_whatever_their_names(runs, tmp_path):
+    evaluate, names = runs
+    off = agent(tmp_path, "lstm", False)
+    run(tmp_path, "valid_unseen", "lstm", "none", 0, off, name="a-sample-named-first", n=N // 2)
+    res = report("2x2", evaluate, tmp_path / "out")
+    assert res.exit_code == 0, res.output
+    d = pd.read_csv(tmp_path / "out" / "2x2.csv")
+    assert (d.astype(str) == names["lstm"]["off/none"]).any().any()
+    assert not (d.astype(str) == "a-sample-named-first").any().any()
+
+
 def test_the_ablation_has_the_paper_s_rows_and_says_which_were_not_run(runs, tmp_path):
     evaluate, names = runs
     res = report("ablation", evaluate, tmp_path / "out")
