@@ -131,7 +131,10 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
         size = (6.5 * n, 1.2 + 0.3 * ncat * max(nseries, 2))
     else:
         size = (max(5.0, 1.2 * sum(len(p.categories) for p in panels)) + 2.5 * n, 4.6)
-    fig, axes = plt.subplots(1, n, figsize=size, squeeze=False, sharey=not spec.horizontal and n > 1,
+    # Horizontal panels of the same rows share them: the row labels once, at the left.
+    same_rows = len({tuple(p.categories) for p in panels}) == 1
+    fig, axes = plt.subplots(1, n, figsize=size, squeeze=False,
+                             sharey=n > 1 and (not spec.horizontal or (same_rows and not spec.heatmap)),
                              sharex=spec.horizontal and not spec.heatmap and n > 1)
     for ax, panel in zip(axes[0], panels, strict=False):
         if spec.heatmap:
@@ -140,9 +143,19 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
             _stacked(ax, panel, spec)
         else:
             _bars(ax, panel, spec)
-    fig.suptitle(spec.title + (f"\n{spec.caption}" if spec.caption else ""), fontsize=11)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.tight_layout()
+    title = spec.title + (f"\n{spec.caption}" if spec.caption else "")
+    fig.suptitle(title, fontsize=11)
+    # Every panel's entries, once each: a series (or the marks) may be drawn in a later panel only.
+    entries: dict[str, object] = {}
+    for ax in axes[0]:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, h)
+    if spec.mark_label in entries:  # matplotlib lists lines before bars; the reference reads best last
+        entries[spec.mark_label] = entries.pop(spec.mark_label)
+    handles, labels = list(entries.values()), list(entries)
+    # Room above the panels for the title's lines, in inches: a fraction alone is too little on a
+    # tall figure and the title would run into the panels' own titles.
+    fig.tight_layout(rect=(0, 0, 1, 1 - (0.1 + 0.2 * (title.count("\n") + 1)) / size[1]))
     if handles:
         # Below the axes, outside them; savefig's tight bounding box makes room for it.
         ncol = spec.legend_columns or (2 if spec.stacked else min(len(labels), 3))
@@ -181,7 +194,8 @@ def _stacked(ax, panel, spec) -> None:
         ax.bar_label(bars, labels=labels, label_type="center", fontsize=7, color="white" if dark else "black")
         left += vals
     ax.set_yticks(pos, panel.categories, fontsize=9)
-    ax.invert_yaxis()
+    if not ax.yaxis_inverted():  # panels sharing the rows share the axis: invert it once
+        ax.invert_yaxis()
     ax.set_xlabel(spec.value_label)
     ax.grid(axis="x", alpha=0.3)
 
@@ -219,12 +233,21 @@ def _bars(ax, panel, spec) -> None:
         for at, end, text in zip(offs, shown + err[1], labels, strict=True):
             xy, ha, va, off = ((end, at), "left", "center", (3, 0)) if horizontal else ((at, end), "center", "bottom", (0, 2))
             ax.annotate(text, xy, xytext=off, textcoords="offset points", ha=ha, va=va, fontsize=7)
+    marked = [j for j, name in enumerate(names) if np.isfinite(np.asarray(panel.marks.get(name, []), dtype=float)).any()]
+    for j in marked:
+        marks = np.asarray(panel.marks[names[j]], dtype=float)
+        offs = pos - 0.4 + width * (j + 0.5)
+        xy = (marks, offs) if horizontal else (offs, marks)
+        # One legend entry for all the marks: they mean one thing (the reference), whatever the bar.
+        ax.plot(*xy, linestyle="none", marker="|" if horizontal else "_", markersize=10, markeredgewidth=2,
+                color="black", label=spec.mark_label if j == marked[0] else "_nolegend_")
     if any(np.nanmin(np.asarray(v, dtype=float), initial=0.0) < 0 for v in panel.series.values()):
         # Differences of either sign: the zero line is what a reader compares them with.
         (ax.axvline if horizontal else ax.axhline)(0.0, color="black", linewidth=0.8)
     if horizontal:
         ax.set_yticks(pos, panel.categories, fontsize=8)
-        ax.invert_yaxis()
+        if not ax.yaxis_inverted():  # panels sharing the rows share the axis: invert it once
+            ax.invert_yaxis()
         ax.set_xlabel(value_label)
         ax.margins(x=0.15)
     else:

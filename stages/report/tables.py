@@ -25,10 +25,6 @@ NEXT_LABELS = {
     "other": "Other (stopped, no pattern)",
 }
 FAILURE_LABELS = {"interaction": "Interaction failure", "navigation": "Navigation failure"}
-# matplotlib's tab20: pairs of a dark and a light shade of one hue (a model's bar, the paper's beside it).
-PAIRED = ("#1f77b4", "#aec7e8", "#ff7f0e", "#ffbb78", "#2ca02c", "#98df8a", "#d62728", "#ff9896", "#9467bd",
-          "#c5b0d5", "#8c564b", "#c49c94", "#e377c2", "#f7b6d2", "#7f7f7f", "#c7c7c7", "#bcbd22", "#dbdb8d",
-          "#17becf", "#9edae5")
 
 
 @dataclass
@@ -43,6 +39,9 @@ class Panel:
     # Optional text per bar (aligned with ``categories``) in place of its value, e.g. the value and its
     # episode count, or why a bar is missing ("not run" is not "no paper figure").
     labels: dict[str, list[str]] = field(default_factory=dict)
+    # Optional reference values per series (aligned with ``categories``), drawn as a marker on that
+    # series' bar rather than as a bar of their own (the paper's figure beside ours).
+    marks: dict[str, list[float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -61,6 +60,7 @@ class PlotSpec:
     # A line under the title (e.g. what the shortened run names leave out).
     caption: str = ""
     legend_columns: int = 0  # 0: up to 3; the legend fills column by column
+    mark_label: str = ""  # the legend entry of the panels' marks
 
 
 @dataclass
@@ -238,33 +238,33 @@ def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = 
     hidden = [f"{g}_{what}" for g in groups for what in ("n", "run", "fingerprint")]
     counts = {g: sorted({int(v) for v in data[f"{g}_n"] if v}) for g in groups}
     notes += [f"{g}: {', '.join(map(str, counts[g]))} episodes per run" for g in groups]
+    # One row per model, its SR / PLWSR / GC bars side by side and the paper's figure a mark on each:
+    # with a bar per model and per paper figure the legend would need a colour per row.
     panels = []
     for g in groups:
-        series, intervals = {}, {}
-        for _, r in data.iterrows():
-            series[r["model"]] = [r[f"{g}_{m}"] for m in metrics]
-            intervals[r["model"]] = ([r[f"{g}_{m}_lo"] for m in metrics], [r[f"{g}_{m}_hi"] for m in metrics])
-            if trains and np.isfinite([r[f"{g}_{m}_paper"] for m in metrics]).any():
-                series[f"{r['model']}: paper (test)"] = [r[f"{g}_{m}_paper"] for m in metrics]
+        series = {m: list(data[f"{g}_{m}"]) for m in metrics}
+        intervals = {m: (list(data[f"{g}_{m}_lo"]), list(data[f"{g}_{m}_hi"])) for m in metrics}
+        # The run's size once per row, on its SR bar; "not run" once per row too.
+        labels = {m: ["" if np.isnan(v) else f"{v:.1f}" for v in data[f"{g}_{m}"]] for m in metrics}
+        labels["SR"] = ["not run" if np.isnan(v) else f"{v:.1f} n={int(k)}"
+                        for v, k in zip(data[f"{g}_SR"], data[f"{g}_n"], strict=True)]
+        marks = {m: list(data[f"{g}_{m}_paper"]) for m in metrics} if trains else {}
         c = counts[g]
         n = " or ".join(map(str, c)) if len(c) <= 2 else f"{c[0]}-{c[-1]}"
-        panels.append(Panel(f"{g} (n = {n} episodes per run)", list(metrics), series, intervals))
+        panels.append(Panel(f"{g} (n = {n} episodes per run)", models, series, intervals, labels, marks))
     notes.append("Scores in %; PLWSR is SR weighted by expert/agent path length (ALFRED's definition).")
     if trains:
         notes.append("paper: the paper's Table 1 (ALFRED *test* unseen / seen, its enhanced agents with RL and its "
                      "ALFRED-trained detector), beside our runs of the same setting: trained without tracking and "
                      "tested untracked, or trained with tracking and tested proactive (M-Track); ours are on our "
                      "world's validation splits.")
-    colors = {}
-    if trains:  # each model in a dark shade, the paper's figure for it in the light shade of the same hue
-        for k, model in enumerate(models):
-            colors[model] = PAIRED[(2 * k) % len(PAIRED)]
-            colors[f"{model}: paper (test)"] = PAIRED[(2 * k + 1) % len(PAIRED)]
     return Table(
         "results", "Results: SR / PLWSR / GC per model (like the paper's Table 1)", data, ["model"],
-        PlotSpec("Results by model (bars: 95% bootstrap interval from metrics.json)", "score (%)", panels,
-                 colors=colors,
-                 caption=learned.KEPT_NOTE if learned.any_kept(trains) else ""),
+        PlotSpec("Results by model (whiskers: 95% bootstrap interval from metrics.json)", "score (%)", panels,
+                 horizontal=True, colors=dict(zip(metrics, ("#1f77b4", "#ff7f0e", "#2ca02c"), strict=True)),
+                 caption=learned.KEPT_NOTE if learned.any_kept(trains) else "",
+                 mark_label="the paper's Table 1 (ALFRED test), on the rows of its two settings" if trains else "",
+                 legend_columns=4),
         notes, percent, hidden,
     )
 
@@ -453,8 +453,9 @@ def errors_table(classified: dict[str, pd.DataFrame], paper_cols: dict[str, str]
             ]
             colors[label] = colour
     cats = [short[r] for r in names]
-    for name, col in paper_cols.items():  # the paper's bar beside ours, from its counts
-        cats.append(f"paper {col} (beside {short[name]})")
+    # The paper's bar for each of its columns that a run stands beside, once: the notes say which runs.
+    for col in (c for c in paper.ERROR_RUNS if c in paper_cols.values()):
+        cats.append(f"paper {col} (ALFRED valid_unseen)")
         for label in segments:
             key = ("No error", "") if label == "No error" else (
                 next(v for f, v in FAILURE_LABELS.items() if v.split()[0] == label.split(":")[0]), label.split(": ", 1)[1])

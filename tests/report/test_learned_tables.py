@@ -89,6 +89,27 @@ def test_results_name_the_training_and_stand_beside_the_paper(runs, tmp_path):
     assert (tmp_path / "out" / "results.png").stat().st_size > 0
 
 
+def test_the_results_plot_has_a_row_per_model_and_the_paper_as_marks_on_its_settings_rows(runs):
+    evaluate, names = runs
+    from stages.report import stage
+    from stages.report.inputs import resolve_runs
+
+    table = stage.results_table(stage.load_runs(resolve_runs(None, evaluate)))
+    unseen = next(p for p in table.plot.panels if p.title.startswith("unseen"))
+    models = list(table.data["model"])
+    assert unseen.categories == models and list(unseen.series) == ["SR", "PLWSR", "GC"]
+    mtrack = models.index("LSTM-L (trained with tracking, + RL) + proactive (oracle)")
+    untried = models.index("LSTM-L (trained without tracking, + RL) + proactive (oracle)")
+    assert unseen.series["SR"][mtrack] == pytest.approx(500 / N)
+    # The paper's figure is a mark on the bar of its setting's row, and no row else gets one.
+    assert unseen.marks["SR"][mtrack] == 13.28 and unseen.marks["GC"][mtrack] == 20.20
+    assert math.isnan(unseen.marks["SR"][untried])
+    assert unseen.labels["SR"][mtrack] == f"{500 / N:.1f} n={N}"
+    seen = next(p for p in table.plot.panels if p.title.startswith("seen"))
+    assert seen.labels["SR"][models.index("LSTM-L (trained without tracking, + RL) + none (oracle)")] == "not run"
+    assert table.plot.mark_label and table.plot.horizontal
+
+
 def test_the_runs_table_counts_each_run_s_episodes_and_flags_a_sample_beside_a_whole_split(runs, tmp_path):
     evaluate, names = runs
     res = report("tasks", evaluate, tmp_path / "out")
@@ -267,6 +288,19 @@ def test_errors_and_tasks_put_the_paper_beside_its_setting(runs, tmp_path):
     assert t.loc["pick_and_place_simple", f"{pick[2]}_completion_paper"] == 48
     assert t.loc["pick_and_place_simple", f"{pick[3]}_completion_paper"] == 63
     assert f"{pick[0]}_completion_paper" not in t.columns
+
+
+def test_the_errors_plot_draws_each_paper_column_once_however_many_runs_stand_beside_it():
+    from stages.report.tables import errors_table
+
+    frame = pd.DataFrame({"failure": ["none", "interaction"], "next": ["", "collision"]})
+    table = errors_table({"a": frame, "b": frame, "c": frame}, {"a": "L", "b": "L", "c": "V+M-Track"})
+    (panel,) = table.plot.panels
+    assert panel.categories[3:] == ["paper L (ALFRED valid_unseen)", "paper V+M-Track (ALFRED valid_unseen)"]
+    # Shares of the episodes the paper's column counts (its 76 with no error).
+    assert sum(v[3] for v in panel.series.values()) == pytest.approx(100.0)
+    assert panel.series["No error"][3] == pytest.approx(9.27, abs=0.01)
+    assert {"a_paper", "b_paper", "c_paper"} <= set(table.data.columns)  # the CSV keeps one column per run
 
 
 def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
