@@ -43,6 +43,13 @@ What it did next
     - *other*: none of these (e.g. it stopped early, or ran out of steps without a pattern).
 
 Successful episodes are "no error"; crashed episodes are counted apart and not classified.
+
+Fed at the onset (next subtask errors of runs that recorded the tracker's ``fed`` sentences)
+    Whether the tracker still fed the failing subtask k's sentence when the agent set off for the
+    next subtask: *failing* (k among the fed sentences: the agent went on by itself), *later* (only
+    later sentences: the tracker had moved on), split by the verdict of the last step that still
+    fed k or earlier: *checked* (a milestone check passed while the world's subtask k was not
+    done), *skipped* (the check failed ``skip_after_fails`` times) or *other*; or *earlier*.
 """
 
 from __future__ import annotations
@@ -64,6 +71,14 @@ _PRIORITY = {"collision": 0, "other_object": 1, "next_subtask": 2, "wander": 3}
 _POSE_TOL = 1e-3
 # During an approach to the next target the current one may not come closer (m, beyond noise).
 _CLOSER_TOL = 0.05
+# What the tracker fed when a next subtask error began (see "Fed at the onset" above).
+FED_LABELS = {
+    "failing": "the failing step (the agent went on by itself)",
+    "later_checked": "a later step, after a check passed",
+    "later_skipped": "a later step, after the failing step was skipped",
+    "later_other": "a later step (no check or skip recorded)",
+    "earlier": "an earlier step",
+}
 
 
 @dataclass(frozen=True)
@@ -94,6 +109,8 @@ class EpisodeSteps:
     target_distance: np.ndarray  # (n,) float, NaN = no target
     target_reachable: np.ndarray  # (n,) bool
     next_distance: np.ndarray  # (n,) float, NaN = no next subtask
+    fed: np.ndarray | None = None  # (n,) object (sentence indices), None = not recorded
+    verdict: np.ndarray | None = None  # (n,) object (str), None = not recorded
 
     @classmethod
     def from_frame(cls, df: pd.DataFrame) -> EpisodeSteps:
@@ -118,11 +135,14 @@ class EpisodeSteps:
             target_distance=df["target_distance"].to_numpy(dtype=float),
             target_reachable=df["target_reachable"].fillna(False).to_numpy(dtype=bool),
             next_distance=df["next_target_distance"].to_numpy(dtype=float),
+            fed=df["fed"].to_numpy(dtype=object) if "fed" in df else None,
+            verdict=df["verdict"].to_numpy(dtype=object) if "verdict" in df else None,
         )
 
     def rows(self, start: int, stop: int) -> EpisodeSteps:
         """Rows start..stop-1 (views, no copies)."""
-        return EpisodeSteps(**{f: getattr(self, f)[start:stop] for f in self.__dataclass_fields__})
+        return EpisodeSteps(**{f: None if getattr(self, f) is None else getattr(self, f)[start:stop]
+                               for f in self.__dataclass_fields__})
 
     def __len__(self) -> int:
         return len(self.t)
@@ -336,13 +356,35 @@ def classify(
     return FatalError(failure, nxt, k, int(ep.t[w0]), int(ep.t[onsets[nxt]]))
 
 
+def fed_at_onset(ep: EpisodeSteps, fe: FatalError) -> str:
+    """For a next subtask error, which sentences the tracker fed at its onset (a FED_LABELS key);
+    '' for other errors or where the run recorded no fed sentences."""
+    if fe.next != "next_subtask" or ep.fed is None or ep.verdict is None:
+        return ""
+    i = int(np.searchsorted(ep.t, fe.t_next))
+    fed, k = list(ep.fed[i]), fe.subtask
+    if not fed:
+        return ""
+    if k in fed:
+        return "failing"
+    if max(fed) < k:
+        return "earlier"
+    for j in range(i - 1, -1, -1):  # the last step that still fed k or earlier: what moved the tracker on
+        if len(ep.fed[j]) and min(ep.fed[j]) <= k:
+            v = str(ep.verdict[j])
+            return "later_skipped" if v.startswith("skipped") else "later_checked" if v.startswith("reached") \
+                else "later_other"
+    return "later_other"
+
+
 def classify_run(
     episodes: pd.DataFrame,
     steps: pd.DataFrame,
     params: ErrorParams,
     plan: Plan | None = None,
 ) -> pd.DataFrame:
-    """Per episode of a run: task, repeat_idx, failure, next, subtask, t_fail, t_next."""
+    """Per episode of a run: task, repeat_idx, failure, next, subtask, t_fail, t_next, fed (see
+    fed_at_onset)."""
     steps = steps.sort_values(["task", "repeat_idx", "t"], kind="stable").reset_index(drop=True)
     steps = steps.assign(action_code=pd.factorize(steps["action"])[0])
     arrays = EpisodeSteps.all_of(steps)
@@ -357,10 +399,13 @@ def classify_run(
     for task, rep, success, crashed in episodes[["task", "repeat_idx", "success", "crashed"]].itertuples(
         index=False
     ):
+        fed = ""
         if success or crashed:
             fe = classify(empty, bool(success), bool(crashed), params)
         else:
             lo, hi = bounds.get((task, int(rep)), (0, 0))
-            fe = classify(arrays.rows(lo, hi), False, False, params, plan, str(task))
-        rows.append((task, int(rep), fe.failure, fe.next, fe.subtask, fe.t_fail, fe.t_next))
-    return pd.DataFrame(rows, columns=["task", "repeat_idx", "failure", "next", "subtask", "t_fail", "t_next"])
+            ep = arrays.rows(lo, hi)
+            fe = classify(ep, False, False, params, plan, str(task))
+            fed = fed_at_onset(ep, fe)
+        rows.append((task, int(rep), fe.failure, fe.next, fe.subtask, fe.t_fail, fe.t_next, fed))
+    return pd.DataFrame(rows, columns=["task", "repeat_idx", "failure", "next", "subtask", "t_fail", "t_next", "fed"])

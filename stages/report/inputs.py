@@ -30,6 +30,9 @@ STEP_COLUMNS = (
     "task", "repeat_idx", "t", "subtask", "action", "object_id", "success", "agent_x", "agent_z",
     "rotation", "horizon", "target_distance", "target_reachable", "next_target_distance",
 )
+# Read too where a run recorded them (steps v2): the sentences the tracker fed at each step and its
+# verdict, which say whether a 'next subtask' error followed the tracker's moving on.
+TRACKER_COLUMNS = ("fed", "verdict")
 
 @dataclass
 class Run:
@@ -138,8 +141,16 @@ def _check_success_rule(path: Path, episodes: pd.DataFrame) -> None:
 
 
 def load_steps(path: str | Path) -> pd.DataFrame:
-    """The classifier's columns of a run's steps.parquet, checked against the contract."""
-    return read_table(Path(path) / "steps.parquet", STEPS, columns=STEP_COLUMNS)
+    """The classifier's columns of a run's steps.parquet (and the tracker's, where the file has
+    them), checked against the contract."""
+    import pyarrow.parquet as pq
+
+    file = Path(path) / "steps.parquet"
+    try:
+        names = set(pq.read_schema(file).names)
+    except (OSError, ValueError):
+        names = set()  # read_table names the unreadable file
+    return read_table(file, STEPS, columns=STEP_COLUMNS + tuple(c for c in TRACKER_COLUMNS if c in names))
 
 
 def object_type(object_id: str | None) -> str | None:

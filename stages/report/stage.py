@@ -82,6 +82,8 @@ def errors_table(params: ReportParams, runs: Sequence[Run], plan: Path | None = 
             paper_cols[r.name] = paper.ERROR_COLUMNS[(r.field("agent"), setting)]
     table = tables.errors_table(classified, paper_cols)
     table.notes += notes
+    tracked = [r.name for r in runs if r.field("tracker") != "none"]
+    table.appendix = "\n".join(x for x in (tables.fed_markdown(classified, tracked), table.appendix) if x)
     if plan is None:
         table.notes.append(
             "No plan table (--plan): 'other object' means an interaction while the target was out of reach, and "

@@ -6,6 +6,7 @@ rendering to Markdown, CSV, PNG and the terminal lives in stages/report/render.p
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from stages.report import learned, paper
-from stages.report.fatal import FAILURES, NEXT
+from stages.report.fatal import FAILURES, FED_LABELS, NEXT
 from stages.report.inputs import METRIC_NAMES, Run
 from stages.track.modes import MODES, tracks
 
@@ -483,6 +484,26 @@ def errors_table(classified: dict[str, pd.DataFrame], paper_cols: dict[str, str]
         hidden=["row"], headers={**short_names(names), **{f"{n}_paper": f"paper {c}" for n, c in paper_cols.items()}},
         appendix=_paper_errors_markdown(),
     )
+
+
+def fed_markdown(classified: dict[str, pd.DataFrame], tracked: Sequence[str]) -> str:
+    """For the ``tracked`` runs, their next subtask errors by what the tracker fed at the onset
+    (fatal.fed_at_onset): tracking removes them only where it still fed the failing step."""
+    names = [n for n in tracked if "fed" in classified[n] and (classified[n]["fed"] != "").any()]
+    if not names:
+        return ""
+    short = short_names(names) if len(names) > 1 else {names[0]: names[0]}
+    keys = list(FED_LABELS)
+    lines = ["## Next subtask errors of tracked runs, by what the tracker fed when they began", "",
+             "| run | next subtask errors | " + " | ".join(FED_LABELS[k] for k in keys) + " |",
+             "| --- | ---: | " + " | ".join("---:" for _ in keys) + " |"]
+    for n in names:
+        fed = classified[n].loc[classified[n]["next"] == "next_subtask", "fed"]
+        lines.append(f"| {short[n]} | {len(fed)} | " + " | ".join(str(int((fed == k).sum())) for k in keys) + " |")
+    lines += ["", "The failing step is the subtask still unfinished when the episode ended (definitions: "
+              "stages/report/fatal.py). 'A later step' means the tracker had already moved on: a milestone check "
+              "passed, or the step was skipped, while the world's subtask was not done."]
+    return "\n".join(lines) + "\n"
 
 
 def _paper_errors_markdown() -> str:

@@ -217,3 +217,21 @@ def test_the_action_that_finished_the_previous_subtask_is_not_ks():
     w = Walk(target=(0.0, 9.0), rotation=0).act("LookDown").act("PickupObject", object_id="Bread|1|1|1", subtask=1)
     w.act("MoveAhead", ok=False, n=4)
     assert fatal(w, plan).next == "collision"
+
+
+@pytest.mark.parametrize(("verdict", "moved", "expected"), [
+    ("reached", True, "later_checked"),  # a check passed while the world's subtask was not done
+    ("skipped", True, "later_skipped"),
+    ("pending 0/1", False, "failing"),  # the tracker still fed the failing step: the agent went on alone
+])
+def test_a_next_subtask_error_says_what_the_tracker_fed_when_it_began(verdict, moved, expected):
+    # As test_heading_for_the_next_subtask; the tracker's verdict on step 5 decides what it feeds after.
+    w = Walk().act("MoveAhead", n=8).act("RotateRight", n=2).act("MoveAhead", n=12)
+    steps = w.frame("a/1")
+    steps["fed"] = [[0] if t <= 5 or not moved else [1] for t in steps["t"]]
+    steps["verdict"] = [verdict if t == 5 else "pending 0/1" for t in steps["t"]]
+    out = classify_run(pd.DataFrame([episode_row("a/1")]), steps, P)
+    assert (out["next"][0], out["fed"][0]) == ("next_subtask", expected)
+    assert out["t_next"][0] > 5
+    # A run that recorded no fed sentences (steps v1) leaves it blank.
+    assert classify_run(pd.DataFrame([episode_row("a/1")]), steps.drop(columns=["fed", "verdict"]), P)["fed"][0] == ""

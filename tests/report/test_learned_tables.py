@@ -303,6 +303,19 @@ def test_the_errors_plot_draws_each_paper_column_once_however_many_runs_stand_be
     assert {"a_paper", "b_paper", "c_paper"} <= set(table.data.columns)  # the CSV keeps one column per run
 
 
+def test_errors_md_counts_a_tracked_run_s_next_subtask_errors_by_what_the_tracker_fed():
+    from stages.report.tables import fed_markdown
+
+    frame = pd.DataFrame({"next": ["next_subtask"] * 3 + ["collision"],
+                          "fed": ["failing", "later_checked", "later_checked", ""]})
+    untracked = frame.assign(fed=["failing"] * 3 + [""])
+    md = fed_markdown({"run-proactive": frame, "run-none": untracked}, ["run-proactive"])
+    (row,) = [line for line in md.splitlines() if line.startswith("| run-proactive |")]
+    assert row == "| run-proactive | 3 | 1 | 2 | 0 | 0 | 0 |"
+    assert "run-none" not in md  # untracked runs are not listed
+    assert fed_markdown({"run-none": untracked}, []) == ""
+
+
 def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
     evaluate, names = runs
     line = one_error_line(report("results", evaluate, tmp_path / "out", names["lstm"]["seen"], "gone-1", "gone-2"))
