@@ -97,7 +97,9 @@ def train_test_table(runs: list[Run], trains: dict[str, Training]) -> Table:
                 labels[ours] = [_bar_label(r, v) for r, v in zip(cells, series[ours], strict=True)]
                 # Every panel has the same series, so that the one legend's colours hold in each.
                 series[theirs] = [paper.TRAIN_TEST_SR[a][k] if g == "unseen" else np.nan for k in order]
-                labels[theirs] = [f"{v:.1f}" if np.isfinite(v) else "no figure" for v in series[theirs]]
+                # Seen panels have no paper figure at all, and their title says so: no label per bar.
+                labels[theirs] = [f"{v:.1f}" if np.isfinite(v) else "no figure" if g == "unseen" else ""
+                                  for v in series[theirs]]
             title = f"{g}, {perc} perception" + ("" if g == "unseen" else " (the paper gives unseen only)")
             panels.append(Panel(title, cats, series, intervals, labels))
     data = pd.DataFrame.from_records(records)

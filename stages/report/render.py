@@ -123,8 +123,8 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
     n = max(len(panels), 1)
     ncat = max((len(p.categories) for p in panels), default=1)
     nseries = max((len(p.series) for p in panels), default=1)
-    if spec.heatmap:
-        size = (3.0 + 1.1 * nseries, 2.6 + 0.45 * ncat)  # the rotated run names need the height
+    if spec.heatmap:  # the longer of categories and series as rows (see _heatmap)
+        size = (3.0 + 1.1 * min(ncat, nseries), 2.6 + 0.45 * max(ncat, nseries))
     elif spec.stacked:
         size = (11.0, 2.2 + 0.45 * ncat)
     elif spec.horizontal:
@@ -168,15 +168,19 @@ def write_png(table: Table, path: Path, dpi: int = 110) -> Path:
 
 
 def _heatmap(fig, ax, panel, spec) -> None:
-    """Categories as rows, series as columns; each cell coloured by its value and labelled with it."""
+    """Categories as rows and series as columns, or the other way round where there are more series
+    (many runs read down a page, not across it); each cell coloured by its value and labelled with it."""
     names = list(panel.series)
     grid = np.array([np.asarray(panel.series[n], dtype=float) for n in names]).T  # (categories, series)
+    rows, cols = list(panel.categories), names
+    if len(names) > len(rows):
+        grid, rows, cols = grid.T, cols, rows
     im = ax.imshow(np.ma.masked_invalid(grid), cmap="viridis", vmin=0, vmax=100, aspect="auto")
     for (i, j), v in np.ndenumerate(grid):
         text = "–" if np.isnan(v) else f"{v:.{spec.decimals}f}"
         ax.text(j, i, text, ha="center", va="center", fontsize=8, color="black" if v > 60 else "white")
-    ax.set_yticks(np.arange(len(panel.categories)), panel.categories, fontsize=9)
-    ax.set_xticks(np.arange(len(names)), names, fontsize=8, rotation=30, ha="right")
+    ax.set_yticks(np.arange(len(rows)), rows, fontsize=9)
+    ax.set_xticks(np.arange(len(cols)), cols, fontsize=8, rotation=30, ha="right")
     fig.colorbar(im, ax=ax, label=spec.value_label, fraction=0.04)
 
 

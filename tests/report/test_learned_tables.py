@@ -221,7 +221,8 @@ def test_the_2x2_plot_gives_each_bar_its_interval_and_episode_count_and_names_a_
     assert unseen.labels["VLN-BERT-L"][2] == f"{100 / 4:.1f}\nn=4"  # the 4-episode run fills train + / test −
     lo, hi = unseen.intervals["LSTM-L"]
     assert lo[3] == pytest.approx(500 / N - 10) and hi[3] == pytest.approx(500 / N + 10)
-    assert seen.labels["LSTM-L"][0] == "not run" and seen.labels["LSTM-L: paper"][0] == "no figure"
+    # The seen panel's title says the paper gives no figure there: its paper bars carry no label each.
+    assert seen.labels["LSTM-L"][0] == "not run" and seen.labels["LSTM-L: paper"] == [""] * 4
     assert unseen.labels["LSTM-L: paper"][3] == "15.8"
 
 
@@ -269,6 +270,26 @@ def test_a_measured_zero_is_a_visible_line_and_a_missing_bar_is_not(tmp_path):
     assert ax.patches[0].get_edgecolor()[3] > 0  # drawn, not a transparent outline
     texts = {t.get_text(): t.xy for t in ax.texts}
     assert texts["5.0"][1] == pytest.approx(8.0) and texts["not run"][1] == pytest.approx(0.0)  # above the whisker
+    plt.close(fig)
+
+
+def test_a_heatmap_with_more_series_than_categories_puts_the_series_down_the_rows():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    from stages.report.render import _heatmap
+    from stages.report.tables import Panel, PlotSpec
+
+    runs = {"run-a": [10.0, 20.0], "run-b": [30.0, 40.0], "run-c": [50.0, float("nan")]}
+    panel = Panel("", ["Pick & Place", "Examine"], runs)
+    fig, ax = plt.subplots()
+    _heatmap(fig, ax, panel, PlotSpec("t", "%", [panel], heatmap=True))
+    assert [t.get_text() for t in ax.get_yticklabels()] == list(runs)
+    assert [t.get_text() for t in ax.get_xticklabels()] == panel.categories
+    cells = {tuple(round(v) for v in t.get_position()): t.get_text() for t in ax.texts}
+    assert cells[(1, 0)] == "20.0" and cells[(1, 2)] == "–"  # (column: Examine, row: run-a / run-c)
     plt.close(fig)
 
 
