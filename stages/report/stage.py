@@ -73,16 +73,17 @@ def errors_table(params: ReportParams, runs: Sequence[Run], plan: Path | None = 
         if covered < len(tasks):
             notes.append(f"{plan} holds the plans of {covered} of the runs' {len(tasks)} tasks; the rest are "
                          "classified without a plan.")
-    classified = classify_runs(params, runs, plan)
     trains = learned.trainings(runs)
+    shown, left = tables.whole_splits(runs, trains)
+    classified = classify_runs(params, shown, plan)
     paper_cols = {}
-    for r in runs:
+    for r in shown:
         setting = learned.with_mtrack(r, trains.get(r.name))
         if setting is not None and tables.split_group(r.split) == "unseen":
             paper_cols[r.name] = paper.ERROR_COLUMNS[(r.field("agent"), setting)]
     table = tables.errors_table(classified, paper_cols)
-    table.notes += notes
-    tracked = [r.name for r in runs if r.field("tracker") != "none"]
+    table.notes += notes + left
+    tracked = [r.name for r in shown if r.field("tracker") != "none"]
     table.appendix = "\n".join(x for x in (tables.fed_markdown(classified, tracked), table.appendix) if x)
     if plan is None:
         table.notes.append(
@@ -149,9 +150,12 @@ def ablation_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Pat
 
 def tasks_table(runs: Sequence[Run]) -> Table:
     trains = learned.trainings(runs)
-    paper_runs = {r.name: tables.split_group(r.split) for r in runs
+    shown, left = tables.whole_splits(runs, trains)
+    paper_runs = {r.name: tables.split_group(r.split) for r in shown
                   if r.field("agent") == "vlnbert" and learned.with_mtrack(r, trains.get(r.name))}
-    return _named(tables.tasks_table(runs, paper_runs), runs, trains)
+    table = tables.tasks_table(shown, paper_runs)
+    table.notes += left
+    return _named(table, runs, trains)
 
 
 def tasks_report(params: ReportParams, run_dirs: Sequence[Path], out_dir: Path) -> tuple[Table, dict[str, Path]]:

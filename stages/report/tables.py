@@ -188,28 +188,49 @@ def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = N
                     )
             row[f"{key}_lo"], row[f"{key}_hi"] = lo, hi
         rows.append(row)
-    # Two runs of one model on one split group would collide in a row. A sample beside the whole
-    # split is the same measurement on fewer episodes: keep the run with the most. Where that does
-    # not decide, name each row by its run instead.
-    by_key: dict[tuple[str, str], list[dict]] = {}
-    for row in rows:
-        by_key.setdefault((row["model"], row["group"]), []).append(row)
-    left_out: set[int] = set()  # ids of row dicts: two folders may hold runs of one name
+    # Two runs of one model on one split group would collide in a row; where the episode counts do
+    # not decide between them, each row is named by its run instead.
+    left_out, tied, dropped = samples_left_out([(r["model"], r["group"], r["n"], r["run"]) for r in rows])
+    for i in tied:
+        rows[i]["model"] = rows[i]["run"]
+    return [r for i, r in enumerate(rows) if i not in left_out], notes + dropped
+
+
+def samples_left_out(entries: Sequence[tuple[str, str, int, str]]) -> tuple[set[int], set[int], list[str]]:
+    """Of (model, split group, episodes, run) entries: the indices left out because the same model
+    has a run of more episodes on that split group (a sample beside the whole split is the same
+    measurement on fewer episodes), the indices of runs of one model whose counts tie at the most
+    (the caller tells them apart), and a note per model naming what was left out."""
+    by_key: dict[tuple[str, str], list[int]] = {}
+    for i, (model, group, _, _) in enumerate(entries):
+        by_key.setdefault((model, group), []).append(i)
+    left_out: set[int] = set()
+    tied: set[int] = set()
+    notes = []
     for (model, group), same in by_key.items():
         if len(same) < 2:
             continue
-        most = max(r["n"] for r in same)
-        top = [r for r in same if r["n"] == most]
+        most = max(entries[i][2] for i in same)
+        top = [i for i in same if entries[i][2] == most]
         if len(top) == 1:
-            left = [r for r in same if r is not top[0]]
-            left_out |= {id(r) for r in left}
-            others = ", ".join(f"{r['run']} ({r['n']})" for r in left)
-            notes.append(f"{model}, {group}: {top[0]['run']} ({most} episodes) is shown; {others} of the same "
+            left = [i for i in same if i != top[0]]
+            left_out |= set(left)
+            others = ", ".join(f"{entries[i][3]} ({entries[i][2]})" for i in left)
+            notes.append(f"{model}, {group}: {entries[top[0]][3]} ({most} episodes) is shown; {others} of the same "
                          "model is left out")
         else:
-            for r in same:
-                r["model"] = r["run"]
-    return [r for r in rows if id(r) not in left_out], notes
+            tied |= set(same)
+    return left_out, tied, notes
+
+
+def whole_splits(runs: Sequence[Run], trains: dict[str, learned.Training] | None = None) -> tuple[list[Run], list[str]]:
+    """The runs a per-run table shows: a sample is left out beside its model's whole split, as in
+    the results table (samples_left_out); notes name the runs left out."""
+    trains = trains or {}
+    labels = [learned.label(r, trains[r.name]) if r.name in trains else run_label(r) for r in runs]
+    left_out, _, notes = samples_left_out([(m, split_group(r.split), len(r.episodes), r.name)
+                                           for m, r in zip(labels, runs, strict=True)])
+    return [r for i, r in enumerate(runs) if i not in left_out], notes
 
 
 def results_table(runs: list[Run], trains: dict[str, learned.Training] | None = None) -> Table:

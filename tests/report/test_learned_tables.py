@@ -337,6 +337,21 @@ def test_errors_md_counts_a_tracked_run_s_next_subtask_errors_by_what_the_tracke
     assert fed_markdown({"run-none": untracked}, []) == ""
 
 
+def test_errors_and_tasks_leave_out_a_sample_beside_its_whole_split_as_results_do(runs, tmp_path):
+    evaluate, names = runs
+    on = agent(tmp_path, "lstm", True)
+    sample = run(tmp_path, "valid_unseen", "lstm", "proactive", 0, on, name="valid_unseen-lstm-proactive-s4", n=N // 2)
+    whole = names["lstm"]["on/proactive"]
+    for table in ("errors", "tasks"):
+        res = report(table, evaluate, tmp_path / table)
+        assert res.exit_code == 0, res.output
+        csv = pd.read_csv(tmp_path / table / f"{table}.csv")
+        assert not any(c.startswith(sample) for c in csv.columns)
+        assert any(c.startswith(whole) for c in csv.columns)
+        md = (tmp_path / table / f"{table}.md").read_text()
+        assert f"{whole} ({N} episodes) is shown; {sample} ({N // 2}) of the same model is left out" in md
+
+
 def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
     evaluate, names = runs
     line = one_error_line(report("results", evaluate, tmp_path / "out", names["lstm"]["seen"], "gone-1", "gone-2"))
