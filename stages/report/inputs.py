@@ -17,7 +17,7 @@ from typing import Any
 import pandas as pd
 
 from stages.alfred.prepare import ACTIONS
-from stages.artifacts import read_json, read_json_file, read_table
+from stages.artifacts import read_json, read_json_file, read_metadata, read_table
 from stages.errors import ArtifactError, MtrackError
 from stages.evaluate.schemas import EPISODES, METRICS, RUN_INFO, STEPS  # cheap: the runner loads lazily
 from stages.world.goals import episode_success
@@ -143,14 +143,9 @@ def _check_success_rule(path: Path, episodes: pd.DataFrame) -> None:
 def load_steps(path: str | Path) -> pd.DataFrame:
     """The classifier's columns of a run's steps.parquet (and the tracker's, where the file has
     them), checked against the contract."""
-    import pyarrow.parquet as pq
-
     file = Path(path) / "steps.parquet"
-    try:
-        names = set(pq.read_schema(file).names)
-    except (OSError, ValueError):
-        names = set()  # read_table names the unreadable file
-    return read_table(file, STEPS, columns=STEP_COLUMNS + tuple(c for c in TRACKER_COLUMNS if c in names))
+    current = read_metadata(file).get("schema", {}).get("version") == STEPS.version  # v1 predates them
+    return read_table(file, STEPS, columns=STEP_COLUMNS + (TRACKER_COLUMNS if current else ()))
 
 
 def object_type(object_id: str | None) -> str | None:

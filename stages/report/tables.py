@@ -160,6 +160,12 @@ def run_label(run: Run) -> str:
     return f"{run.field('agent')} + {run.field('tracker')} ({run.field('perception')})"
 
 
+def model_label(run: Run, trains: dict[str, learned.Training]) -> str:
+    """What a table calls the model a run measured: a learned run's label says its training."""
+    t = trains.get(run.name)
+    return learned.label(run, t) if t else run_label(run)
+
+
 def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = None) -> tuple[list[dict], list[str]]:
     """Per run: label, group, fractions of each metric and metrics.json intervals; plus notes.
     ``trains``: the learned runs' training (their label says it; ``mtrack``: the paper's setting)."""
@@ -169,7 +175,7 @@ def _metric_rows(runs: list[Run], trains: dict[str, learned.Training] | None = N
         ours = episode_metrics(run.episodes)
         t = trains.get(run.name)
         row = {
-            "model": learned.label(run, t) if t else run_label(run), "run": run.name, "agent": run.field("agent"),
+            "model": model_label(run, trains), "run": run.name, "agent": run.field("agent"),
             "tracker": run.field("tracker"), "perception": run.field("perception"),
             "group": split_group(run.split), "n": len(run.episodes), "fingerprint": run.fingerprint,
             "mtrack": learned.with_mtrack(run, t),
@@ -226,10 +232,8 @@ def samples_left_out(entries: Sequence[tuple[str, str, int, str]]) -> tuple[set[
 def whole_splits(runs: Sequence[Run], trains: dict[str, learned.Training] | None = None) -> tuple[list[Run], list[str]]:
     """The runs a per-run table shows: a sample is left out beside its model's whole split, as in
     the results table (samples_left_out); notes name the runs left out."""
-    trains = trains or {}
-    labels = [learned.label(r, trains[r.name]) if r.name in trains else run_label(r) for r in runs]
-    left_out, _, notes = samples_left_out([(m, split_group(r.split), len(r.episodes), r.name)
-                                           for m, r in zip(labels, runs, strict=True)])
+    left_out, _, notes = samples_left_out([(model_label(r, trains or {}), split_group(r.split), len(r.episodes),
+                                            r.name) for r in runs])
     return [r for i, r in enumerate(runs) if i not in left_out], notes
 
 
@@ -513,7 +517,7 @@ def fed_markdown(classified: dict[str, pd.DataFrame], tracked: Sequence[str]) ->
     names = [n for n in tracked if "fed" in classified[n] and (classified[n]["fed"] != "").any()]
     if not names:
         return ""
-    short = short_names(names) if len(names) > 1 else {names[0]: names[0]}
+    short = short_names(names)
     keys = list(FED_LABELS)
     lines = ["## Next subtask errors of tracked runs, by what the tracker fed when they began", "",
              "| run | next subtask errors | " + " | ".join(FED_LABELS[k] for k in keys) + " |",
