@@ -229,11 +229,11 @@ def samples_left_out(entries: Sequence[tuple[str, str, int, str]]) -> tuple[set[
     return left_out, tied, notes
 
 
-def whole_splits(runs: Sequence[Run], trains: dict[str, learned.Training] | None = None) -> tuple[list[Run], list[str]]:
+def whole_splits(runs: Sequence[Run], trains: dict[str, learned.Training]) -> tuple[list[Run], list[str]]:
     """The runs a per-run table shows: a sample is left out beside its model's whole split, as in
     the results table (samples_left_out); notes name the runs left out."""
-    left_out, _, notes = samples_left_out([(model_label(r, trains or {}), split_group(r.split), len(r.episodes),
-                                            r.name) for r in runs])
+    left_out, _, notes = samples_left_out([(model_label(r, trains), split_group(r.split), len(r.episodes), r.name)
+                                           for r in runs])
     return [r for i, r in enumerate(runs) if i not in left_out], notes
 
 
