@@ -136,6 +136,7 @@ track:
   nav_require: any          # navigation milestone with several targets: any or all grounded
   nav_needs_move: true      # a navigation milestone counts only after the agent moved during it
   skip_after_fails: 15      # give a milestone up after this many consecutive failed checks (the paper: 15; 0 = never)
+  settle_interactions: false  # an interaction-completed milestone waits for the agent's next move or failed interaction (not in the paper)
   binary_threshold: 0.5     # tracker binary: move on when the head's p(sentence done) reaches this
 
 agents:

@@ -85,6 +85,8 @@ class RunSpec:
         if not reads_state(self.tracker):  # what only tracker binary reads leaves the others' fingerprints as they were
             d.pop("binary_digest")
             d["track"].pop("binary_threshold")
+        if not self.track.settle_interactions:  # the paper's rule: the runs before the option keep their fingerprints
+            d["track"].pop("settle_interactions")
         # The detector's digest says which one ran (its path may move); other perceptions read none.
         drop = ("workers", "chunk", "detector_checkpoint") + (() if self.perception == "detector" else ("device",))
         d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in drop}
@@ -258,7 +260,8 @@ class Worker:
             tracker = BinaryTracker(self.binary_head, ann.task_desc, ann.high_descs, spec.track.binary_threshold)
         else:
             tracker = Tracker(spec.tracker, checker, segments(per_step), ann.task_desc, ann.high_descs,
-                              top_n=spec.track.top_n, skip_after_fails=spec.track.skip_after_fails)
+                              top_n=spec.track.top_n, skip_after_fails=spec.track.skip_after_fails,
+                              settle_interactions=spec.track.settle_interactions)
         monitor = PlanMonitor(traj)
         agent = self.agent
         agent.reset(Task(task, repeat_idx, ann.task_desc, traj, world=sim))

@@ -30,6 +30,12 @@ class TrackParams:
     # interactions rejected with a fallback, a successful interaction that leaves the segment
     # unreached, an interaction during an unreached navigation milestone. 0 = never.
     skip_after_fails: int = 15
+    # Not in the paper: a segment whose milestone an interaction completes is left only at the agent's
+    # next non-interaction action or failed interaction, so a step of several interactions is fed
+    # until the agent is done (the builder's one target "sink" of a rinse step is checked by the
+    # PutObject, before the faucet and the pickup). While it waits nothing is rejected.
+    # false = move on at once (the paper).
+    settle_interactions: bool = False
     # Tracker ``binary``: move on to the next sentence once the head's probability that the
     # current one is done reaches this.
     binary_threshold: float = 0.5

@@ -41,10 +41,16 @@ class Tracker:
     the tracker rejected interactions and fell back, when a successful interaction leaves the
     segment unreached, or when an interaction runs while a navigation-only milestone is unreached;
     a step that ticks one of the segment's targets resets the count.
+
+    With ``settle_interactions`` a segment that an interaction completes (all but the last) stays
+    fed, its verdict "pending settling", while the agent's interactions succeed; its next
+    non-interaction action or failed interaction moves on. Proactive checking rejects nothing
+    meanwhile (the segment's targets are all checked).
     """
 
     def __init__(self, mode: str, checker: MilestoneChecker | None, segments: Sequence[Segment],
-                 goal: str, sentences: Sequence[str], top_n: int = 5, skip_after_fails: int = 0):
+                 goal: str, sentences: Sequence[str], top_n: int = 5, skip_after_fails: int = 0,
+                 settle_interactions: bool = False):
         if mode not in MODES:
             raise ValueError(f"unknown tracker '{mode}' (known: {', '.join(MODES)})")
         if checks(mode) and checker is None:
@@ -58,6 +64,8 @@ class Tracker:
         self.sentences = tuple(sentences)
         self.top_n = top_n
         self.skip_after_fails = skip_after_fails
+        self.settle_interactions = settle_interactions
+        self.settling = False  # the current segment is complete; waiting for a non-interaction action
         self.index = 0  # current segment
         self.reached: list[int] = []  # segments whose milestone was reached
         self.skipped: list[int] = []  # segments given up after skip_after_fails failed checks
@@ -100,7 +108,7 @@ class Tracker:
         if not candidates:
             raise ValueError("the agent proposed no candidate")
         self._fell_back = False
-        if not self.proactive or self.checker is None:
+        if not self.proactive or self.checker is None or self.settling:
             return Choice(candidates[0], 0)
         rejected: list[str] = []
         for rank, c in enumerate(candidates[: self.top_n]):
@@ -131,8 +139,16 @@ class Tracker:
         if self.finished:
             return "done"
         interaction = is_interaction(candidate.action)
+        if self.settling:
+            if interaction and success:
+                return "pending settling"
+            self.reached.append(self.index)
+            return self._next("reached")
         ticked_before = self.checker.checked()
         if self.checker.update(candidate.action, candidate.mask, success, before, after, interaction):
+            if interaction and self.settle_interactions and self.index + 1 < len(self.segments):
+                self.settling = True
+                return "pending settling"
             self.reached.append(self.index)
             return self._next("reached")
         if self.checker.checked() > ticked_before:
@@ -155,6 +171,7 @@ class Tracker:
     def _next(self, verdict: str) -> str:
         """Move on to the next segment after ``verdict`` ("reached" or "skipped")."""
         self.fails = 0
+        self.settling = False
         if self.index + 1 < len(self.segments):
             self.index += 1
             if self.checker is not None:

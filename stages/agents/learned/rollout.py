@@ -96,7 +96,8 @@ def make_episode(root, split: str, task: str, repeat_idx: int, world, track, tra
             grounder = Grounder(track.wup_threshold)
         per_step = (list(per_step) + [[] for _ in range(n)])[:n]
         tracker = Tracker("passive", MilestoneChecker(track, grounder), segments(per_step), ann.task_desc,
-                          ann.high_descs, top_n=track.top_n, skip_after_fails=track.skip_after_fails)
+                          ann.high_descs, top_n=track.top_n, skip_after_fails=track.skip_after_fails,
+                          settle_interactions=track.settle_interactions)
     else:
         tracker = Tracker("none", None, [], ann.task_desc, ann.high_descs)
     return Episode(task, repeat_idx, sim, traj, PlanMonitor(traj), tracker)
