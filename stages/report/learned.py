@@ -163,5 +163,17 @@ def check_together(runs: list[Run]) -> None:
                               "one milestone builder")
 
 
+def check_one_rule(runs: list[Run]) -> None:
+    """A table's runs all ran with track.settle_interactions or all without (its runs are not the
+    paper's tracker and would fill the paper's rows); `report compare` sets the two against each other."""
+    from stages.errors import MtrackError
+
+    settled = sorted(r.name for r in runs if (r.spec.get("track") or {}).get("settle_interactions"))
+    if settled and len(settled) < len(runs):
+        raise MtrackError(f"run(s) {', '.join(settled)} ran with track.settle_interactions and the others without: a "
+                          "table compares runs of one tracker rule (report them apart, or pair them with "
+                          "`mtrack report compare`)")
+
+
 def tracker_rank(tracker: str) -> int:
     return MODES.index(tracker) if tracker in MODES else len(MODES)

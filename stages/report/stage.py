@@ -24,7 +24,9 @@ from stages.report.tables import Table
 TABLES = ("errors", "results", "2x2", "ablation", "tasks", "builder", "compare", "gains")
 
 
-def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
+def load_runs(run_dirs: Sequence[Path], paired: bool = False) -> list[Run]:
+    """The runs, checked to belong in one table (``paired``: a `report compare`, which may also set
+    two tracker rules against each other)."""
     if not run_dirs:
         raise MtrackError("no evaluation runs given")
     runs = sorted((load_run(p) for p in run_dirs), key=tables.run_order)
@@ -33,6 +35,8 @@ def load_runs(run_dirs: Sequence[Path]) -> list[Run]:
     if dup:
         raise MtrackError(f"run(s) {', '.join(dup)} given twice ({', '.join(str(r.path) for r in runs if r.name in dup)})")
     learned.check_together(runs)
+    if not paired:
+        learned.check_one_rule(runs)
     return runs
 
 
@@ -187,7 +191,7 @@ def compare_report(params: ReportParams, base_dir: Path, run_dirs: Sequence[Path
     """Each run minus the base run, episode by episode, with paired bootstrap intervals (compare.py)."""
     from stages.report.compare import compare_table
 
-    runs = load_runs([base_dir, *run_dirs])
+    runs = load_runs([base_dir, *run_dirs], paired=True)
     base = next(r for r in runs if r.path == Path(base_dir))
     by_path = {r.path: r for r in runs}
     others = [by_path[Path(d)] for d in run_dirs if by_path[Path(d)] is not base]  # in the order asked for

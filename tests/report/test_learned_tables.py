@@ -32,13 +32,14 @@ def agent(root: Path, kind: str, tracking: bool, rl: bool = True) -> tuple[str, 
 
 def run(root: Path, split: str, kind: str, tracker: str, wins: int, checkpoint: tuple[str, str],
         perception: str = "oracle", alfred: str = "world", name: str | None = None, milestones: str | None = None,
-        n: int = N) -> str:
+        n: int = N, track: dict | None = None) -> str:
     name = name or f"{split}-{kind}-{tracker}-{perception}-{Path(checkpoint[0]).name}"
     types = list(paper.TASK_TYPE_NAMES)
     eps = [episode_row(f"t/{i}", success=i < wins, run=name, split=split, agent=kind, tracker=tracker,
                        perception=perception, task_type=types[i % 2]) for i in range(n)]
     write_run(root / "evaluate", eps, spec={"alfred": str(root / alfred), "checkpoint": checkpoint[0],
-                                            "checkpoint_digest": checkpoint[1], "milestones": milestones})
+                                            "checkpoint_digest": checkpoint[1], "milestones": milestones,
+                                            **({"track": track} if track is not None else {})})
     return name
 
 
@@ -367,6 +368,16 @@ def test_bad_inputs_are_one_line_naming_the_runs(runs, tmp_path):
     b = run(tmp_path, "valid_unseen", "vlnbert", "passive", 1, on, milestones="m2.parquet", name="p2")
     line = one_error_line(report("ablation", evaluate, tmp_path / "out", a, b))
     assert "different builder milestones" in line and "m1.parquet: p1" in line and "m2.parquet: p2" in line
+    settled = run(tmp_path, "valid_unseen", "lstm", "proactive", 4, on, name="settled",
+                  track={"settle_interactions": True})
+    line = one_error_line(report("ablation", evaluate, tmp_path / "out", names["lstm"]["on/proactive"], settled))
+    assert "settled" in line and "settle_interactions" in line
+    assert report("ablation", evaluate, tmp_path / "alone", settled).exit_code == 0  # alone it is one rule
+    res = runner.invoke(app, ["report", "compare", names["lstm"]["on/proactive"], settled, "--evaluate-dir",
+                              str(evaluate), "--out", str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output  # a paired comparison may set the two rules against each other
+    paper_rule = run(tmp_path, "valid_unseen", "lstm", "gt", 4, on, name="unsettled", track={"settle_interactions": False})
+    assert report("ablation", evaluate, tmp_path / "same", names["lstm"]["on/proactive"], paper_rule).exit_code == 0
     scripted = write_run(evaluate, [episode_row("t/0")]).name
     line = one_error_line(report("2x2", evaluate, tmp_path / "out", scripted))
     assert "learned agent" in line and scripted in line
