@@ -80,6 +80,10 @@ class RunSpec:
         return self.agent in LEARNED
 
     def fingerprint(self) -> str:
+        return hashlib.sha256(json.dumps(self.fingerprinted(), sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    def fingerprinted(self) -> dict[str, Any]:
+        """The fields the fingerprint hashes: the spec less what may change without changing the results."""
         d = asdict(self)
         d.pop("checkpoint")  # the folder may move; the digest says which model ran
         if not reads_state(self.tracker):  # what only tracker binary reads leaves the others' fingerprints as they were
@@ -93,7 +97,7 @@ class RunSpec:
         if self.perception != "detector":
             d.pop("detector")
             d.pop("detector_digest")
-        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+        return d
 
 
 def detector_fields(perception: str, evaluate: EvaluateParams, params_path: str | os.PathLike) -> dict[str, Any]:

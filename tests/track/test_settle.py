@@ -75,10 +75,8 @@ def test_a_navigation_completion_and_the_last_segment_move_on_at_once():
     assert t.finished
 
 
-def test_the_option_is_off_by_default_changes_the_fingerprint_only_when_on():
+def test_the_option_is_off_by_default_and_enters_the_fingerprint_only_when_on():
     import dataclasses
-    import hashlib
-    import json
 
     from stages.agents.params import AgentParams
     from stages.evaluate import EvaluateParams, RunSpec
@@ -90,9 +88,5 @@ def test_the_option_is_off_by_default_changes_the_fingerprint_only_when_on():
     on = dataclasses.replace(off, track=TrackParams(settle_interactions=True))
     assert on.fingerprint() != off.fingerprint()  # a resumed run never mixes the two rules
     # Off, the spec hashes as it did before the option existed: earlier runs still resume.
-    d = dataclasses.asdict(off)
-    d.pop("checkpoint"), d.pop("binary_digest"), d.pop("detector"), d.pop("detector_digest")
-    d["track"].pop("binary_threshold"), d["track"].pop("settle_interactions")
-    d["evaluate"] = {k: v for k, v in d["evaluate"].items() if k not in ("workers", "chunk", "detector_checkpoint",
-                                                                         "device")}
-    assert off.fingerprint() == hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    assert "settle_interactions" not in off.fingerprinted()["track"]
+    assert on.fingerprinted()["track"]["settle_interactions"] is True
